@@ -1,0 +1,8 @@
+// Everything tabgrasp offers to C++ code, in one include.
+#pragma once
+
+#include "tabgrasp/camera.hpp"
+#include "tabgrasp/kdtree.hpp"
+#include "tabgrasp/spline.hpp"
+#include "tabgrasp/triangulation.hpp"
+#include "tabgrasp/types.hpp"

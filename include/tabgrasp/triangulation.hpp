@@ -1,0 +1,173 @@
+// N-view triangulation: linear DLT on normalised image coordinates, then Gauss-Newton
+// refinement of the pixel reprojection error, for many points at once.
+#pragma once
+
+#include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <vector>
+
+#include "tabgrasp/camera.hpp"
+
+namespace tabgrasp {
+
+/// Why a point could not be trusted; OK is the only good outcome.
+enum class TriangulationStatus : std::uint8_t {
+  kOk = 0,
+  kBehindCamera = 1,   ///< the solution lies at or behind the image plane of some view
+  kParallelRays = 2,   ///< the rays are (nearly) parallel: depth is unobservable
+  kIllConditioned = 3  ///< the linear system has no well-defined null vector
+};
+
+template <typename Scalar>
+struct TriangulationOptions {
+  int max_iterations = 10;
+  /// Rays closer than this angle (radians) between every pair of views count as parallel.
+  Scalar min_ray_angle = Scalar(1e-3);
+  /// Stop when a Gauss-Newton step moves the point less than this (metres).
+  Scalar step_tolerance = Scalar(1e-12);
+};
+
+template <typename Scalar>
+struct TriangulationResult {
+  Points3<Scalar> points;                                 ///< (N, 3)
+  RowMatrix<Scalar> reprojection_error;                    ///< (N, V) pixels
+  Points3<Scalar> linear_points;                           ///< (N, 3) DLT before refinement
+  std::vector<TriangulationStatus> status;                 ///< (N,)
+  bool ok(Eigen::Index i) const { return status[i] == TriangulationStatus::kOk; }
+};
+
+namespace detail {
+
+template <typename Scalar>
+Vector3<Scalar> linearTriangulation(const std::vector<PinholeCamera<Scalar>>& cameras,
+                                    const std::vector<Eigen::Matrix<Scalar, 3, 4>>& extrinsics,
+                                    const std::vector<Vector3<Scalar>>& normalized,
+                                    bool* ill_conditioned) {
+  // Accumulating A^T A (4x4) avoids a (2V x 4) SVD per point; the normalised coordinates
+  // keep its conditioning close to that of the SVD.
+  Eigen::Matrix<Scalar, 4, 4> normal = Eigen::Matrix<Scalar, 4, 4>::Zero();
+  for (std::size_t v = 0; v < cameras.size(); ++v) {
+    const auto& P = extrinsics[v];
+    const Eigen::Matrix<Scalar, 1, 4> row_u = normalized[v].x() * P.row(2) - P.row(0);
+    const Eigen::Matrix<Scalar, 1, 4> row_v = normalized[v].y() * P.row(2) - P.row(1);
+    normal += row_u.transpose() * row_u + row_v.transpose() * row_v;
+  }
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix<Scalar, 4, 4>> solver(normal);
+  const auto& values = solver.eigenvalues();
+  const Eigen::Matrix<Scalar, 4, 1> homogeneous = solver.eigenvectors().col(0);
+  const Scalar scale = std::max(values(3), std::numeric_limits<Scalar>::min());
+  *ill_conditioned = values(1) / scale < Scalar(1e-14) ||
+                     std::abs(homogeneous(3)) < Scalar(1e-12) * homogeneous.norm();
+  return homogeneous.template head<3>() / homogeneous(3);
+}
+
+template <typename Scalar>
+bool raysNearlyParallel(const std::vector<PinholeCamera<Scalar>>& cameras,
+                        const std::vector<Vector3<Scalar>>& normalized, Scalar min_angle) {
+  std::vector<Vector3<Scalar>> directions(cameras.size());
+  for (std::size_t v = 0; v < cameras.size(); ++v) {
+    directions[v] = (cameras[v].R_camera_world().transpose() * normalized[v]).normalized();
+  }
+  const Scalar max_cos = std::cos(min_angle);
+  for (std::size_t a = 0; a < cameras.size(); ++a) {
+    for (std::size_t b = a + 1; b < cameras.size(); ++b) {
+      if (directions[a].dot(directions[b]) < max_cos) return false;
+    }
+  }
+  return true;
+}
+
+/// Gauss-Newton on the pixel residuals with analytic Jacobians; returns false when a view
+/// sees the point behind it.
+template <typename Scalar>
+bool refinePoint(const std::vector<PinholeCamera<Scalar>>& cameras,
+                 const std::vector<Eigen::Matrix<Scalar, 2, 1>>& observed,
+                 const TriangulationOptions<Scalar>& options, Vector3<Scalar>* point) {
+  for (int iteration = 0; iteration < options.max_iterations; ++iteration) {
+    Matrix3<Scalar> JtJ = Matrix3<Scalar>::Zero();
+    Vector3<Scalar> Jtr = Vector3<Scalar>::Zero();
+    for (std::size_t v = 0; v < cameras.size(); ++v) {
+      const Vector3<Scalar> camera = cameras[v].toCamera(*point);
+      if (!(camera.z() > Scalar(0))) return false;
+      const Scalar inv_z = Scalar(1) / camera.z();
+      const auto& K = cameras[v].K();
+      const Scalar x = camera.x() * inv_z, y = camera.y() * inv_z;
+      Eigen::Matrix<Scalar, 2, 1> residual(K(0, 0) * x + K(0, 1) * y + K(0, 2) - observed[v].x(),
+                                           K(1, 1) * y + K(1, 2) - observed[v].y());
+      Eigen::Matrix<Scalar, 2, 3> d_normalized;
+      d_normalized << inv_z, 0, -x * inv_z, 0, inv_z, -y * inv_z;
+      const Eigen::Matrix<Scalar, 2, 2> K2 = K.template topLeftCorner<2, 2>();
+      const Eigen::Matrix<Scalar, 2, 3> J = K2 * d_normalized * cameras[v].R_camera_world();
+      JtJ += J.transpose() * J;
+      Jtr += J.transpose() * residual;
+    }
+    const Vector3<Scalar> step = JtJ.ldlt().solve(-Jtr);
+    if (!step.allFinite()) break;
+    *point += step;
+    if (step.norm() < options.step_tolerance) break;
+  }
+  for (const auto& camera : cameras) {
+    if (!(camera.toCamera(*point).z() > Scalar(0))) return false;
+  }
+  return true;
+}
+
+}  // namespace detail
+
+/// Triangulates N points seen in V >= 2 views.
+/// pixels: (V * N, 2) stacked view by view, i.e. row v * N + i is point i in view v.
+template <typename Scalar, typename Derived>
+TriangulationResult<Scalar> triangulate(const std::vector<PinholeCamera<Scalar>>& cameras,
+                                        const Eigen::MatrixBase<Derived>& pixels,
+                                        const TriangulationOptions<Scalar>& options = {}) {
+  const Eigen::Index n_views = static_cast<Eigen::Index>(cameras.size());
+  detail::require(n_views >= 2, "triangulation needs at least two views");
+  detail::require(pixels.cols() == 2, "pixels must have 2 columns");
+  detail::require(pixels.rows() % n_views == 0, "pixel rows must be a multiple of the view count");
+  detail::requireFinite(pixels, "pixels");
+  detail::require(options.max_iterations >= 0, "max_iterations must be non-negative");
+  const Eigen::Index n_points = pixels.rows() / n_views;
+
+  std::vector<Eigen::Matrix<Scalar, 3, 4>> extrinsics(n_views);
+  for (Eigen::Index v = 0; v < n_views; ++v) {
+    extrinsics[v] << cameras[v].R_camera_world(), cameras[v].t_camera_world();
+  }
+
+  TriangulationResult<Scalar> result;
+  result.points.resize(n_points, 3);
+  result.linear_points.resize(n_points, 3);
+  result.reprojection_error.resize(n_points, n_views);
+  result.status.assign(n_points, TriangulationStatus::kOk);
+
+  std::vector<Vector3<Scalar>> normalized(n_views);
+  std::vector<Eigen::Matrix<Scalar, 2, 1>> observed(n_views);
+  for (Eigen::Index i = 0; i < n_points; ++i) {
+    for (Eigen::Index v = 0; v < n_views; ++v) {
+      observed[v] = pixels.row(v * n_points + i).transpose();
+      normalized[v] = cameras[v].K_inverse() * Vector3<Scalar>(observed[v].x(), observed[v].y(), 1);
+    }
+    bool ill_conditioned = false;
+    Vector3<Scalar> point = detail::linearTriangulation(cameras, extrinsics, normalized,
+                                                        &ill_conditioned);
+    result.linear_points.row(i) = point.transpose();
+    TriangulationStatus& status = result.status[i];
+    if (detail::raysNearlyParallel(cameras, normalized, options.min_ray_angle)) {
+      status = TriangulationStatus::kParallelRays;
+    } else if (ill_conditioned || !point.allFinite()) {
+      status = TriangulationStatus::kIllConditioned;
+    } else if (!detail::refinePoint(cameras, observed, options, &point)) {
+      status = TriangulationStatus::kBehindCamera;
+    }
+    result.points.row(i) = point.transpose();
+    for (Eigen::Index v = 0; v < n_views; ++v) {
+      const Points2<Scalar> reprojected = cameras[v].project(point.transpose());
+      result.reprojection_error(i, v) = (reprojected.row(0).transpose() - observed[v]).norm();
+    }
+  }
+  return result;
+}
+
+}  // namespace tabgrasp

@@ -1,0 +1,290 @@
+"""Scene configuration: every number of the paper's simulation protocol in one place.
+
+All values are SI (metres, seconds, kilograms, newtons). The world frame is the one of
+DESIGN.md section 3: x to the right along the port rows, y into the switch, z up; the
+switch front panel is the plane y = 0 and its centre is the origin.
+
+Sources quoted in the field docs:
+
+* "paper"  - paper.txt section IV-B ("We first evaluate the method in 1000 random scenes").
+* "table"  - DESIGN.md section 9 (vendor pages and estimates).
+* "choice" - our own choice, with the reason given next to the field.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+__all__ = ["SceneConfig"]
+
+
+@dataclass(frozen=True)
+class SceneConfig:
+    """Geometry, physics and execution settings of one simulated switch scene.
+
+    The dataclass is frozen; derive variants with ``dataclasses.replace(config, ...)``
+    (or :meth:`replace`). Invalid values raise ``ValueError`` at construction.
+
+    Attributes
+    ----------
+    n_rows, n_columns : int
+        Port grid, 2 x 18 = 36 ports (paper). Only the top row is populated (paper).
+    port_pitch_x : float
+        Port pitch along x, 21 mm (table: 20.5-21.5 mm).
+    row_spacing_z : float
+        Distance between the row centres, 14 mm (table: 12-14 mm); the top row centre is at
+        z = +row_spacing_z / 2, the bottom one at -row_spacing_z / 2.
+    n_occupied : int
+        Number of consecutive populated top-row ports containing the target, 9 (paper:
+        "half of the row").
+    module_width, module_height : float
+        QSFP28 module cross-section, 18.35 x 8.5 mm (table).
+    module_standout : float
+        How far the module sticks out of the panel, 15 mm (table: 11-20 mm).
+    tab_length, tab_width, tab_thickness : float
+        Pull-tab loop measured from the module's top front edge: 35 mm long, 10 mm wide,
+        1 mm thick (table: 30-45 mm, 8-12 mm, about 1 mm).
+    tab_side_width : float
+        Width of each side strip of the loop, 2 mm (choice: a loop, not a solid tab).
+    tab_tip_length, tab_tip_width : float
+        The tip bar closing the loop, 3 mm long and 6 mm wide (choice: a tapered tip so that
+        k5 is a well defined point ahead of the corners k3, k4).
+    tab_droop_deg_range : tuple of float
+        Downward tilt of the tab, uniform in [1, 4] degrees per tab (choice: "slightly
+        bent"; above about 4.5 degrees the tip of a 35 mm tab would cut into its own cable,
+        whose top is 1 mm above the module centre).
+    cable_segment_length, cable_radius : float
+        Capsule length 1 cm (joint to joint) and radius 1 mm (paper).
+    cable_boot_length : float
+        Rigid connector boot at the module front, 2 cm, modelled as two fixed capsules
+        (choice: LC/MPO boots are stiff and about this long).
+    cable_mass_per_length : float
+        4 g/m (table: 2.0 mm jacket, about 4 kg/km).
+    cable_bending_stiffness : float
+        EI = 1e-4 N m^2 (table: 3e-5 .. 5e-4; we take the geometric middle). Each ball joint
+        gets the spring constant k = EI / segment_length (table).
+    cable_damping_time : float
+        Joint damping is ``k * cable_damping_time`` (choice, 20 ms: the cable is quasi-static
+        at gripper speeds, and overdamping lets it settle within a few tenths of a second).
+    cable_armature : float
+        Rotor inertia added to every ball-joint dof, kg m^2 (choice: a 4e-5 kg capsule has a
+        rotational inertia of about 1e-9 kg m^2, which with k = 0.01 N m/rad vibrates at
+        about 3 kHz and would need a 0.1 ms step; armature lowers that frequency so that the
+        scene runs at a 2 ms step, without changing any equilibrium shape; see scene.py).
+    cable_slack : float
+        Extra cable length relative to the spline's arc length, 2 % (choice: real cables
+        are never taut); the capsule count is then rounded up to a whole number and the
+        spline is reshaped so that the chain of whole 1 cm capsules ends at the bundle point.
+    cable_friction : float
+        Sliding friction of cable contacts, 0.5 (choice: PVC jacket on metal / PVC).
+    bundle_radius : float
+        Bundle (cable tie) cylinder radius 1.5 cm (paper).
+    bundle_half_length : float
+        Half length of the bundle cylinder along its axis, 5 mm (choice).
+    bundle_center_y : float
+        y of the bundle cylinder centres, -6 cm (choice: in front of the tabs, so cables run
+        from the ports forwards and sideways to the switch edges).
+    bundle_height_offset : float
+        Each bundle centre is at top-row height + uniform[-1, 1] cm, independently per side
+        (paper). The bundle centres are at x = -/+ n_columns * port_pitch_x / 2 (paper: "left
+        and right edge of the switch"); their axis is along x, the direction in which the
+        cables run through a tie at the switch edge (choice, see scene.py).
+    gripper_width, gripper_length, gripper_height : float
+        Gripper bounding box, 10 x 30 x 6 mm (choice, brief).
+    gripper_mass : float
+        0.1 kg (choice), gravity compensated.
+    gripper_kp : float
+        Position-servo stiffness per axis, 4000 N/m (choice: cable forces are below 0.1 N,
+        so the servo error is below 0.03 mm, and sqrt(kp / m) = 200 rad/s is stable at the
+        2 ms step). Velocity gain is critical damping, handled implicitly.
+    gripper_speed : float
+        Tip speed along the commanded path, 5 cm/s (choice: a careful pushing speed).
+    hold_time : float
+        Time the gripper stands still at the end of each ``move_gripper`` call so the
+        cables come to rest, 0.1 s (choice).
+    pregrasp_drop : float
+        p_p = k5 - (0, 0, pregrasp_drop), 12 mm (choice: the gripper top face then ends
+        9 mm below k5, below the bottom of the target cable's exit at the module centre).
+    crop_size : tuple of float
+        Planner crop box, 8 x 4 x 4 cm (paper), centred at p_p + crop_center_offset.
+    crop_center_offset : tuple of float
+        (0, -1.5 cm, +1 cm) (choice, brief: the crop reaches forwards and up from p_p).
+    start_height : float
+        p_0 is this far above p_p, 15 mm (choice, see ``Scene`` for the rule).
+    start_clearance_x : float
+        Cables closer than gripper_width / 2 + 3 mm in x count when placing p_0 (choice).
+    timestep : float
+        2 ms (measured in scene.py: stable with the armature above).
+    settle_time : float
+        Longest settling time under gravity before planning, 0.6 s (choice; settling stops
+        earlier once every cable joint moves slower than ``settle_velocity_tol``).
+    settle_velocity_tol : float
+        0.5 rad/s (choice: at this rate a 1 cm segment moves < 0.01 mm per step).
+    solver_iterations, solver_ls_iterations : int
+        Newton solver iteration caps (measured in scene.py).
+    cable_cable_contacts, cable_static_contacts : bool
+        Whether cables collide with each other and with panel, modules and tabs (both on:
+        measured affordable, see scene.py). Gripper-cable contacts are always on.
+    max_path_length : float
+        Longest path ``move_gripper`` accepts in one call, 0.5 m (bound on the loop).
+    """
+
+    # switch and ports (paper, table)
+    n_rows: int = 2
+    n_columns: int = 18
+    port_pitch_x: float = 0.021
+    row_spacing_z: float = 0.014
+    n_occupied: int = 9
+    # transceiver (table)
+    module_width: float = 0.01835
+    module_height: float = 0.0085
+    module_standout: float = 0.015
+    # pull tab (table, choice)
+    tab_length: float = 0.035
+    tab_width: float = 0.010
+    tab_thickness: float = 0.001
+    tab_side_width: float = 0.002
+    tab_tip_length: float = 0.003
+    tab_tip_width: float = 0.006
+    tab_droop_deg_range: tuple[float, float] = (1.0, 4.0)
+    # cable (paper, table)
+    cable_segment_length: float = 0.01
+    cable_radius: float = 0.001
+    cable_boot_length: float = 0.02
+    cable_mass_per_length: float = 0.004
+    cable_bending_stiffness: float = 1e-4
+    cable_damping_time: float = 0.02
+    cable_armature: float = 2e-7
+    cable_slack: float = 0.02
+    cable_friction: float = 0.5
+    # bundles (paper, choice)
+    bundle_radius: float = 0.015
+    bundle_half_length: float = 0.005
+    bundle_center_y: float = -0.06
+    bundle_height_offset: float = 0.01
+    # gripper (choice)
+    gripper_width: float = 0.010
+    gripper_length: float = 0.030
+    gripper_height: float = 0.006
+    gripper_mass: float = 0.1
+    gripper_kp: float = 4000.0
+    gripper_speed: float = 0.05
+    hold_time: float = 0.1
+    # planning geometry (paper, choice)
+    pregrasp_drop: float = 0.012
+    crop_size: tuple[float, float, float] = (0.08, 0.04, 0.04)
+    crop_center_offset: tuple[float, float, float] = (0.0, -0.015, 0.01)
+    start_height: float = 0.015
+    start_clearance_x: float = 0.003
+    # physics (measured, see scene.py)
+    timestep: float = 0.002
+    settle_time: float = 0.6
+    settle_velocity_tol: float = 0.5
+    solver_iterations: int = 20
+    solver_ls_iterations: int = 10
+    cable_cable_contacts: bool = True
+    cable_static_contacts: bool = True
+    max_path_length: float = 0.5
+
+    def __post_init__(self) -> None:
+        self._check_integers()
+        self._check_positive_floats()
+        self._check_ranges()
+
+    # ------------------------------------------------------------------ validation
+    def _check_integers(self) -> None:
+        for name in ("n_rows", "n_columns", "n_occupied", "solver_iterations",
+                     "solver_ls_iterations"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"SceneConfig.{name} must be a positive int, got {value!r}")
+        if self.n_occupied > self.n_columns:
+            raise ValueError(
+                f"SceneConfig.n_occupied ({self.n_occupied}) exceeds n_columns "
+                f"({self.n_columns})")
+        for name in ("cable_cable_contacts", "cable_static_contacts"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"SceneConfig.{name} must be a bool")
+
+    def _check_positive_floats(self) -> None:
+        positive = (
+            "port_pitch_x", "row_spacing_z", "module_width", "module_height",
+            "module_standout", "tab_length", "tab_width", "tab_thickness", "tab_side_width",
+            "tab_tip_length", "tab_tip_width", "cable_segment_length", "cable_radius",
+            "cable_boot_length", "cable_mass_per_length", "cable_bending_stiffness",
+            "cable_damping_time", "cable_friction", "bundle_radius", "bundle_half_length",
+            "gripper_width", "gripper_length", "gripper_height", "gripper_mass",
+            "gripper_kp", "gripper_speed", "pregrasp_drop", "start_height", "timestep",
+            "settle_time", "settle_velocity_tol", "max_path_length")
+        non_negative = ("cable_armature", "cable_slack", "bundle_height_offset",
+                        "hold_time", "start_clearance_x")
+        for name in positive + non_negative:
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ValueError(f"SceneConfig.{name} must be a number, got {value!r}")
+            if not math.isfinite(value):
+                raise ValueError(f"SceneConfig.{name} must be finite, got {value!r}")
+            if name in positive and value <= 0.0:
+                raise ValueError(f"SceneConfig.{name} must be > 0, got {value!r}")
+            if name in non_negative and value < 0.0:
+                raise ValueError(f"SceneConfig.{name} must be >= 0, got {value!r}")
+
+    def _check_ranges(self) -> None:
+        for name, length in (("tab_droop_deg_range", 2), ("crop_size", 3),
+                             ("crop_center_offset", 3)):
+            value = getattr(self, name)
+            if len(value) != length or not all(
+                    isinstance(v, (int, float)) and math.isfinite(v) for v in value):
+                raise ValueError(f"SceneConfig.{name} must be {length} finite numbers")
+        low, high = self.tab_droop_deg_range
+        if not 0.0 <= low <= high < 45.0:
+            raise ValueError("SceneConfig.tab_droop_deg_range must satisfy 0 <= low <= high < 45")
+        if min(self.crop_size) <= 0.0:
+            raise ValueError("SceneConfig.crop_size must be positive")
+        if self.module_width >= self.port_pitch_x:
+            raise ValueError("SceneConfig.module_width must be smaller than port_pitch_x")
+        if self.module_height >= self.row_spacing_z:
+            raise ValueError("SceneConfig.module_height must be smaller than row_spacing_z")
+        if 2.0 * self.cable_radius >= self.cable_segment_length:
+            raise ValueError("SceneConfig.cable_radius must be < cable_segment_length / 2")
+        if self.tab_tip_length >= self.tab_length or self.tab_tip_width > self.tab_width:
+            raise ValueError("SceneConfig tab tip must fit inside the tab")
+        if 2.0 * self.tab_side_width >= self.tab_width:
+            raise ValueError("SceneConfig.tab_side_width must be < tab_width / 2")
+        if self.bundle_center_y >= -self.module_standout:
+            raise ValueError("SceneConfig.bundle_center_y must lie in front of the modules")
+
+    # ------------------------------------------------------------------ derived values
+    def replace(self, **changes: object) -> "SceneConfig":
+        """Return a copy with some fields changed (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+    @property
+    def n_ports(self) -> int:
+        """Number of ports, n_rows * n_columns."""
+        return self.n_rows * self.n_columns
+
+    @property
+    def top_row_z(self) -> float:
+        """z of the top row centre."""
+        return 0.5 * (self.n_rows - 1) * self.row_spacing_z
+
+    def column_x(self, column: int) -> float:
+        """x of a port column centre (columns 0..n_columns-1 from left to right)."""
+        return (column - 0.5 * (self.n_columns - 1)) * self.port_pitch_x
+
+    def row_z(self, row: int) -> float:
+        """z of a row centre (row 0 is the top row)."""
+        return self.top_row_z - row * self.row_spacing_z
+
+    @property
+    def bundle_x(self) -> float:
+        """|x| of the bundle cylinder centres (the switch edges)."""
+        return 0.5 * self.n_columns * self.port_pitch_x
+
+    @property
+    def gripper_size(self) -> tuple[float, float, float]:
+        """Full gripper box extents (width x, length y, height z)."""
+        return (self.gripper_width, self.gripper_length, self.gripper_height)

@@ -1,0 +1,247 @@
+"""Geometry helpers of the simulated scene: cable splines, capsule chains, box tests.
+
+Everything here is plain numpy (no MuJoCo), so it is easy to test on its own.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.optimize import brentq
+
+__all__ = [
+    "hermite_curve",
+    "chord_walk",
+    "fit_chain_to_length",
+    "segments_above_box_top",
+    "segments_inside_box",
+    "resample_polyline",
+]
+
+# Dense samples per curve when walking 1 cm chords along a cable spline: 2000 samples of a
+# <= 0.5 m curve are 0.25 mm apart, and the chord ends are solved exactly on each sample
+# interval, so the chain follows the spline to well under 0.1 mm.
+_CURVE_SAMPLES = 2000
+_MAX_CHORDS = 1000
+
+
+def hermite_curve(start: np.ndarray, end: np.ndarray, start_tangent: np.ndarray,
+                  end_tangent: np.ndarray, n_samples: int = _CURVE_SAMPLES) -> np.ndarray:
+    """Sample a cubic Hermite spline.
+
+    Parameters
+    ----------
+    start, end : (3,) array
+        End points.
+    start_tangent, end_tangent : (3,) array
+        Derivatives dC/du at u = 0 and u = 1 (their length shapes the curve).
+    n_samples : int
+        Number of samples, uniform in u.
+
+    Returns
+    -------
+    (n_samples, 3) array
+    """
+    u = np.linspace(0.0, 1.0, n_samples)[:, None]
+    h00 = 2 * u**3 - 3 * u**2 + 1
+    h10 = u**3 - 2 * u**2 + u
+    h01 = -2 * u**3 + 3 * u**2
+    h11 = u**3 - u**2
+    return h00 * start + h10 * start_tangent + h01 * end + h11 * end_tangent
+
+
+def chord_walk(curve: np.ndarray, chord: float) -> tuple[np.ndarray, float]:
+    """Walk along a polyline with a compass of fixed opening.
+
+    Starting at ``curve[0]``, each next point is the first point further along the
+    polyline at straight-line distance ``chord`` from the previous one.
+
+    Parameters
+    ----------
+    curve : (N, 3) array
+        Densely sampled curve (sample spacing well below ``chord``).
+    chord : float
+        Step length.
+
+    Returns
+    -------
+    points : (M, 3) array
+        The walk's points, ``points[0] == curve[0]``, consecutive points ``chord`` apart.
+    remaining : float
+        Straight-line distance from the last point to ``curve[-1]`` (< chord).
+    """
+    points = [curve[0]]
+    index = 0
+    for _ in range(_MAX_CHORDS):
+        current = points[-1]
+        distances = np.linalg.norm(curve[index + 1:] - current, axis=1)
+        beyond = np.nonzero(distances >= chord)[0]
+        if beyond.size == 0:
+            break
+        j = index + 1 + int(beyond[0])
+        # Solve |a + t (b - a) - current| = chord on the sample interval [a, b]; t in [0, 1]
+        # because |a - current| < chord <= |b - current|.
+        a, b = curve[j - 1], curve[j]
+        d, e = b - a, a - current
+        qa, qb, qc = d @ d, 2.0 * (d @ e), e @ e - chord**2
+        t = (-qb + np.sqrt(max(qb * qb - 4 * qa * qc, 0.0))) / (2 * qa) if qa > 0 else 1.0
+        points.append(a + min(max(t, 0.0), 1.0) * d)
+        index = j - 1
+    else:
+        raise ValueError("chord_walk: curve too long for the chord (bound hit)")
+    points_array = np.asarray(points)
+    return points_array, float(np.linalg.norm(curve[-1] - points_array[-1]))
+
+
+def _chord_count(curve: np.ndarray, chord: float) -> float:
+    """Fractional number of chords that fit along a curve (continuous in the curve)."""
+    points, remaining = chord_walk(curve, chord)
+    return len(points) - 1 + remaining / chord
+
+
+def fit_chain_to_length(start: np.ndarray, end: np.ndarray, start_direction: np.ndarray,
+                        end_direction: np.ndarray, segment_length: float,
+                        slack: float) -> np.ndarray:
+    """Joint positions of a chain of equal segments along a Hermite spline.
+
+    The nominal spline has tangents of length |end - start| along the given directions. The
+    number of segments is ``ceil(chord_count * (1 + slack))``; the tangent lengths are then
+    scaled (the cable bulges more) until exactly that many chords of ``segment_length`` span
+    the spline, so the chain starts at ``start`` and ends at ``end`` with no stretch.
+
+    Parameters
+    ----------
+    start, end : (3,) array
+    start_direction, end_direction : (3,) array
+        Unit tangent directions at the two ends.
+    segment_length : float
+    slack : float
+        Extra length fraction (>= 0).
+
+    Returns
+    -------
+    (n + 1, 3) array
+        Joint positions, first == start, last == end (to rounding), consecutive points
+        ``segment_length`` apart.
+    """
+    span = float(np.linalg.norm(end - start))
+    if span < 2.0 * segment_length:
+        raise ValueError("fit_chain_to_length: end points closer than two segments")
+
+    def curve_for(scale: float) -> np.ndarray:
+        return hermite_curve(start, end, scale * span * start_direction,
+                             scale * span * end_direction)
+
+    nominal = _chord_count(curve_for(1.0), segment_length)
+    n_segments = int(np.ceil(nominal * (1.0 + slack) - 1e-9))
+    low, high = 1.0, 1.0
+    for _ in range(40):  # bounded bracket search: tangent scale up to 1.25**40
+        high *= 1.25
+        if _chord_count(curve_for(high), segment_length) >= n_segments:
+            break
+    else:
+        raise ValueError("fit_chain_to_length: could not lengthen the spline enough")
+    scale = brentq(lambda s: _chord_count(curve_for(s), segment_length) - n_segments,
+                   low, high, xtol=1e-10, maxiter=200)
+    points, _ = chord_walk(curve_for(scale), segment_length)
+    if len(points) == n_segments:  # the last chord ends at `end` up to the tolerance
+        points = np.vstack([points, end])
+    points[-1] = end
+    return points
+
+
+def _clip_segments(starts: np.ndarray, ends: np.ndarray, lower: np.ndarray,
+                   upper: np.ndarray, axes: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """Liang-Barsky clipping of segments to an axis-aligned slab box.
+
+    Returns the parameter interval [t0, t1] of each segment inside the box (on the given
+    axes only); the segment misses the box where t0 > t1.
+    """
+    t0 = np.zeros(len(starts))
+    t1 = np.ones(len(starts))
+    for axis in axes:
+        p, d = starts[:, axis], ends[:, axis] - starts[:, axis]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ta = (lower[axis] - p) / d
+            tb = (upper[axis] - p) / d
+        moving = d != 0.0
+        enter = np.where(moving, np.minimum(ta, tb), -np.inf)
+        leave = np.where(moving, np.maximum(ta, tb), np.inf)
+        inside_still = (p >= lower[axis]) & (p <= upper[axis])
+        enter = np.where(~moving & ~inside_still, np.inf, enter)
+        t0 = np.maximum(t0, enter)
+        t1 = np.minimum(t1, leave)
+    return t0, t1
+
+
+def segments_above_box_top(starts: np.ndarray, ends: np.ndarray, radius: float,
+                           box_min: np.ndarray, box_max: np.ndarray) -> np.ndarray:
+    """Which capsules lie above the top face of a box, inside its footprint.
+
+    A capsule (segment ``starts[i]``-``ends[i]`` of radius ``radius``) counts as above when
+    some centre-line point with (x, y) inside the box footprint has z > top - radius,
+    i.e. part of the capsule reaches above the top face plane there. Capsules entirely
+    below that level (pushed under or beside the gripper) do not count.
+
+    Parameters
+    ----------
+    starts, ends : (S, 3) arrays
+    radius : float
+    box_min, box_max : (3,) arrays
+        Opposite corners of the axis-aligned box.
+
+    Returns
+    -------
+    (S,) bool array
+    """
+    t0, t1 = _clip_segments(starts, ends, box_min, box_max, axes=(0, 1))
+    hit = t0 <= t1
+    z0 = starts[:, 2] + t0 * (ends[:, 2] - starts[:, 2])
+    z1 = starts[:, 2] + t1 * (ends[:, 2] - starts[:, 2])
+    # z is linear along a segment, so its maximum over the clipped piece is at an end.
+    return hit & (np.maximum(z0, z1) > box_max[2] - radius)
+
+
+def segments_inside_box(starts: np.ndarray, ends: np.ndarray, box_min: np.ndarray,
+                        box_max: np.ndarray, tolerance: float = 0.0) -> np.ndarray:
+    """Which segments pass through the box shrunk by ``tolerance`` on every side.
+
+    A capsule whose centre line enters the box penetrates it by more than its radius.
+
+    Parameters
+    ----------
+    starts, ends : (S, 3) arrays
+    box_min, box_max : (3,) arrays
+    tolerance : float
+
+    Returns
+    -------
+    (S,) bool array
+    """
+    t0, t1 = _clip_segments(starts, ends, box_min + tolerance, box_max - tolerance,
+                            axes=(0, 1, 2))
+    return t0 <= t1
+
+
+def resample_polyline(points: np.ndarray, step: float) -> np.ndarray:
+    """Points along a polyline at constant arc-length spacing.
+
+    Parameters
+    ----------
+    points : (T, 3) array
+    step : float
+        Arc length between consecutive output points (> 0).
+
+    Returns
+    -------
+    (K, 3) array
+        ``K = ceil(length / step) + 1`` points from ``points[0]`` to ``points[-1]``; the
+        last step is shorter. A polyline of zero length gives its single point.
+    """
+    lengths = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    arc = np.concatenate([[0.0], np.cumsum(lengths)])
+    total = float(arc[-1])
+    if total <= 0.0:
+        return points[:1].copy()
+    n_steps = int(np.ceil(total / step))
+    samples = np.minimum(np.arange(n_steps + 1) * step, total)
+    return np.column_stack([np.interp(samples, arc, points[:, axis]) for axis in range(3)])

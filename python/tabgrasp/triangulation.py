@@ -1,0 +1,86 @@
+"""Triangulation of points seen by several calibrated cameras."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from . import _core
+from ._validation import as_array
+from .camera import Camera
+
+#: Meaning of the codes in :attr:`Triangulation.status`.
+STATUS_NAMES = ("ok", "behind_camera", "parallel_rays", "ill_conditioned")
+
+
+@dataclass(frozen=True)
+class Triangulation:
+    """Result of :func:`triangulate`.
+
+    Attributes
+    ----------
+    points : numpy.ndarray, shape (N, 3)
+        Refined world points (Gauss-Newton on the pixel reprojection error).
+    reprojection_error : numpy.ndarray, shape (N, V)
+        Pixel distance between each observation and the reprojected point.
+    ok : numpy.ndarray of bool, shape (N,)
+        False where the point is unreliable (see ``status``).
+    status : numpy.ndarray of uint8, shape (N,)
+        Index into :data:`STATUS_NAMES`.
+    linear_points : numpy.ndarray, shape (N, 3)
+        The linear (DLT) solution before refinement.
+    """
+
+    points: np.ndarray
+    reprojection_error: np.ndarray
+    ok: np.ndarray
+    status: np.ndarray
+    linear_points: np.ndarray
+
+
+def triangulate(cameras: Sequence[Camera], pixels: ArrayLike, *, max_iterations: int = 10,
+                min_ray_angle: float = 1e-3, strict: bool = False) -> Triangulation:
+    """Triangulate N points seen in V >= 2 views.
+
+    Parameters
+    ----------
+    cameras : sequence of Camera, length V
+    pixels : array_like, shape (V, N, 2)
+        ``pixels[v, i]`` is point i observed in view v, (u, v) in pixels.
+    max_iterations : int
+        Gauss-Newton iterations after the linear solution (0 keeps the DLT result).
+    min_ray_angle : float
+        Radians; if every pair of rays is closer than this, depth is unobservable.
+    strict : bool
+        Raise ValueError instead of flagging points that are behind a camera, have parallel
+        rays or an ill-conditioned system.
+
+    Returns
+    -------
+    Triangulation
+    """
+    cameras = list(cameras)
+    if len(cameras) < 2:
+        raise ValueError(f"triangulation needs at least two cameras, got {len(cameras)}")
+    if not all(isinstance(camera, Camera) for camera in cameras):
+        raise ValueError("cameras must be tabgrasp.Camera objects")
+    pixels = as_array(pixels, "pixels", shape=(None, None, 2))
+    if pixels.shape[0] != len(cameras):
+        raise ValueError(f"pixels has {pixels.shape[0]} views but {len(cameras)} cameras were given")
+    if int(max_iterations) != max_iterations or max_iterations < 0:
+        raise ValueError("max_iterations must be a non-negative integer")
+    if not np.isfinite(min_ray_angle) or min_ray_angle < 0:
+        raise ValueError("min_ray_angle must be finite and non-negative")
+    stacked = pixels.reshape(-1, 2)
+    points, errors, status, linear = _core.triangulate(
+        [camera._native for camera in cameras], stacked, int(max_iterations), float(min_ray_angle))
+    status = np.asarray(status, dtype=np.uint8)
+    if strict and np.any(status != 0):
+        first = int(np.flatnonzero(status)[0])
+        raise ValueError(f"point {first} cannot be triangulated: {STATUS_NAMES[status[first]]} "
+                         f"({int(np.count_nonzero(status))} of {len(status)} points failed)")
+    return Triangulation(points=points, reprojection_error=errors, ok=status == 0, status=status,
+                         linear_points=linear)

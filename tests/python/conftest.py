@@ -1,0 +1,38 @@
+import numpy as np
+import pytest
+
+import tabgrasp
+
+
+def look_at(eye, target, up=(0.0, 0.0, 1.0)):
+    """T_world_camera of an OpenCV camera at ``eye`` looking at ``target`` (z forward, y down)."""
+    eye, target, up = (np.asarray(v, dtype=float) for v in (eye, target, up))
+    forward = target - eye
+    forward /= np.linalg.norm(forward)
+    right = np.cross(forward, up)
+    right /= np.linalg.norm(right)
+    down = np.cross(forward, right)
+    T = np.eye(4)
+    T[:3, :3] = np.column_stack([right, down, forward])
+    T[:3, 3] = eye
+    return T
+
+
+@pytest.fixture
+def intrinsics():
+    return np.array([[600.0, 0.0, 319.5], [0.0, 600.0, 239.5], [0.0, 0.0, 1.0]])
+
+
+@pytest.fixture
+def ring_cameras(intrinsics):
+    """Six cameras on an arc 0.4 m in front of the origin, all looking at it."""
+    cameras = []
+    for angle in np.linspace(-0.5, 0.5, 6):
+        eye = [0.4 * np.sin(angle), -0.4 * np.cos(angle), 0.05 * np.cos(3 * angle)]
+        cameras.append(tabgrasp.Camera(intrinsics, look_at(eye, [0, 0, 0]), 640, 480))
+    return cameras
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(1234)

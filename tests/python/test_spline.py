@@ -1,0 +1,61 @@
+import numpy as np
+import pytest
+from scipy.interpolate import make_lsq_spline
+
+import tabgrasp
+
+
+def known_cubic(s):
+    return np.stack([0.2 * s, 0.05 * s**2 - 0.02 * s, 0.03 * s**3], axis=-1)
+
+
+def test_matches_scipy_least_squares_with_same_knots(rng):
+    points = known_cubic(np.sort(rng.uniform(0, 1, 60))) + rng.normal(0, 1e-3, (60, 3))
+    spline = tabgrasp.CubicSpline3.fit(points, n_control=9)
+    reference = make_lsq_spline(spline.parameters, points, spline.knots, k=3)
+    t = np.linspace(0, 1, 101)
+    np.testing.assert_allclose(spline.evaluate(t), reference(t), atol=1e-10)
+    np.testing.assert_allclose(spline.tangent(t), reference.derivative()(t), atol=1e-8)
+
+
+def test_recovers_known_cubic_curve():
+    truth = known_cubic(np.linspace(0, 1, 2001))
+    spline = tabgrasp.CubicSpline3.fit(known_cubic(np.linspace(0, 1, 40)), n_control=10)
+    # Both directions of the Hausdorff distance between the fit and the true curve.
+    assert spline.distance(truth).max() < 1e-5
+    assert spline.distance(known_cubic(np.linspace(0, 1, 40))).max() < 1e-5
+    true_length = np.linalg.norm(np.diff(truth, axis=0), axis=1).sum()
+    assert spline.length == pytest.approx(true_length, rel=1e-5)
+
+
+def test_distance_agrees_with_dense_sampling(rng):
+    spline = tabgrasp.CubicSpline3.fit(known_cubic(np.linspace(0, 1, 30)) + rng.normal(0, 2e-3, (30, 3)))
+    dense = spline.sample(200001)
+    queries = rng.uniform([-0.02, -0.05, -0.02], [0.22, 0.05, 0.05], size=(50, 3))
+    brute = np.min(np.linalg.norm(dense[None, :, :] - queries[:, None, :], axis=2), axis=1)
+    distances, parameters, closest = spline.project(queries)
+    np.testing.assert_allclose(distances, brute, atol=1e-6)
+    np.testing.assert_allclose(np.linalg.norm(closest - queries, axis=1), distances, atol=1e-12)
+    assert np.all((parameters >= 0) & (parameters <= 1))
+
+
+def test_smoothing_shortens_a_noisy_fit(rng):
+    points = known_cubic(np.linspace(0, 1, 80)) + rng.normal(0, 2e-3, (80, 3))
+    rough = tabgrasp.CubicSpline3.fit(points, n_control=40)
+    smooth = tabgrasp.CubicSpline3.fit(points, n_control=40, smoothing=1.0)
+    assert smooth.length < rough.length
+
+
+@pytest.mark.parametrize(
+    "points, kwargs, message",
+    [
+        (np.zeros((3, 3)), {}, "at least 4"),
+        (np.zeros((6, 3)), {}, "identical"),
+        (np.random.default_rng(0).uniform(size=(6, 3)), {"n_control": 7}, "n_control"),
+        (np.random.default_rng(0).uniform(size=(6, 3)), {"smoothing": -1.0}, "smoothing"),
+        (np.full((6, 3), np.nan), {}, "NaN"),
+    ],
+)
+def test_bad_fits_raise(points, kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        tabgrasp.CubicSpline3.fit(points, **kwargs)

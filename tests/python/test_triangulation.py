@@ -1,0 +1,78 @@
+import cv2
+import numpy as np
+import pytest
+
+import tabgrasp
+
+
+def observe(cameras, points):
+    return np.stack([camera.project(points) for camera in cameras])
+
+
+def test_noiseless_is_exact(ring_cameras, rng):
+    points = rng.uniform(-0.05, 0.05, size=(200, 3))
+    result = tabgrasp.triangulate(ring_cameras, observe(ring_cameras, points))
+    assert result.ok.all()
+    np.testing.assert_allclose(result.points, points, atol=1e-9)
+    assert result.reprojection_error.shape == (200, 6)
+    assert result.reprojection_error.max() < 1e-6
+
+
+def test_two_views_match_opencv(ring_cameras, rng):
+    pair = [ring_cameras[0], ring_cameras[5]]
+    points = rng.uniform(-0.05, 0.05, size=(100, 3))
+    pixels = observe(pair, points) + rng.normal(0.0, 0.5, size=(2, 100, 2))
+    homogeneous = cv2.triangulatePoints(pair[0].projection_matrix, pair[1].projection_matrix,
+                                        pixels[0].T, pixels[1].T)
+    opencv = (homogeneous[:3] / homogeneous[3]).T
+    linear = tabgrasp.triangulate(pair, pixels, max_iterations=0)
+    # OpenCV's DLT works on raw pixels, ours on normalised coordinates: equal to noise level.
+    np.testing.assert_allclose(linear.points, opencv, atol=2e-5)
+    refined = tabgrasp.triangulate(pair, pixels)
+    assert np.all(refined.reprojection_error.sum(1) <= linear.reprojection_error.sum(1) + 1e-9)
+
+
+def test_refinement_lowers_reprojection_error(ring_cameras, rng):
+    points = rng.uniform(-0.05, 0.05, size=(300, 3))
+    pixels = observe(ring_cameras, points) + rng.normal(0.0, 1.0, size=(6, 300, 2))
+    linear = tabgrasp.triangulate(ring_cameras, pixels, max_iterations=0)
+    refined = tabgrasp.triangulate(ring_cameras, pixels)
+    linear_rms = np.sqrt((linear.reprojection_error ** 2).mean(axis=1))
+    refined_rms = np.sqrt((refined.reprojection_error ** 2).mean(axis=1))
+    assert np.all(refined_rms <= linear_rms + 1e-9)
+    assert refined_rms.mean() < linear_rms.mean()
+
+
+def test_parallel_rays_are_flagged_or_raise(intrinsics):
+    same = [tabgrasp.Camera(intrinsics, np.eye(4), 640, 480) for _ in range(2)]
+    pixels = np.full((2, 1, 2), 300.0)
+    assert tabgrasp.STATUS_NAMES[tabgrasp.triangulate(same, pixels).status[0]] == "parallel_rays"
+    with pytest.raises(ValueError, match="parallel_rays"):
+        tabgrasp.triangulate(same, pixels, strict=True)
+
+
+def test_point_behind_cameras_is_flagged(ring_cameras):
+    pair = [ring_cameras[0], ring_cameras[5]]
+    # Mirror a point through both centres' midpoint: the rays meet behind the cameras.
+    behind = 2 * (pair[0].center + pair[1].center) / 2 - np.zeros(3)
+    projections = [camera.K @ (camera.T_world_camera[:3, :3].T @ (behind - camera.center))
+                   for camera in pair]
+    pixels = np.stack([(p[:2] / p[2])[None, :] for p in projections])
+    result = tabgrasp.triangulate(pair, pixels)
+    assert tabgrasp.STATUS_NAMES[result.status[0]] == "behind_camera"
+    assert not result.ok[0]
+
+
+@pytest.mark.parametrize(
+    "n_cameras, pixels, message",
+    [
+        (1, np.zeros((1, 3, 2)), "at least two"),
+        (2, np.zeros((3, 3, 2)), "views"),
+        (2, np.zeros((2, 3, 3)), "shape"),
+        (2, np.zeros((2, 0, 2)), "empty"),
+        (2, np.full((2, 3, 2), np.nan), "NaN"),
+    ],
+)
+def test_bad_inputs_raise(ring_cameras, n_cameras, pixels, message):
+    with pytest.raises(ValueError, match=message):
+        tabgrasp.triangulate(ring_cameras[:n_cameras], pixels)
