@@ -8,4 +8,5 @@ PYBIND11_MODULE(_core, module) {
   bind_triangulation(module);
   bind_kdtree(module);
   bind_spline(module);
+  bind_planner(module);
 }

@@ -2,7 +2,9 @@
 #pragma once
 
 #include "tabgrasp/camera.hpp"
+#include "tabgrasp/box_counter.hpp"
 #include "tabgrasp/kdtree.hpp"
+#include "tabgrasp/planner.hpp"
 #include "tabgrasp/spline.hpp"
 #include "tabgrasp/triangulation.hpp"
 #include "tabgrasp/types.hpp"

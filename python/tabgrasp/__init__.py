@@ -6,10 +6,20 @@ Subpackages: :mod:`tabgrasp.sim` (MuJoCo scenes), :mod:`tabgrasp.bench` (benchma
 
 from .camera import Camera
 from .kdtree import KDTree
+from .planning import (
+    PLAN_STATUSES,
+    Plan,
+    PlannerConfig,
+    densify_polyline,
+    move_allowed,
+    plan_pregrasp,
+    select_target_cable,
+)
 from .spline import CubicSpline3
 from .triangulation import STATUS_NAMES, Triangulation, triangulate
 
 __version__ = "0.1.0"
 
-__all__ = ["Camera", "CubicSpline3", "KDTree", "STATUS_NAMES", "Triangulation", "triangulate",
-           "__version__"]
+__all__ = ["Camera", "CubicSpline3", "KDTree", "PLAN_STATUSES", "Plan", "PlannerConfig",
+           "STATUS_NAMES", "Triangulation", "__version__", "densify_polyline", "move_allowed",
+           "plan_pregrasp", "select_target_cable", "triangulate"]

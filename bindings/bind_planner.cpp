@@ -1,0 +1,86 @@
+#include "bindings.hpp"
+#include "tabgrasp/planner.hpp"
+
+namespace tabgrasp::bindings {
+
+void bind_planner(py::module_& module) {
+  using Config = PlannerConfig<double>;
+  py::class_<Config>(module, "PlannerConfig", "Planner settings (see tabgrasp.PlannerConfig).")
+      .def(py::init<>())
+      .def_readwrite("resolution", &Config::resolution)
+      .def_readwrite("connectivity", &Config::connectivity)
+      .def_readwrite("crop_size", &Config::crop_size)
+      .def_readwrite("crop_offset", &Config::crop_offset)
+      .def_readwrite("rule2_ahead", &Config::rule2_ahead)
+      .def_readwrite("rule2_above", &Config::rule2_above)
+      .def_readwrite("rule2_side_margin", &Config::rule2_side_margin)
+      .def_readwrite("max_expansions", &Config::max_expansions)
+      .def_readwrite("index_cell", &Config::index_cell)
+      .def_readwrite("point_inflation", &Config::point_inflation)
+      .def_readwrite("contact_weight", &Config::contact_weight)
+      .def_readwrite("validate_smoothing", &Config::validate_smoothing)
+      .def_readwrite("trajectory_step", &Config::trajectory_step);
+
+  using NativePlan = Plan<double>;
+  py::class_<NativePlan>(module, "Plan")
+      .def_property_readonly("status", [](const NativePlan& p) { return planStatusName(p.status); })
+      .def_readonly("message", &NativePlan::message)
+      .def_readonly("waypoints", &NativePlan::waypoints)
+      .def_readonly("trajectory", &NativePlan::trajectory)
+      .def_readonly("final_segment", &NativePlan::final_segment)
+      .def_readonly("smoothing_kept", &NativePlan::smoothing_kept)
+      .def_readonly("expansions", &NativePlan::expansions)
+      .def_readonly("cost", &NativePlan::cost)
+      .def_readonly("target_points_used", &NativePlan::target_points_used)
+      .def_readonly("obstacle_points_used", &NativePlan::obstacle_points_used)
+      .def_readonly("planning_time_s", &NativePlan::planning_time_s);
+
+  module.def(
+      "plan_pregrasp",
+      [](const PointsIn& target, const PointsIn& obstacles, const Vector3<double>& start,
+         const Vector3<double>& goal, const Vector3<double>& final_goal,
+         const Vector3<double>& gripper_size, const Config& config) {
+        py::gil_scoped_release release;
+        return planPregrasp<double>(target, obstacles, start, goal, final_goal, gripper_size,
+                                    config);
+      },
+      py::arg("target_points"), py::arg("obstacle_points"), py::arg("start"), py::arg("goal"),
+      py::arg("final_goal"), py::arg("gripper_size"), py::arg("config"));
+
+  module.def(
+      "select_target_cable",
+      [](const std::vector<Points3<double>>& clouds, const Vector3<double>& tip) {
+        std::vector<double> distances;
+        const Eigen::Index index = selectTargetCable(clouds, tip, &distances);
+        return py::make_tuple(index, distances);
+      },
+      py::arg("clouds"), py::arg("k5"));
+
+  module.def(
+      "densify_polyline",
+      [](const PointsIn& points, double spacing) { return densifyPolyline(points, spacing); },
+      py::arg("points"), py::arg("spacing"));
+
+  module.def(
+      "pushing_rules_allow",
+      [](const PointsIn& target, const PointsIn& obstacles, const Vector3<double>& from,
+         const Vector3<double>& to, const Vector3<double>& gripper_size, const Config& config,
+         const Vector3<double>& goal) {
+        const Vector3<double> center = goal + config.crop_offset;
+        BoxCounter<double> all_points(center - config.crop_size / 2, center + config.crop_size / 2,
+                                      config.index_cell);
+        BoxCounter<double> obstacle_points = all_points;
+        all_points.insert(target);
+        all_points.insert(obstacles);
+        obstacle_points.insert(obstacles);
+        all_points.build();
+        obstacle_points.build();
+        return PushingRules<double>(&all_points, &obstacle_points, gripper_size, config)
+            .allowed(from, to);
+      },
+      py::arg("target_points"), py::arg("obstacle_points"), py::arg("start"), py::arg("end"),
+      py::arg("gripper_size"), py::arg("config"), py::arg("goal"),
+      "Whether one move start -> end of the tip obeys the three rules (crop around goal).");
+}
+
+}  // namespace tabgrasp::bindings

@@ -1,0 +1,401 @@
+// The pushing planner of the paper: A* over a 3D lattice from the start p_0 to the pre-grasp
+// goal p_p inside a crop around the target, where a move is refused when
+//   1. it advances the gripper (+y) and a cable point crosses the gripper's front face;
+//   2. it advances the gripper while obstacle points lie diagonally in front of and above it
+//      (it would slide under an obstacle);
+//   3. it raises the gripper (+z) and an obstacle point crosses the gripper's top face.
+// Downward and sideways moves may pass through cables: that is the push. Every rule is a
+// swept-box question answered in O(1) by a BoxCounter over the cropped points.
+#pragma once
+
+#include <chrono>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <queue>
+#include <string>
+#include <vector>
+
+#include "tabgrasp/box_counter.hpp"
+#include "tabgrasp/spline.hpp"
+#include "tabgrasp/types.hpp"
+
+namespace tabgrasp {
+
+enum class PlanStatus : std::uint8_t { kFound = 0, kNoPath = 1, kBudgetExhausted = 2, kInvalidInput = 3 };
+
+inline const char* planStatusName(PlanStatus status) {
+  switch (status) {
+    case PlanStatus::kFound: return "found";
+    case PlanStatus::kNoPath: return "no_path";
+    case PlanStatus::kBudgetExhausted: return "budget_exhausted";
+    default: return "invalid_input";
+  }
+}
+
+template <typename Scalar>
+struct PlannerConfig {
+  using Vec3 = Vector3<Scalar>;
+  Scalar resolution = Scalar(0.002);   ///< lattice step (m)
+  int connectivity = 26;               ///< 6 (axis moves) or 26 (diagonals too)
+  Vec3 crop_size{Scalar(0.08), Scalar(0.04), Scalar(0.04)};
+  Vec3 crop_offset{Scalar(0), Scalar(-0.015), Scalar(0.01)};  ///< crop centre minus goal
+  Scalar rule2_ahead = Scalar(0.01);   ///< rule-2 region depth in front of the front face
+  Scalar rule2_above = Scalar(0.015);  ///< rule-2 region height above the top face
+  Scalar rule2_side_margin = Scalar(0);  ///< rule-2 region extra width on each side
+  std::int64_t max_expansions = 500000;
+  Scalar index_cell = Scalar(0.0005);  ///< voxel size of the point index (rule resolution)
+  /// Each cable point counts as a cube of this half-size (e.g. the cable radius); 0 = paper.
+  Scalar point_inflation = Scalar(0);
+  /// Extra cost per obstacle point inside the swept gripper per metre moved: prefers paths
+  /// that push fewer cables. 0 = the paper's pure Euclidean cost.
+  Scalar contact_weight = Scalar(0);
+  /// Check the smoothed trajectory against the rules and keep the lattice path if it fails.
+  bool validate_smoothing = false;
+  Scalar trajectory_step = Scalar(0.001);  ///< spacing of the executed trajectory samples
+};
+
+template <typename Scalar>
+struct Plan {
+  PlanStatus status = PlanStatus::kInvalidInput;
+  std::string message;
+  Points3<Scalar> waypoints;      ///< lattice path with the exact start and goal, (W, 3)
+  Points3<Scalar> trajectory;     ///< smoothed path to the goal, (T, 3)
+  Points3<Scalar> final_segment;  ///< straight line from the goal to the final grasp, (F, 3)
+  bool smoothing_kept = false;    ///< false when the smoothed path broke a rule
+  std::int64_t expansions = 0;
+  Scalar cost = 0;
+  Eigen::Index target_points_used = 0, obstacle_points_used = 0;
+  double planning_time_s = 0;
+};
+
+/// The rules of the paper for one gripper box and one set of cropped points.
+template <typename Scalar>
+class PushingRules {
+ public:
+  using Vec3 = Vector3<Scalar>;
+
+  PushingRules(const BoxCounter<Scalar>* all_points, const BoxCounter<Scalar>* obstacles,
+               const Vec3& gripper_size, const PlannerConfig<Scalar>& config)
+      : all_(all_points), obstacles_(obstacles), half_(gripper_size / 2), length_(gripper_size.y()),
+        config_(config) {}
+
+  /// True when the move a -> b of the gripper tip breaks none of the three rules.
+  bool allowed(const Vec3& a, const Vec3& b) const {
+    const Scalar e = config_.point_inflation;
+    if (b.y() > a.y()) {
+      const Vec3 low(std::min(a.x(), b.x()) - half_.x() - e, a.y() - e,
+                     std::min(a.z(), b.z()) - half_.z() - e);
+      const Vec3 high(std::max(a.x(), b.x()) + half_.x() + e, b.y() + e,
+                      std::max(a.z(), b.z()) + half_.z() + e);
+      if (all_->any(low, high)) return false;  // rule 1: the front face hits a cable
+      if (obstacleAheadAbove(a)) return false;  // rule 2
+    }
+    if (b.z() > a.z()) {
+      const Vec3 low(std::min(a.x(), b.x()) - half_.x() - e,
+                     std::min(a.y(), b.y()) - length_ - e, a.z() + half_.z() - e);
+      const Vec3 high(std::max(a.x(), b.x()) + half_.x() + e, std::max(a.y(), b.y()) + e,
+                      b.z() + half_.z() + e);
+      if (obstacles_->any(low, high)) return false;  // rule 3: the top face lifts an obstacle
+    }
+    return true;
+  }
+
+  bool obstacleAheadAbove(const Vec3& tip) const {
+    const Scalar side = half_.x() + config_.rule2_side_margin;
+    const Scalar top = tip.z() + half_.z();
+    return obstacles_->any(Vec3(tip.x() - side, tip.y(), top),
+                           Vec3(tip.x() + side, tip.y() + config_.rule2_ahead,
+                                top + config_.rule2_above));
+  }
+
+  /// Obstacle points inside the gripper box swept from a to b (the cables it pushes).
+  std::int64_t pushedObstacles(const Vec3& a, const Vec3& b) const {
+    const Vec3 low(std::min(a.x(), b.x()) - half_.x(), std::min(a.y(), b.y()) - length_,
+                   std::min(a.z(), b.z()) - half_.z());
+    const Vec3 high(std::max(a.x(), b.x()) + half_.x(), std::max(a.y(), b.y()),
+                    std::max(a.z(), b.z()) + half_.z());
+    return obstacles_->count(low, high);
+  }
+
+ private:
+  const BoxCounter<Scalar>* all_;
+  const BoxCounter<Scalar>* obstacles_;
+  Vec3 half_;
+  Scalar length_;
+  const PlannerConfig<Scalar>& config_;
+};
+
+namespace detail {
+
+template <typename Scalar>
+void validatePlannerConfig(const PlannerConfig<Scalar>& config) {
+  require(config.resolution > Scalar(0) && std::isfinite(config.resolution),
+          "resolution must be positive");
+  require(config.connectivity == 6 || config.connectivity == 26, "connectivity must be 6 or 26");
+  requireFinite(config.crop_size, "crop_size");
+  requireFinite(config.crop_offset, "crop_offset");
+  require((config.crop_size.array() > Scalar(0)).all(), "crop_size must be positive");
+  require(config.rule2_ahead >= 0 && config.rule2_above >= 0 && config.rule2_side_margin >= 0,
+          "rule-2 region sizes must be non-negative");
+  require(config.max_expansions > 0, "max_expansions must be positive");
+  require(config.index_cell > Scalar(0), "index_cell must be positive");
+  require(config.point_inflation >= 0 && config.contact_weight >= 0,
+          "point_inflation and contact_weight must be non-negative");
+  require(config.trajectory_step > Scalar(0), "trajectory_step must be positive");
+  const Scalar nodes = (config.crop_size / config.resolution).array().floor().prod();
+  require(nodes <= Scalar(2e7), "the lattice has over 20 million nodes: raise the resolution");
+}
+
+/// Integer lattice anchored at the goal, clipped to the crop.
+template <typename Scalar>
+struct Lattice {
+  Vector3<Scalar> origin;  // the goal
+  Scalar step;
+  Eigen::Vector3i lower, count;
+
+  Lattice(const Vector3<Scalar>& goal, Scalar resolution, const Vector3<Scalar>& crop_lower,
+          const Vector3<Scalar>& crop_upper)
+      : origin(goal), step(resolution) {
+    for (int axis = 0; axis < 3; ++axis) {
+      lower(axis) = static_cast<int>(std::ceil((crop_lower(axis) - goal(axis)) / step - 1e-9));
+      const int upper = static_cast<int>(std::floor((crop_upper(axis) - goal(axis)) / step + 1e-9));
+      count(axis) = upper - lower(axis) + 1;
+    }
+  }
+  std::int64_t size() const { return std::int64_t(count(0)) * count(1) * count(2); }
+  bool contains(const Eigen::Vector3i& c) const {
+    return ((c - lower).array() >= 0).all() && ((c - lower).array() < count.array()).all();
+  }
+  std::int64_t index(const Eigen::Vector3i& c) const {
+    const Eigen::Vector3i r = c - lower;
+    return (std::int64_t(r(0)) * count(1) + r(1)) * count(2) + r(2);
+  }
+  Eigen::Vector3i cell(std::int64_t index) const {
+    const int z = int(index % count(2));
+    const int y = int((index / count(2)) % count(1));
+    const int x = int(index / (std::int64_t(count(1)) * count(2)));
+    return Eigen::Vector3i(x, y, z) + lower;
+  }
+  Vector3<Scalar> position(const Eigen::Vector3i& c) const { return origin + step * c.cast<Scalar>(); }
+};
+
+inline std::vector<Eigen::Vector3i> latticeMoves(int connectivity) {
+  std::vector<Eigen::Vector3i> moves;
+  for (int dx = -1; dx <= 1; ++dx)
+    for (int dy = -1; dy <= 1; ++dy)
+      for (int dz = -1; dz <= 1; ++dz) {
+        const int nonzero = (dx != 0) + (dy != 0) + (dz != 0);
+        if (nonzero == 0 || (connectivity == 6 && nonzero > 1)) continue;
+        moves.emplace_back(dx, dy, dz);
+      }
+  return moves;
+}
+
+/// Points of `path` (W, 3) resampled every `step` metres along a least-squares spline,
+/// with the exact start and end kept.
+template <typename Scalar>
+Points3<Scalar> smoothPath(const Points3<Scalar>& path, Scalar step) {
+  if (path.rows() < 4) return path;
+  SplineFitOptions<Scalar> options;
+  options.n_control = static_cast<int>(std::max<Eigen::Index>(4, path.rows() / 2));
+  const CubicSpline3<Scalar> spline = CubicSpline3<Scalar>::fit(path, options);
+  const int samples = std::max(2, static_cast<int>(std::ceil(spline.length() / step)) + 1);
+  Points3<Scalar> smooth = spline.sample(std::min(samples, 100000));
+  smooth.row(0) = path.row(0);
+  smooth.row(smooth.rows() - 1) = path.row(path.rows() - 1);
+  return smooth;
+}
+
+template <typename Scalar>
+Points3<Scalar> straightLine(const Vector3<Scalar>& from, const Vector3<Scalar>& to, Scalar step) {
+  const int samples = std::max(2, static_cast<int>(std::ceil((to - from).norm() / step)) + 1);
+  Points3<Scalar> line(std::min(samples, 100000), 3);
+  for (Eigen::Index i = 0; i < line.rows(); ++i) {
+    const Scalar t = Scalar(i) / Scalar(line.rows() - 1);
+    line.row(i) = ((Scalar(1) - t) * from + t * to).transpose();
+  }
+  return line;
+}
+
+}  // namespace detail
+
+/// Resamples an ordered polyline (N, 3) so that consecutive points are at most `spacing`
+/// apart. The paper feeds the planner the chain joints (1 cm apart), so a cable can pass
+/// through the gripper's 1 cm face between two of them; densified clouds close that gap.
+template <typename Scalar, typename Derived>
+Points3<Scalar> densifyPolyline(const Eigen::MatrixBase<Derived>& points, Scalar spacing) {
+  detail::require(points.cols() == 3, "points must have 3 columns");
+  detail::requireFinite(points, "points");
+  detail::require(spacing > Scalar(0) && std::isfinite(spacing), "spacing must be positive");
+  std::vector<Vector3<Scalar>> dense;
+  for (Eigen::Index i = 0; i + 1 < points.rows(); ++i) {
+    const Vector3<Scalar> a = points.row(i).transpose(), b = points.row(i + 1).transpose();
+    const int pieces = std::max(1, static_cast<int>(std::ceil((b - a).norm() / spacing)));
+    detail::require(pieces <= 1000000, "spacing is too small for this polyline");
+    for (int k = 0; k < pieces; ++k) dense.push_back(a + (b - a) * (Scalar(k) / Scalar(pieces)));
+  }
+  if (points.rows() > 0) dense.push_back(points.row(points.rows() - 1).transpose());
+  Points3<Scalar> out(static_cast<Eigen::Index>(dense.size()), 3);
+  for (std::size_t i = 0; i < dense.size(); ++i) out.row(Eigen::Index(i)) = dense[i].transpose();
+  return out;
+}
+
+/// Plans the gripper tip from `start` to `goal` (then straight to `final_goal`).
+/// target_points (T, 3) and obstacle_points (O, 3) are cable points in the world frame;
+/// gripper_size is the box's (width x, length y, height z); its tip is the centre of its +y face.
+template <typename Scalar>
+Plan<Scalar> planPregrasp(const Eigen::Ref<const Points3<Scalar>>& target_points,
+                          const Eigen::Ref<const Points3<Scalar>>& obstacle_points,
+                          const Vector3<Scalar>& start, const Vector3<Scalar>& goal,
+                          const Vector3<Scalar>& final_goal, const Vector3<Scalar>& gripper_size,
+                          const PlannerConfig<Scalar>& config = {}) {
+  using Vec3 = Vector3<Scalar>;
+  const auto clock_start = std::chrono::steady_clock::now();
+  detail::validatePlannerConfig(config);
+  detail::requireFinite(target_points, "target_points");
+  detail::requireFinite(obstacle_points, "obstacle_points");
+  detail::requireFinite(start, "start");
+  detail::requireFinite(goal, "goal");
+  detail::requireFinite(final_goal, "final_goal");
+  detail::requireFinite(gripper_size, "gripper_size");
+  detail::require((gripper_size.array() > Scalar(0)).all(), "gripper_size must be positive");
+
+  Plan<Scalar> plan;
+  auto finish = [&](PlanStatus status, std::string message) {
+    plan.status = status;
+    plan.message = std::move(message);
+    plan.planning_time_s =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - clock_start).count();
+    return plan;
+  };
+
+  const Vec3 crop_center = goal + config.crop_offset;
+  const Vec3 crop_lower = crop_center - config.crop_size / 2;
+  const Vec3 crop_upper = crop_center + config.crop_size / 2;
+  auto inCrop = [&](const Vec3& p) {
+    return (p.array() >= crop_lower.array()).all() && (p.array() <= crop_upper.array()).all();
+  };
+  if (!inCrop(start)) return finish(PlanStatus::kInvalidInput, "start lies outside the crop");
+
+  // The index covers the crop only: points outside it are dropped, as in the paper.
+  BoxCounter<Scalar> all_points(crop_lower, crop_upper, config.index_cell);
+  BoxCounter<Scalar> obstacles(crop_lower, crop_upper, config.index_cell);
+  all_points.insert(target_points);
+  all_points.insert(obstacle_points);
+  obstacles.insert(obstacle_points);
+  all_points.build();
+  obstacles.build();
+  for (Eigen::Index i = 0; i < target_points.rows(); ++i)
+    plan.target_points_used += inCrop(target_points.row(i).transpose());
+  for (Eigen::Index i = 0; i < obstacle_points.rows(); ++i)
+    plan.obstacle_points_used += inCrop(obstacle_points.row(i).transpose());
+  const PushingRules<Scalar> rules(&all_points, &obstacles, gripper_size, config);
+
+  const detail::Lattice<Scalar> lattice(goal, config.resolution, crop_lower, crop_upper);
+  const Eigen::Vector3i start_cell =
+      ((start - goal) / config.resolution).array().round().template cast<int>();
+  const Eigen::Vector3i goal_cell = Eigen::Vector3i::Zero();
+  if (!lattice.contains(start_cell) || !lattice.contains(goal_cell)) {
+    return finish(PlanStatus::kInvalidInput, "start or goal is not on the cropped lattice");
+  }
+
+  const std::int64_t n_nodes = lattice.size();
+  std::vector<Scalar> cost_to(n_nodes, std::numeric_limits<Scalar>::infinity());
+  std::vector<std::int64_t> parent(n_nodes, -1);
+  std::vector<std::uint8_t> closed(n_nodes, 0);
+  using Entry = std::pair<Scalar, std::int64_t>;
+  std::priority_queue<Entry, std::vector<Entry>, std::greater<Entry>> open;
+  const auto moves = detail::latticeMoves(config.connectivity);
+  auto heuristic = [&](const Eigen::Vector3i& c) {
+    return config.resolution * c.template cast<Scalar>().norm();
+  };
+
+  const std::int64_t start_index = lattice.index(start_cell), goal_index = lattice.index(goal_cell);
+  cost_to[start_index] = 0;
+  open.emplace(heuristic(start_cell), start_index);
+  bool found = false;
+  while (!open.empty()) {
+    const auto [priority, node] = open.top();
+    open.pop();
+    if (closed[node]) continue;
+    if (node == goal_index) {
+      found = true;
+      break;
+    }
+    if (plan.expansions >= config.max_expansions) {
+      return finish(PlanStatus::kBudgetExhausted, "expansion budget exhausted");
+    }
+    closed[node] = 1;
+    ++plan.expansions;
+    const Eigen::Vector3i cell = lattice.cell(node);
+    const Vec3 here = lattice.position(cell);
+    for (const Eigen::Vector3i& move : moves) {
+      const Eigen::Vector3i next_cell = cell + move;
+      if (!lattice.contains(next_cell)) continue;
+      const std::int64_t next = lattice.index(next_cell);
+      if (closed[next]) continue;
+      const Vec3 there = lattice.position(next_cell);
+      if (!rules.allowed(here, there)) continue;
+      const Scalar length = config.resolution * move.template cast<Scalar>().norm();
+      Scalar step_cost = length;
+      if (config.contact_weight > 0) {
+        step_cost += config.contact_weight * length * Scalar(rules.pushedObstacles(here, there));
+      }
+      const Scalar candidate = cost_to[node] + step_cost;
+      if (candidate < cost_to[next]) {
+        cost_to[next] = candidate;
+        parent[next] = node;
+        open.emplace(candidate + heuristic(next_cell), next);
+      }
+    }
+  }
+  if (!found) return finish(PlanStatus::kNoPath, "no lattice path satisfies the pushing rules");
+
+  std::vector<Vec3> reversed{goal};
+  for (std::int64_t node = parent[goal_index]; node != -1; node = parent[node]) {
+    reversed.push_back(lattice.position(lattice.cell(node)));
+  }
+  if ((reversed.back() - start).norm() > Scalar(0)) reversed.push_back(start);
+  plan.waypoints.resize(static_cast<Eigen::Index>(reversed.size()), 3);
+  for (std::size_t i = 0; i < reversed.size(); ++i) {
+    plan.waypoints.row(Eigen::Index(i)) = reversed[reversed.size() - 1 - i].transpose();
+  }
+  plan.cost = cost_to[goal_index];
+
+  plan.trajectory = detail::smoothPath(plan.waypoints, config.trajectory_step);
+  plan.smoothing_kept = true;
+  if (config.validate_smoothing) {
+    for (Eigen::Index i = 0; i + 1 < plan.trajectory.rows() && plan.smoothing_kept; ++i) {
+      plan.smoothing_kept = rules.allowed(plan.trajectory.row(i).transpose(),
+                                          plan.trajectory.row(i + 1).transpose());
+    }
+    if (!plan.smoothing_kept) plan.trajectory = plan.waypoints;
+  }
+  plan.final_segment = detail::straightLine(goal, final_goal, config.trajectory_step);
+  return finish(PlanStatus::kFound, "");
+}
+
+/// Index of the cable whose least-squares spline passes closest to `tip` (the pull tab's k5).
+/// Clouds with fewer than 4 points are measured by their nearest point.
+template <typename Scalar>
+Eigen::Index selectTargetCable(const std::vector<Points3<Scalar>>& clouds, const Vector3<Scalar>& tip,
+                               std::vector<Scalar>* distances_out = nullptr) {
+  detail::require(!clouds.empty(), "no cable clouds given");
+  detail::requireFinite(tip, "k5");
+  std::vector<Scalar> distances(clouds.size());
+  for (std::size_t c = 0; c < clouds.size(); ++c) {
+    const Points3<Scalar>& cloud = clouds[c];
+    detail::requireNonEmpty(cloud, "cable cloud " + std::to_string(c));
+    detail::requireFinite(cloud, "cable cloud " + std::to_string(c));
+    if (cloud.rows() >= 4) {
+      distances[c] = CubicSpline3<Scalar>::fit(cloud).project(tip).distance;
+    } else {
+      distances[c] = (cloud.rowwise() - tip.transpose()).rowwise().norm().minCoeff();
+    }
+  }
+  if (distances_out) *distances_out = distances;
+  return std::min_element(distances.begin(), distances.end()) - distances.begin();
+}
+
+}  // namespace tabgrasp

@@ -1,0 +1,147 @@
+"""The pushing planner on hand-made clouds whose answers follow from the rules."""
+
+import numpy as np
+import pytest
+
+import tabgrasp
+
+GOAL = np.array([0.0, -0.05, -0.01])
+BOX = np.array([0.01, 0.03, 0.006])  # width x, length y, height z
+START = GOAL + [0.0, -0.03, 0.015]
+NONE = np.zeros((0, 3))
+
+
+def cable_along_x(y, z, n=81):
+    return np.column_stack([np.linspace(-0.04, 0.04, n), np.full(n, y), np.full(n, z)])
+
+
+def box_contains(tip, points):
+    low = tip - [BOX[0] / 2, BOX[1], BOX[2] / 2]
+    high = tip + [BOX[0] / 2, 0.0, BOX[2] / 2]
+    return np.all((points >= low) & (points <= high), axis=1)
+
+
+def test_free_space_gives_a_straight_shortest_path():
+    plan = tabgrasp.plan_pregrasp(NONE, NONE, START, GOAL, BOX)
+    assert plan.found
+    np.testing.assert_allclose(plan.waypoints[0], START)
+    np.testing.assert_allclose(plan.waypoints[-1], GOAL)
+    # With diagonals the lattice optimum between these nodes has a closed form.
+    steps = np.abs(np.round((GOAL - START) / 0.002)).astype(int)
+    s = np.sort(steps)
+    expected = 0.002 * (s[0] * np.sqrt(3) + (s[1] - s[0]) * np.sqrt(2) + (s[2] - s[1]))
+    assert plan.cost == pytest.approx(expected)
+    np.testing.assert_allclose(plan.trajectory[-1], GOAL)
+
+
+def test_cable_across_the_approach_is_pushed_down():
+    cable = cable_along_x(GOAL[1] - 0.015, GOAL[2] + 0.005)
+    plan = tabgrasp.plan_pregrasp(NONE, cable, START, GOAL, BOX)
+    assert plan.found
+    # The cable lies between the start height and the goal height, so the gripper must pass
+    # through it; it does so on a downward move (a push), and every move obeys the rules.
+    pushes = [b[2] < a[2] and box_contains(b, cable).any()
+              for a, b in zip(plan.waypoints[:-1], plan.waypoints[1:])]
+    assert any(pushes)
+    for a, b in zip(plan.waypoints[:-1], plan.waypoints[1:]):
+        assert tabgrasp.move_allowed(NONE, cable, a, b, BOX, GOAL)
+
+
+def test_cable_over_the_goal_blocks_the_upward_move():
+    cable = cable_along_x(GOAL[1] - 0.005, GOAL[2] + BOX[2] / 2 - 0.001)
+    below = GOAL - [0.0, 0.0, 0.002]
+    above = GOAL + [0.0, 0.0, 0.004]
+    assert not tabgrasp.move_allowed(NONE, cable, below, GOAL, BOX, GOAL)
+    assert tabgrasp.move_allowed(NONE, cable, above, GOAL, BOX, GOAL)  # pushing down is fine
+    # The same cable as the target may end above the gripper: rule 3 spares it.
+    assert tabgrasp.move_allowed(cable, NONE, below, GOAL, BOX, GOAL)
+
+
+def test_rule_two_refuses_sliding_under_an_obstacle():
+    tip = GOAL + [0.0, -0.02, 0.0]
+    ahead_above = np.array([[0.0, tip[1] + 0.005, tip[2] + BOX[2] / 2 + 0.005]])
+    forward = tip + [0.0, 0.002, 0.0]
+    assert not tabgrasp.move_allowed(NONE, ahead_above, tip, forward, BOX, GOAL)
+    assert tabgrasp.move_allowed(ahead_above, NONE, tip, forward, BOX, GOAL)
+    assert tabgrasp.move_allowed(NONE, NONE, tip, forward, BOX, GOAL)
+    # Outside the configured region the same point does not matter.
+    narrow = tabgrasp.PlannerConfig(rule2_above=0.003)
+    assert tabgrasp.move_allowed(NONE, ahead_above, tip, forward, BOX, GOAL, narrow)
+
+
+def test_rule_one_refuses_pushing_forward_into_any_cable():
+    tip = GOAL + [0.0, -0.02, 0.0]
+    in_front = np.array([[0.0, tip[1] + 0.001, tip[2]]])
+    forward = tip + [0.0, 0.002, 0.0]
+    assert not tabgrasp.move_allowed(in_front, NONE, tip, forward, BOX, GOAL)
+    assert not tabgrasp.move_allowed(NONE, in_front, tip, forward, BOX, GOAL)
+    assert tabgrasp.move_allowed(NONE, in_front, tip, tip + [0.0, 0.0, -0.002], BOX, GOAL)
+
+
+def test_unreachable_goal_gives_no_path_within_budget():
+    xs, zs = np.meshgrid(np.linspace(-0.05, 0.05, 101), np.linspace(-0.03, 0.05, 81))
+    wall = np.column_stack([xs.ravel(), np.full(xs.size, GOAL[1] - 0.01), zs.ravel()])
+    config = tabgrasp.PlannerConfig()
+    plan = tabgrasp.plan_pregrasp(NONE, wall, START, GOAL, BOX, config)
+    assert plan.status == "no_path"
+    assert 0 < plan.expansions <= config.max_expansions
+    small = tabgrasp.PlannerConfig(max_expansions=50)
+    assert tabgrasp.plan_pregrasp(NONE, wall, START, GOAL, BOX, small).status == "budget_exhausted"
+
+
+def test_start_outside_the_crop_is_invalid_input():
+    plan = tabgrasp.plan_pregrasp(NONE, NONE, GOAL + [0.0, -0.2, 0.0], GOAL, BOX)
+    assert plan.status == "invalid_input" and "crop" in plan.message
+
+
+def test_six_connectivity_moves_along_axes_only():
+    plan = tabgrasp.plan_pregrasp(NONE, NONE, START, GOAL, BOX,
+                                  tabgrasp.PlannerConfig(connectivity=6))
+    steps = np.abs(np.diff(plan.waypoints[1:], axis=0)) > 1e-12
+    assert plan.found and np.all(steps.sum(axis=1) == 1)
+
+
+def test_final_segment_is_straight_to_the_grasp():
+    final = GOAL + [0.0, 0.03, 0.0]
+    plan = tabgrasp.plan_pregrasp(NONE, NONE, START, GOAL, BOX, final_goal=final)
+    np.testing.assert_allclose(plan.final_segment[[0, -1]], [GOAL, final])
+    assert np.allclose(plan.final_segment[:, [0, 2]], GOAL[[0, 2]])
+
+
+def test_select_target_cable_picks_the_closest_spline():
+    k5 = np.array([0.0, -0.05, 0.0])
+    t = np.linspace(0, 1, 12)[:, None]
+    near = k5 + [0.0, -0.002, -0.004] + t * [0.1, -0.01, 0.0]
+    far = k5 + [-0.05, 0.0, -0.01] + t * [0.02, 0.0, -0.05]
+    assert tabgrasp.select_target_cable([far, near], k5) == 1
+    assert tabgrasp.select_target_cable([near[:2], far], k5) == 0
+
+
+def test_densify_polyline_spacing():
+    dense = tabgrasp.densify_polyline([[0, 0, 0], [0.01, 0, 0], [0.01, 0.005, 0]], 0.002)
+    assert np.max(np.linalg.norm(np.diff(dense, axis=0), axis=1)) <= 0.002 + 1e-12
+    np.testing.assert_allclose(dense[[0, -1]], [[0, 0, 0], [0.01, 0.005, 0]])
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"target_points": [[np.nan, 0, 0]]}, "NaN"),
+        ({"obstacle_points": np.zeros((3, 2))}, "shape"),
+        ({"start": [0.0, 0.0]}, "shape"),
+        ({"box": [0.01, -0.03, 0.006]}, "box"),
+    ],
+)
+def test_invalid_inputs_raise(kwargs, message):
+    arguments = {"target_points": NONE, "obstacle_points": NONE, "start": START, "goal": GOAL,
+                 "box": BOX}
+    arguments.update(kwargs)
+    with pytest.raises(ValueError, match=message):
+        tabgrasp.plan_pregrasp(**arguments)
+
+
+@pytest.mark.parametrize("field, value", [("resolution", 0.0), ("connectivity", 8),
+                                          ("max_expansions", 0), ("contact_weight", -1.0)])
+def test_invalid_config_raises(field, value):
+    with pytest.raises(ValueError, match=field):
+        tabgrasp.PlannerConfig(**{field: value})
