@@ -59,6 +59,16 @@ class PinholeCamera {
 
   Vec3 toCamera(const Vec3& world) const { return R_camera_world_ * world + t_camera_world_; }
 
+  /// Pixel of one world point; NaN when it is at or behind the camera plane.
+  Eigen::Matrix<Scalar, 2, 1> projectPoint(const Vec3& world) const {
+    const Vec3 camera = toCamera(world);
+    if (!(camera.z() > Scalar(0))) {
+      return Eigen::Matrix<Scalar, 2, 1>::Constant(std::numeric_limits<Scalar>::quiet_NaN());
+    }
+    const Vec3 image = K_ * camera;
+    return image.template head<2>() / image.z();
+  }
+
   /// Pixels of world points; points at or behind the camera plane give NaN pixels, since
   /// no pixel sees them.
   template <typename Derived>
@@ -66,14 +76,7 @@ class PinholeCamera {
     detail::require(points.cols() == 3, "points must have 3 columns");
     Points2<Scalar> pixels(points.rows(), 2);
     for (Eigen::Index i = 0; i < points.rows(); ++i) {
-      const Vec3 camera = toCamera(points.row(i).transpose());
-      if (!(camera.z() > Scalar(0))) {
-        pixels.row(i).setConstant(std::numeric_limits<Scalar>::quiet_NaN());
-        continue;
-      }
-      const Vec3 image = K_ * camera;
-      pixels(i, 0) = image.x() / image.z();
-      pixels(i, 1) = image.y() / image.z();
+      pixels.row(i) = projectPoint(points.row(i).transpose()).transpose();
     }
     return pixels;
   }

@@ -3,7 +3,6 @@
 #pragma once
 
 #include <Eigen/Cholesky>
-#include <Eigen/Eigenvalues>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -55,19 +54,40 @@ Vector3<Scalar> linearTriangulation(const std::vector<PinholeCamera<Scalar>>& ca
     const Eigen::Matrix<Scalar, 1, 4> row_v = normalized[v].y() * P.row(2) - P.row(1);
     normal += row_u.transpose() * row_u + row_v.transpose() * row_v;
   }
-  Eigen::SelfAdjointEigenSolver<Eigen::Matrix<Scalar, 4, 4>> solver(normal);
-  const auto& values = solver.eigenvalues();
-  const Eigen::Matrix<Scalar, 4, 1> homogeneous = solver.eigenvectors().col(0);
-  const Scalar scale = std::max(values(3), std::numeric_limits<Scalar>::min());
-  *ill_conditioned = values(1) / scale < Scalar(1e-14) ||
-                     std::abs(homogeneous(3)) < Scalar(1e-12) * homogeneous.norm();
+  // The homogeneous solution is the eigenvector of the smallest eigenvalue. Rather than a
+  // full 4x4 eigensolver, start from the inhomogeneous (w = 1) solution, which is already
+  // close, and polish it by inverse iteration, which converges at the (tiny) ratio of the
+  // two smallest eigenvalues.
+  const Eigen::LDLT<Matrix3<Scalar>> block(normal.template topLeftCorner<3, 3>());
+  const Vector3<Scalar> pivots = block.vectorD().cwiseAbs();
+  *ill_conditioned = block.info() != Eigen::Success ||
+                     !(pivots.minCoeff() > Scalar(1e-14) * pivots.maxCoeff());
+  if (*ill_conditioned) return Vector3<Scalar>::Constant(std::numeric_limits<Scalar>::quiet_NaN());
+  Eigen::Matrix<Scalar, 4, 1> homogeneous;
+  homogeneous << block.solve(-normal.template topRightCorner<3, 1>()), Scalar(1);
+  const Eigen::LDLT<Eigen::Matrix<Scalar, 4, 4>> full(normal);
+  for (int iteration = 0; iteration < 2; ++iteration) {
+    const Eigen::Matrix<Scalar, 4, 1> next = full.solve(homogeneous.normalized());
+    const Scalar largest = next.cwiseAbs().maxCoeff();
+    if (!std::isfinite(largest) || !(largest > Scalar(0))) break;
+    // LDLT zeroes the components along zero pivots, so on exactly singular (noiseless) data
+    // the step can leave the null vector: keep it only if the Rayleigh quotient drops.
+    const Eigen::Matrix<Scalar, 4, 1> candidate = next / largest;
+    auto rayleigh = [&](const Eigen::Matrix<Scalar, 4, 1>& v) {
+      return v.dot(normal * v) / v.squaredNorm();
+    };
+    if (!(rayleigh(candidate) < rayleigh(homogeneous))) break;
+    homogeneous = candidate;
+  }
+  homogeneous.normalize();
+  *ill_conditioned = std::abs(homogeneous(3)) < Scalar(1e-12);
   return homogeneous.template head<3>() / homogeneous(3);
 }
 
 template <typename Scalar>
 bool raysNearlyParallel(const std::vector<PinholeCamera<Scalar>>& cameras,
-                        const std::vector<Vector3<Scalar>>& normalized, Scalar min_angle) {
-  std::vector<Vector3<Scalar>> directions(cameras.size());
+                        const std::vector<Vector3<Scalar>>& normalized, Scalar min_angle,
+                        std::vector<Vector3<Scalar>>& directions) {
   for (std::size_t v = 0; v < cameras.size(); ++v) {
     directions[v] = (cameras[v].R_camera_world().transpose() * normalized[v]).normalized();
   }
@@ -142,7 +162,7 @@ TriangulationResult<Scalar> triangulate(const std::vector<PinholeCamera<Scalar>>
   result.reprojection_error.resize(n_points, n_views);
   result.status.assign(n_points, TriangulationStatus::kOk);
 
-  std::vector<Vector3<Scalar>> normalized(n_views);
+  std::vector<Vector3<Scalar>> normalized(n_views), directions(n_views);
   std::vector<Eigen::Matrix<Scalar, 2, 1>> observed(n_views);
   for (Eigen::Index i = 0; i < n_points; ++i) {
     for (Eigen::Index v = 0; v < n_views; ++v) {
@@ -154,7 +174,7 @@ TriangulationResult<Scalar> triangulate(const std::vector<PinholeCamera<Scalar>>
                                                         &ill_conditioned);
     result.linear_points.row(i) = point.transpose();
     TriangulationStatus& status = result.status[i];
-    if (detail::raysNearlyParallel(cameras, normalized, options.min_ray_angle)) {
+    if (detail::raysNearlyParallel(cameras, normalized, options.min_ray_angle, directions)) {
       status = TriangulationStatus::kParallelRays;
     } else if (ill_conditioned || !point.allFinite()) {
       status = TriangulationStatus::kIllConditioned;
@@ -163,8 +183,7 @@ TriangulationResult<Scalar> triangulate(const std::vector<PinholeCamera<Scalar>>
     }
     result.points.row(i) = point.transpose();
     for (Eigen::Index v = 0; v < n_views; ++v) {
-      const Points2<Scalar> reprojected = cameras[v].project(point.transpose());
-      result.reprojection_error(i, v) = (reprojected.row(0).transpose() - observed[v]).norm();
+      result.reprojection_error(i, v) = (cameras[v].projectPoint(point) - observed[v]).norm();
     }
   }
   return result;

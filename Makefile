@@ -1,0 +1,60 @@
+# One entry point for newcomers and CI. Every target installs what it needs by itself.
+#   make test    - Debian headers, venv, editable install, C++ tests, C++ consumer, pytest
+#   make demo    - the main job: the planning benchmark on a short run (see README)
+#   make bench   - the kernel benchmarks (Google Benchmark + the Python comparison)
+
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+PIP := $(VENV)/bin/pip
+BUILD := build
+DEBIAN_PACKAGES := libeigen3-dev libnanoflann-dev libgtest-dev libbenchmark-dev cmake ninja-build g++
+SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
+SCENES ?= 50
+WORKERS ?= 2
+
+.PHONY: deps venv test test-cpp test-python demo bench lint clean
+
+deps:
+	@missing=""; for p in $(DEBIAN_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
+	if [ -n "$$missing" ]; then echo "installing Debian packages:$$missing"; \
+	  $(SUDO) apt-get update -q && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -q $$missing; fi
+
+$(VENV)/.installed: pyproject.toml CMakeLists.txt bindings/CMakeLists.txt | deps
+	$(PYTHON) -m venv $(VENV)
+	$(PIP) install -q --upgrade pip
+	$(PIP) install -q "scikit-build-core>=0.10" "pybind11>=2.12"
+	$(PIP) install -q --no-build-isolation -e ".[sim,vision,test]"
+	touch $@
+
+venv: $(VENV)/.installed
+
+test: test-cpp test-python
+
+test-cpp: deps
+	cmake -S . -B $(BUILD)/cpp -G Ninja -DTABGRASP_BUILD_TESTS=ON -DTABGRASP_BUILD_BENCHMARKS=ON
+	cmake --build $(BUILD)/cpp
+	ctest --test-dir $(BUILD)/cpp --output-on-failure
+	cmake --install $(BUILD)/cpp --prefix $(BUILD)/prefix
+	cmake -S examples/cpp -B $(BUILD)/example -G Ninja -DCMAKE_PREFIX_PATH=$(CURDIR)/$(BUILD)/prefix
+	cmake --build $(BUILD)/example
+	$(BUILD)/example/plan_and_triangulate
+
+test-python: venv
+	$(PY) -m pytest -q tests/python
+
+demo: venv
+	$(VENV)/bin/tabgrasp bench planning --scenes $(SCENES) --seed 0 --planner paper --planner tabgrasp \
+	  --workers $(WORKERS) --out results/planning
+
+bench: venv test-cpp
+	$(BUILD)/cpp/benchmarks/tabgrasp_kernels --benchmark_min_time=0.2
+	$(PY) benchmarks/bench_kernels.py --out results/kernels
+
+lint: venv
+	$(VENV)/bin/ruff check python tests benchmarks examples
+	clang-format --dry-run --Werror include/tabgrasp/*.hpp bindings/*.cpp bindings/*.hpp tests/cpp/*.cpp
+
+clean:
+	rm -rf $(BUILD) $(VENV) results

@@ -1,0 +1,12 @@
+find_package(GTest REQUIRED)
+
+add_executable(tabgrasp_tests
+  test_camera.cpp
+  test_triangulation.cpp
+  test_kdtree.cpp
+  test_spline.cpp
+  test_planner.cpp)
+target_link_libraries(tabgrasp_tests PRIVATE tabgrasp::tabgrasp GTest::gtest GTest::gtest_main)
+target_compile_options(tabgrasp_tests PRIVATE -Wall -Wextra)
+include(GoogleTest)
+gtest_discover_tests(tabgrasp_tests)

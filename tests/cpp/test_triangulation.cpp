@@ -1,0 +1,66 @@
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "tabgrasp/triangulation.hpp"
+#include "test_helpers.hpp"
+
+using namespace tabgrasp;
+
+namespace {
+template <typename Scalar>
+Points2<Scalar> observe(const std::vector<PinholeCamera<Scalar>>& cameras,
+                        const Points3<Scalar>& points) {
+  Points2<Scalar> pixels(cameras.size() * points.rows(), 2);
+  for (std::size_t v = 0; v < cameras.size(); ++v) {
+    pixels.middleRows(v * points.rows(), points.rows()) = cameras[v].project(points);
+  }
+  return pixels;
+}
+}  // namespace
+
+template <typename Scalar>
+class TriangulationTyped : public ::testing::Test {};
+using Scalars = ::testing::Types<float, double>;
+TYPED_TEST_SUITE(TriangulationTyped, Scalars);
+
+TYPED_TEST(TriangulationTyped, ExactWithoutNoise) {
+  using Scalar = TypeParam;
+  const auto cameras = fixtures::ringCameras<Scalar>(6);
+  const Points3<Scalar> points = fixtures::randomPoints(100, 0.05, 7).cast<Scalar>();
+  const auto result = triangulate(cameras, observe(cameras, points));
+  const Scalar tolerance = std::is_same<Scalar, float>::value ? Scalar(2e-4) : Scalar(1e-9);
+  for (int i = 0; i < points.rows(); ++i) {
+    EXPECT_TRUE(result.ok(i));
+    EXPECT_LT((result.points.row(i) - points.row(i)).norm(), tolerance);
+  }
+}
+
+TEST(Triangulation, RefinementNeverIncreasesReprojectionError) {
+  const auto cameras = fixtures::ringCameras(4);
+  const Points3<double> points = fixtures::randomPoints(200, 0.05, 11);
+  Points2<double> pixels = observe(cameras, points);
+  std::mt19937 generator(5);
+  std::normal_distribution<double> noise(0.0, 1.0);
+  for (int i = 0; i < pixels.rows(); ++i) pixels.row(i) += Eigen::RowVector2d(noise(generator), noise(generator));
+  TriangulationOptions<double> linear_only;
+  linear_only.max_iterations = 0;
+  const auto linear = triangulate(cameras, pixels, linear_only);
+  const auto refined = triangulate(cameras, pixels);
+  for (int i = 0; i < points.rows(); ++i) {
+    EXPECT_LE(refined.reprojection_error.row(i).squaredNorm(),
+              linear.reprojection_error.row(i).squaredNorm() + 1e-9);
+  }
+}
+
+TEST(Triangulation, FlagsParallelRaysAndRejectsOneView) {
+  const PinholeCamera<double> camera(fixtures::intrinsics(), Matrix4<double>::Identity(), 640, 480);
+  Points2<double> pixels(2, 2);
+  pixels << 100, 100, 100, 100;
+  const auto result = triangulate<double>({camera, camera}, pixels);
+  EXPECT_EQ(result.status[0], TriangulationStatus::kParallelRays);
+  EXPECT_THROW(triangulate<double>({camera}, pixels.topRows(1)), std::invalid_argument);
+  Points2<double> bad = pixels;
+  bad(0, 0) = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_THROW(triangulate<double>({camera, camera}, bad), std::invalid_argument);
+}
