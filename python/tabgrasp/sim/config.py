@@ -66,13 +66,18 @@ class SceneConfig:
         EI = 1e-4 N m^2 (table: 3e-5 .. 5e-4; we take the geometric middle). Each ball joint
         gets the spring constant k = EI / segment_length (table).
     cable_damping_time : float
-        Joint damping is ``k * cable_damping_time`` (choice, 20 ms: the cable is quasi-static
-        at gripper speeds, and overdamping lets it settle within a few tenths of a second).
-    cable_armature : float
-        Rotor inertia added to every ball-joint dof, kg m^2 (choice: a 4e-5 kg capsule has a
-        rotational inertia of about 1e-9 kg m^2, which with k = 0.01 N m/rad vibrates at
-        about 3 kHz and would need a 0.1 ms step; armature lowers that frequency so that the
-        scene runs at a 2 ms step, without changing any equilibrium shape; see scene.py).
+        Joint damping is ``k * cable_damping_time`` (choice, 20 ms, about twice the
+        critical damping of a joint with the armature below: measured, 3-10 ms settle
+        slower and ring longer after a push, and the cable is quasi-static at gripper
+        speeds anyway).
+    cable_joint_period_steps : float
+        Every ball-joint dof gets the armature (added rotational inertia) that makes its
+        spring period 2 pi sqrt(armature / k) this many time steps, 14 (choice, measured in
+        scene.py: a 4e-5 kg capsule has a rotational inertia of about 1e-9 kg m^2, which
+        with k = 0.01 N m/rad oscillates with a 2 ms period and is unstable at any usable
+        step; armature slows the oscillation without changing any equilibrium shape, and
+        the cable stays quasi-static anyway because its joints are overdamped). At the
+        defaults this is 2e-7 kg m^2; below about 7 steps per period the chains explode.
     cable_slack : float
         Extra cable length relative to the spline's arc length, 2 % (choice: real cables
         are never taut); the capsule count is then rounded up to a whole number and the
@@ -84,8 +89,9 @@ class SceneConfig:
     bundle_half_length : float
         Half length of the bundle cylinder along its axis, 5 mm (choice).
     bundle_center_y : float
-        y of the bundle cylinder centres, -6 cm (choice: in front of the tabs, so cables run
-        from the ports forwards and sideways to the switch edges).
+        y of the bundle cylinder centres, -8 cm (choice: in front of the tabs, so cables run
+        from the ports forwards and sideways to the switch edges; at -6 cm the edge-port
+        cables would end closer than two capsules to their boot).
     bundle_height_offset : float
         Each bundle centre is at top-row height + uniform[-1, 1] cm, independently per side
         (paper). The bundle centres are at x = -/+ n_columns * port_pitch_x / 2 (paper: "left
@@ -103,7 +109,8 @@ class SceneConfig:
         Tip speed along the commanded path, 5 cm/s (choice: a careful pushing speed).
     hold_time : float
         Time the gripper stands still at the end of each ``move_gripper`` call so the
-        cables come to rest, 0.1 s (choice).
+        cables come to rest, 0.25 s (measured: after a push the cables still move a few
+        mm in the first 50 ms, and about 0.2 mm per 50 ms after 0.25 s).
     pregrasp_drop : float
         p_p = k5 - (0, 0, pregrasp_drop), 12 mm (choice: the gripper top face then ends
         9 mm below k5, below the bottom of the target cable's exit at the module centre).
@@ -117,13 +124,20 @@ class SceneConfig:
         Cables closer than gripper_width / 2 + 3 mm in x count when placing p_0 (choice).
     timestep : float
         2 ms (measured in scene.py: stable with the armature above).
+    contact_timeconst : float
+        solref time constant of the gripper's contacts, 4 ms = 2 steps (choice: MuJoCo's
+        stiffest recommended; its 20 ms default let pressed capsules sink > 1 radius).
     settle_time : float
         Longest settling time under gravity before planning, 0.6 s (choice; settling stops
         earlier once every cable joint moves slower than ``settle_velocity_tol``).
     settle_velocity_tol : float
-        0.5 rad/s (choice: at this rate a 1 cm segment moves < 0.01 mm per step).
+        0.01 rad/s (choice: a 1 cm segment then moves < 0.1 mm/s; settling never stops
+        before 0.2 s, after which the cables creep by a median 0.06 mm, at most 0.4 mm,
+        in the next 0.5 s - measured over 8 seeds).
+    solver : str
+        Constraint solver, 'newton' (default), 'cg' or 'pgs' (measured in scene.py).
     solver_iterations, solver_ls_iterations : int
-        Newton solver iteration caps (measured in scene.py).
+        Solver iteration caps (measured in scene.py).
     cable_cable_contacts, cable_static_contacts : bool
         Whether cables collide with each other and with panel, modules and tabs (both on:
         measured affordable, see scene.py). Gripper-cable contacts are always on.
@@ -156,13 +170,13 @@ class SceneConfig:
     cable_mass_per_length: float = 0.004
     cable_bending_stiffness: float = 1e-4
     cable_damping_time: float = 0.02
-    cable_armature: float = 2e-7
+    cable_joint_period_steps: float = 14.0
     cable_slack: float = 0.02
     cable_friction: float = 0.5
     # bundles (paper, choice)
     bundle_radius: float = 0.015
     bundle_half_length: float = 0.005
-    bundle_center_y: float = -0.06
+    bundle_center_y: float = -0.08
     bundle_height_offset: float = 0.01
     # gripper (choice)
     gripper_width: float = 0.010
@@ -171,7 +185,7 @@ class SceneConfig:
     gripper_mass: float = 0.1
     gripper_kp: float = 4000.0
     gripper_speed: float = 0.05
-    hold_time: float = 0.1
+    hold_time: float = 0.25
     # planning geometry (paper, choice)
     pregrasp_drop: float = 0.012
     crop_size: tuple[float, float, float] = (0.08, 0.04, 0.04)
@@ -180,8 +194,10 @@ class SceneConfig:
     start_clearance_x: float = 0.003
     # physics (measured, see scene.py)
     timestep: float = 0.002
+    contact_timeconst: float = 0.004
     settle_time: float = 0.6
-    settle_velocity_tol: float = 0.5
+    settle_velocity_tol: float = 0.01
+    solver: str = "newton"
     solver_iterations: int = 20
     solver_ls_iterations: int = 10
     cable_cable_contacts: bool = True
@@ -204,6 +220,9 @@ class SceneConfig:
             raise ValueError(
                 f"SceneConfig.n_occupied ({self.n_occupied}) exceeds n_columns "
                 f"({self.n_columns})")
+        if self.solver not in ("newton", "cg", "pgs"):
+            raise ValueError(f"SceneConfig.solver must be 'newton', 'cg' or 'pgs', got "
+                             f"{self.solver!r}")
         for name in ("cable_cable_contacts", "cable_static_contacts"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"SceneConfig.{name} must be a bool")
@@ -214,11 +233,13 @@ class SceneConfig:
             "module_standout", "tab_length", "tab_width", "tab_thickness", "tab_side_width",
             "tab_tip_length", "tab_tip_width", "cable_segment_length", "cable_radius",
             "cable_boot_length", "cable_mass_per_length", "cable_bending_stiffness",
-            "cable_damping_time", "cable_friction", "bundle_radius", "bundle_half_length",
+            "cable_damping_time", "cable_joint_period_steps", "cable_friction",
+            "bundle_radius", "bundle_half_length",
             "gripper_width", "gripper_length", "gripper_height", "gripper_mass",
             "gripper_kp", "gripper_speed", "pregrasp_drop", "start_height", "timestep",
+            "contact_timeconst",
             "settle_time", "settle_velocity_tol", "max_path_length")
-        non_negative = ("cable_armature", "cable_slack", "bundle_height_offset",
+        non_negative = ("cable_slack", "bundle_height_offset",
                         "hold_time", "start_clearance_x")
         for name in positive + non_negative:
             value = getattr(self, name)
@@ -257,7 +278,7 @@ class SceneConfig:
             raise ValueError("SceneConfig.bundle_center_y must lie in front of the modules")
 
     # ------------------------------------------------------------------ derived values
-    def replace(self, **changes: object) -> "SceneConfig":
+    def replace(self, **changes: object) -> SceneConfig:
         """Return a copy with some fields changed (validated again)."""
         return dataclasses.replace(self, **changes)
 
@@ -283,6 +304,17 @@ class SceneConfig:
     def bundle_x(self) -> float:
         """|x| of the bundle cylinder centres (the switch edges)."""
         return 0.5 * self.n_columns * self.port_pitch_x
+
+    @property
+    def cable_joint_stiffness(self) -> float:
+        """Ball-joint spring constant k = EI / segment_length, N m / rad."""
+        return self.cable_bending_stiffness / self.cable_segment_length
+
+    @property
+    def cable_armature(self) -> float:
+        """Ball-joint armature giving a spring period of cable_joint_period_steps steps."""
+        period = self.cable_joint_period_steps * self.timestep
+        return self.cable_joint_stiffness * (period / (2.0 * math.pi)) ** 2
 
     @property
     def gripper_size(self) -> tuple[float, float, float]:

@@ -195,6 +195,7 @@ def segments_above_box_top(starts: np.ndarray, ends: np.ndarray, radius: float,
     """
     t0, t1 = _clip_segments(starts, ends, box_min, box_max, axes=(0, 1))
     hit = t0 <= t1
+    t0, t1 = np.where(hit, t0, 0.0), np.where(hit, t1, 0.0)  # no inf * 0 for misses
     z0 = starts[:, 2] + t0 * (ends[:, 2] - starts[:, 2])
     z1 = starts[:, 2] + t1 * (ends[:, 2] - starts[:, 2])
     # z is linear along a segment, so its maximum over the clipped piece is at an end.
