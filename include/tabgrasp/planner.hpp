@@ -50,6 +50,9 @@ struct PlannerConfig {
   /// Extra cost per obstacle point inside the swept gripper per metre moved: prefers paths
   /// that push fewer cables. 0 = the paper's pure Euclidean cost.
   Scalar contact_weight = Scalar(0);
+  /// Classical motion planning instead of pushing: a move is refused whenever the swept
+  /// gripper box contains any cable point (the `avoid` baseline).
+  bool avoid_contact = false;
   /// Check the smoothed trajectory against the rules and keep the lattice path if it fails.
   bool validate_smoothing = false;
   Scalar trajectory_step = Scalar(0.001);  ///< spacing of the executed trajectory samples
@@ -83,6 +86,13 @@ class PushingRules {
   /// True when the move a -> b of the gripper tip breaks none of the three rules.
   bool allowed(const Vec3& a, const Vec3& b) const {
     const Scalar e = config_.point_inflation;
+    if (config_.avoid_contact) {
+      const Vec3 low(std::min(a.x(), b.x()) - half_.x() - e, std::min(a.y(), b.y()) - length_ - e,
+                     std::min(a.z(), b.z()) - half_.z() - e);
+      const Vec3 high(std::max(a.x(), b.x()) + half_.x() + e, std::max(a.y(), b.y()) + e,
+                      std::max(a.z(), b.z()) + half_.z() + e);
+      return !all_->any(low, high);
+    }
     if (b.y() > a.y()) {
       const Vec3 low(std::min(a.x(), b.x()) - half_.x() - e, a.y() - e,
                      std::min(a.z(), b.z()) - half_.z() - e);

@@ -18,7 +18,7 @@ from ._validation import as_array, as_point, as_points, positive
 PLAN_STATUSES = ("found", "no_path", "budget_exhausted", "invalid_input")
 
 
-@dataclass
+@dataclass(frozen=True)
 class PlannerConfig:
     """Settings of :func:`plan_pregrasp`. The defaults are the paper's planner.
 
@@ -47,6 +47,9 @@ class PlannerConfig:
     contact_weight : float
         Extra cost per obstacle point inside the swept gripper per metre moved (0 in the
         paper): prefers paths that push fewer cables.
+    avoid_contact : bool
+        Classical motion planning instead of pushing: any cable point inside the swept
+        gripper box refuses a move (the ``avoid`` baseline).
     validate_smoothing : bool
         Check the smoothed trajectory against the rules and fall back to the lattice path when
         it breaks one (the paper executes the smoothed path unchecked).
@@ -65,6 +68,7 @@ class PlannerConfig:
     index_cell: float = 0.0005
     point_inflation: float = 0.0
     contact_weight: float = 0.0
+    avoid_contact: bool = False
     validate_smoothing: bool = False
     trajectory_step: float = 0.001
 

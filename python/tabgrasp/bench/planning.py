@@ -1,0 +1,155 @@
+"""The planning benchmark: N random scenes, several planners, one table of outcomes.
+
+Each scene is built and settled once; every planner then starts from the same settled state
+(``Scene.reset``), so planners are compared on identical scenes. Scenes run in worker
+processes (``workers``); each worker builds its own MuJoCo models.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections import Counter
+from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+from ..sim import SceneConfig, make_scene
+from .stats import wilson_interval
+from .strategies import run_strategy, strategy
+
+
+def scene_seed(seed: int, index: int) -> int:
+    """Seed of the ``index``-th scene of a run with ``seed``: distinct runs share no scene."""
+    return int(np.random.SeedSequence([seed, index]).generate_state(1)[0] >> 1)
+
+
+def run_scene(seed: int, planners: Sequence[str], config: SceneConfig | None = None) -> list[dict]:
+    """Every planner on the scene built from ``seed``; one record per planner."""
+    started = time.perf_counter()
+    scene = make_scene(seed, config)
+    build_time = time.perf_counter() - started
+    records = []
+    for name in planners:
+        started = time.perf_counter()
+        record = run_strategy(scene, strategy(name))
+        record.update(seed=seed, target_port=scene.target_port, build_time_s=build_time,
+                      wall_time_s=time.perf_counter() - started)
+        records.append(record)
+    return records
+
+
+def _run_scene_job(job):
+    return run_scene(*job)
+
+
+def run_planning(n_scenes: int = 100, seed: int = 0, planners: Sequence[str] = ("paper",),
+                 workers: int = 1, config: SceneConfig | None = None,
+                 out: str | Path | None = None, progress: bool = True) -> dict:
+    """Run the benchmark and return its summary.
+
+    Parameters
+    ----------
+    n_scenes : int
+        Number of random scenes.
+    seed : int
+        Run seed; scene i is built from :func:`scene_seed` (seed, i).
+    planners : sequence of str
+        Planner names (see :func:`tabgrasp.bench.strategies.strategy`).
+    workers : int
+        Worker processes (1 runs in this process).
+    config : SceneConfig, optional
+    out : path, optional
+        Folder for ``scenes.jsonl``, ``summary.json`` and ``summary.png``.
+    progress : bool
+        Show a progress bar.
+
+    Returns
+    -------
+    dict
+        ``{"planners": {name: {...}}, "n_scenes", "seed", "wall_time_s", ...}``.
+    """
+    if isinstance(n_scenes, bool) or int(n_scenes) != n_scenes or n_scenes < 1:
+        raise ValueError(f"n_scenes must be a positive integer, got {n_scenes!r}")
+    if isinstance(workers, bool) or int(workers) != workers or workers < 1:
+        raise ValueError(f"workers must be a positive integer, got {workers!r}")
+    planners = list(planners)
+    if not planners:
+        raise ValueError("planners is empty")
+    for name in planners:
+        strategy(name)  # fail before any scene is built
+    jobs = [(scene_seed(seed, i), planners, config) for i in range(int(n_scenes))]
+    started = time.perf_counter()
+    records: list[dict] = []
+    bar = _progress_bar(len(jobs), progress)
+    if workers == 1:
+        for job in jobs:
+            records.extend(_run_scene_job(job))
+            bar.update(1)
+    else:
+        with ProcessPoolExecutor(max_workers=int(workers)) as pool:
+            for scene_records in pool.map(_run_scene_job, jobs, chunksize=4):
+                records.extend(scene_records)
+                bar.update(1)
+    bar.close()
+    wall = time.perf_counter() - started
+    summary = summarize(records, planners, wall_time_s=wall, n_scenes=int(n_scenes),
+                        seed=int(seed), workers=int(workers))
+    if out is not None:
+        write_results(Path(out), records, summary)
+    return summary
+
+
+def summarize(records: list[dict], planners: Sequence[str], **run: object) -> dict:
+    """Per-planner success rate with its Wilson 95 % interval, failures, ports, timings."""
+    result = {"run": run, "planners": {}}
+    for name in planners:
+        rows = [r for r in records if r["planner"] == name]
+        successes = sum(bool(r["success"]) for r in rows)
+        low, high = wilson_interval(successes, len(rows))
+        per_port: dict[int, list[int]] = {}
+        for r in rows:
+            per_port.setdefault(int(r["target_port"]), []).append(bool(r["success"]))
+        result["planners"][name] = {
+            "scenes": len(rows),
+            "successes": successes,
+            "success_rate": successes / len(rows) if rows else float("nan"),
+            "wilson_95": [low, high],
+            "failures": dict(Counter(r["reason"] for r in rows if not r["success"])),
+            "success_per_port": {str(port): float(np.mean(v)) for port, v in sorted(per_port.items())},
+            "scenes_per_port": {str(port): len(v) for port, v in sorted(per_port.items())},
+            "median_planning_time_s": float(np.median([r["planning_time_s"] for r in rows])),
+            "median_first_plan_time_s": float(np.median([r["first_plan_time_s"] for r in rows])),
+            "median_sim_time_s": float(np.median([r.get("sim_time_s", 0.0) for r in rows])),
+            "target_chosen_right": float(np.mean([r["target_chosen_right"] for r in rows])),
+            "total_wall_time_s": float(sum(r["wall_time_s"] + r["build_time_s"] / len(planners)
+                                           for r in rows)),
+        }
+    return result
+
+
+def write_results(out: Path, records: list[dict], summary: dict) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    with (out / "scenes.jsonl").open("w") as stream:
+        for record in records:
+            stream.write(json.dumps(record, default=_jsonable) + "\n")
+    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=_jsonable))
+    from .plots import plot_summary
+
+    plot_summary(summary, out / "summary.png")
+
+
+def _jsonable(value):
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    raise TypeError(f"cannot write {type(value).__name__} as JSON")
+
+
+def _progress_bar(total: int, enabled: bool):
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit="scene", disable=not enabled, smoothing=0.05)

@@ -1,0 +1,179 @@
+"""The planners the benchmark compares, and the named improvements that build ours.
+
+A planner name is a base (``paper``, ``straight``, ``avoid``) optionally followed by
+improvements joined with ``+``, e.g. ``paper+densify+closed_loop``; ``tabgrasp`` is the
+combination that measured best (see benchmarks/RESULTS.md). Every strategy sees only what a
+robot would see: the cable point clouds, the pull tab's key points, ``p_0`` and the gripper;
+the success check alone reads the simulator's truth.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from ..planning import Plan, PlannerConfig, densify_polyline, plan_pregrasp, select_target_cable
+
+
+@dataclass(frozen=True)
+class Strategy:
+    """How one planner turns a scene's observations into an executed gripper path.
+
+    Attributes
+    ----------
+    name : str
+    kind : str
+        ``astar`` (the lattice planner) or ``straight`` (a line from p_0 to p_p).
+    config : PlannerConfig
+    densify : float or None
+        Resample each observed cable polyline at this spacing (m) before planning.
+    closed_loop : bool
+        Execute ``replan_every`` metres of the plan, observe the cables again and replan
+        from where the gripper is, until the remaining path is shorter than that.
+    replan_every : float
+    max_replans : int
+    """
+
+    name: str
+    kind: str = "astar"
+    config: PlannerConfig = PlannerConfig()
+    densify: float | None = None
+    closed_loop: bool = False
+    replan_every: float = 0.01
+    max_replans: int = 12
+
+
+BASES = {
+    "paper": Strategy("paper"),
+    "straight": Strategy("straight", kind="straight"),
+    "avoid": Strategy("avoid", config=PlannerConfig(avoid_contact=True)),
+}
+
+#: Named improvements over the paper; each is measured alone against ``paper``.
+IMPROVEMENTS = {
+    # The joints are 1 cm apart but the gripper face is 1 cm wide: resampled clouds stop
+    # cables slipping through the rules between two points.
+    "densify": lambda s: replace(s, densify=0.002),
+    # The rules see the cable surface (1 mm radius), not its centre line.
+    "inflate": lambda s: replace(s, config=replace(s.config, point_inflation=0.001)),
+    # Execute the smoothed path only if it keeps the rules (smoothing cuts corners).
+    "validate": lambda s: replace(s, config=replace(s.config, validate_smoothing=True)),
+    # Prefer paths that push fewer cable points.
+    "contact": lambda s: replace(s, config=replace(s.config, contact_weight=0.05)),
+    # Replan from the simulator-updated cable clouds after every centimetre pushed.
+    "closed_loop": lambda s: replace(s, closed_loop=True),
+}
+
+TABGRASP_RECIPE = "paper+densify+inflate+validate+closed_loop"
+
+
+def strategy(name: str) -> Strategy:
+    """The strategy for a planner name such as ``paper``, ``tabgrasp`` or ``paper+densify``.
+
+    Raises
+    ------
+    ValueError
+        For an unknown base or improvement.
+    """
+    recipe = TABGRASP_RECIPE if name == "tabgrasp" else name
+    base, *extras = recipe.split("+")
+    if base not in BASES:
+        raise ValueError(f"unknown planner {name!r}: bases are {sorted(BASES)} and 'tabgrasp'")
+    result = BASES[base]
+    for extra in extras:
+        if extra not in IMPROVEMENTS:
+            raise ValueError(f"unknown improvement {extra!r} in {name!r}: {sorted(IMPROVEMENTS)}")
+        result = IMPROVEMENTS[extra](result)
+    return replace(result, name=name)
+
+
+def scene_planner_config(strategy_: Strategy, scene) -> PlannerConfig:
+    """The strategy's config with the scene's crop (so p_0 is inside it by construction)."""
+    return replace(strategy_.config, crop_size=tuple(scene.crop_size),
+                   crop_offset=tuple(scene.crop_center - scene.pp))
+
+
+def observe(scene, strategy_: Strategy) -> tuple[np.ndarray, np.ndarray, int]:
+    """Target and obstacle points from the cable clouds, the target chosen as in the paper."""
+    clouds = scene.cable_points()
+    target = select_target_cable(clouds, scene.keypoints[scene.target_cable, 4])
+    if strategy_.densify:
+        clouds = [densify_polyline(cloud, strategy_.densify) for cloud in clouds]
+    obstacles = [cloud for index, cloud in enumerate(clouds) if index != target]
+    return clouds[target], np.vstack(obstacles) if obstacles else np.zeros((0, 3)), target
+
+
+def plan_once(scene, strategy_: Strategy, start: np.ndarray) -> tuple[Plan, int]:
+    target_points, obstacle_points, target = observe(scene, strategy_)
+    plan = plan_pregrasp(target_points, obstacle_points, start, scene.pp, scene.gripper_size,
+                         scene_planner_config(strategy_, scene), final_goal=scene.pf)
+    return plan, target
+
+
+def straight_plan(scene) -> Plan:
+    started = time.perf_counter()
+    count = max(2, int(np.ceil(np.linalg.norm(scene.pp - scene.p0) / 0.001)) + 1)
+    line = np.linspace(scene.p0, scene.pp, count)
+    final = np.linspace(scene.pp, scene.pf, max(2, int(np.ceil(
+        np.linalg.norm(scene.pf - scene.pp) / 0.001)) + 1))
+    return Plan(status="found", message="", waypoints=line[[0, -1]], trajectory=line,
+                final_segment=final, planning_time_s=time.perf_counter() - started,
+                smoothing_kept=True)
+
+
+def path_prefix(path: np.ndarray, length: float) -> tuple[np.ndarray, bool]:
+    """The first ``length`` metres of a polyline (N, 3); True if that is all of it."""
+    steps = np.linalg.norm(np.diff(path, axis=0), axis=1)
+    travelled = np.concatenate([[0.0], np.cumsum(steps)])
+    if travelled[-1] <= length:
+        return path, True
+    cut = int(np.searchsorted(travelled, length))
+    return path[: cut + 1], False
+
+
+def run_strategy(scene, strategy_: Strategy, keep_path: bool = False) -> dict:
+    """Plan and execute one strategy on a (reset) scene; returns the record of the run.
+
+    The record holds the outcome (``Outcome.to_dict()``), the planning status, summed
+    planning time, expansions, replans and whether the target cable was chosen right; with
+    ``keep_path`` also ``executed_path`` (P, 3), the commanded tip path.
+    """
+    scene.reset()
+    record = {"planner": strategy_.name, "replans": 0, "expansions": 0, "planning_time_s": 0.0}
+    if strategy_.kind == "straight":
+        plan, chosen = straight_plan(scene), scene.target_cable
+    else:
+        plan, chosen = plan_once(scene, strategy_, scene.p0)
+    record.update(plan_status=plan.status, target_chosen_right=chosen == scene.target_cable)
+    record["expansions"] += plan.expansions
+    record["planning_time_s"] += plan.planning_time_s
+    record["first_plan_time_s"] = plan.planning_time_s
+    if not plan.found:
+        record.update(success=False, reason=plan.status, sim_time_s=0.0)
+        return record
+    executed = [plan.trajectory[:1]]
+    trajectory = plan.trajectory
+    replans_left = strategy_.max_replans if strategy_.closed_loop else 0
+    while replans_left > 0:
+        prefix, whole = path_prefix(trajectory, strategy_.replan_every)
+        if whole:
+            break
+        scene.move_gripper(prefix)
+        executed.append(prefix[1:])
+        replans_left -= 1
+        replanned, _ = plan_once(scene, strategy_, scene.gripper_tip)
+        record["replans"] += 1
+        record["expansions"] += replanned.expansions
+        record["planning_time_s"] += replanned.planning_time_s
+        # A failed replan keeps following the previous plan rather than stopping mid-push.
+        trajectory = replanned.trajectory if replanned.found else trajectory[len(prefix) - 1:]
+    scene.move_gripper(trajectory)
+    executed.append(trajectory[1:])
+    record.update(scene.evaluate().to_dict())
+    path = np.vstack(executed)
+    record["path_length_m"] = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
+    if keep_path:
+        record["executed_path"] = path
+    return record

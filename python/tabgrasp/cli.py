@@ -1,0 +1,104 @@
+"""The ``tabgrasp`` command: benchmarks, a look at one scene, and a first demo."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+
+def demo(args: argparse.Namespace) -> int:
+    """Triangulate noisy pixels of random points seen by two cameras and print the error."""
+    from . import Camera, triangulate
+
+    rng = np.random.default_rng(args.seed)
+    K = np.array([[600.0, 0, 319.5], [0, 600.0, 239.5], [0, 0, 1]])
+    cameras = []
+    for x in (-0.04, 0.04):  # two cameras 8 cm apart, 30 cm in front of the switch
+        forward = np.array([-x, 0.3, 0.0]) / np.linalg.norm([-x, 0.3, 0.0])
+        right = np.cross(forward, [0, 0, 1])
+        right /= np.linalg.norm(right)
+        T = np.eye(4)
+        T[:3, :3] = np.column_stack([right, np.cross(forward, right), forward])
+        T[:3, 3] = [x, -0.3, 0.0]
+        cameras.append(Camera(K, T, 640, 480))
+    points = rng.uniform(-0.03, 0.03, size=(args.points, 3))
+    pixels = np.stack([c.project(points) for c in cameras])
+    pixels += rng.normal(0.0, args.noise, size=pixels.shape)
+    result = triangulate(cameras, pixels)
+    error = np.linalg.norm(result.points - points, axis=1)
+    print(f"{args.points} points, 2 views, {args.noise} px noise: 3D error median "
+          f"{np.median(error) * 1e3:.3f} mm, p95 {np.percentile(error, 95) * 1e3:.3f} mm; "
+          f"reprojection error median {np.median(result.reprojection_error):.3f} px")
+    return 0
+
+
+def bench_planning(args: argparse.Namespace) -> int:
+    from .bench import run_planning
+
+    summary = run_planning(args.scenes, args.seed, args.planner or ["paper"], args.workers,
+                           out=args.out, progress=not args.quiet)
+    for name, row in summary["planners"].items():
+        low, high = row["wilson_95"]
+        print(f"{name:>40}: {100 * row['success_rate']:5.1f} % [{100 * low:.1f}, {100 * high:.1f}]"
+              f"  failures {row['failures']}  median plan {row['median_planning_time_s'] * 1e3:.1f} ms")
+    print(f"wall time {summary['run']['wall_time_s']:.0f} s; results in {args.out}")
+    return 0
+
+
+def show(args: argparse.Namespace) -> int:
+    from .bench.plots import plot_scene
+    from .bench.strategies import run_strategy, strategy
+    from .sim import make_scene
+
+    scene = make_scene(args.seed)
+    before = [p.copy() for p in scene.cable_points()]
+    record = run_strategy(scene, strategy(args.planner), keep_path=True)
+    after = scene.cable_points()
+    plot_scene(scene, before, after, record, record.pop("executed_path", None), Path(args.out))
+    print(json.dumps({k: v for k, v in record.items()}, default=str))
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="tabgrasp", description=__doc__)
+    commands = parser.add_subparsers(dest="command", required=True)
+
+    demo_parser = commands.add_parser("demo", help="two-camera triangulation demo")
+    demo_parser.add_argument("--points", type=int, default=1000)
+    demo_parser.add_argument("--noise", type=float, default=0.5, help="pixel noise (std, px)")
+    demo_parser.add_argument("--seed", type=int, default=0)
+    demo_parser.set_defaults(run=demo)
+
+    bench = commands.add_parser("bench", help="benchmarks").add_subparsers(dest="bench",
+                                                                           required=True)
+    planning = bench.add_parser("planning", help="the N-scene planning benchmark")
+    planning.add_argument("--scenes", type=int, default=100)
+    planning.add_argument("--seed", type=int, default=0)
+    planning.add_argument("--planner", action="append",
+                          help="paper, straight, avoid, tabgrasp or paper+<improvement>...; "
+                               "repeat for several")
+    planning.add_argument("--workers", type=int, default=2)
+    planning.add_argument("--out", type=Path, default=Path("results/planning"))
+    planning.add_argument("--quiet", action="store_true", help="no progress bar")
+    planning.set_defaults(run=bench_planning)
+
+    show_parser = commands.add_parser("show", help="plot one scene with the executed path")
+    show_parser.add_argument("--seed", type=int, required=True, help="scene seed")
+    show_parser.add_argument("--planner", default="tabgrasp")
+    show_parser.add_argument("--out", type=Path, default=Path("scene.png"))
+    show_parser.set_defaults(run=show)
+
+    args = parser.parse_args(argv)
+    try:
+        return args.run(args)
+    except ValueError as error:
+        print(f"tabgrasp: error: {error}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
