@@ -123,10 +123,13 @@ class SceneConfig:
     start_clearance_x : float
         Cables closer than gripper_width / 2 + 3 mm in x count when placing p_0 (choice).
     timestep : float
-        2 ms (measured in scene.py: stable with the armature above).
+        1 ms. 2 ms is stable too and 1.6x cheaper, but its stiffest safe gripper contact
+        (4 ms) let a pressed capsule sink 1.01-1.04 mm (over a radius) into the gripper in
+        about 4 % of benchmark scenes; at 1 ms with a 2 ms contact the same scenes stay
+        within 0.1-0.6 mm (measured on 13 such scenes, see benchmarks/RESULTS.md).
     contact_timeconst : float
-        solref time constant of the gripper's contacts, 4 ms = 2 steps (choice: MuJoCo's
-        stiffest recommended; its 20 ms default let pressed capsules sink > 1 radius).
+        solref time constant of the gripper's contacts, 2 ms = 2 steps (MuJoCo's stiffest
+        recommended; its 20 ms default let pressed capsules sink > 1 radius).
     settle_time : float
         Longest settling time under gravity before planning, 0.6 s (choice; settling stops
         earlier once every cable joint moves slower than ``settle_velocity_tol``).
@@ -193,8 +196,8 @@ class SceneConfig:
     start_height: float = 0.015
     start_clearance_x: float = 0.003
     # physics (measured, see scene.py)
-    timestep: float = 0.002
-    contact_timeconst: float = 0.004
+    timestep: float = 0.001
+    contact_timeconst: float = 0.002
     settle_time: float = 0.6
     settle_velocity_tol: float = 0.01
     solver: str = "newton"

@@ -39,9 +39,11 @@ Model
 Physics settings and what they cost (one core of this 2-core machine, MuJoCo 4.0.1,
 Python stepping loop included; 9 cables, ~20 capsules each on average):
 
-Chosen: implicitfast, Newton (20 iterations, 10 line-search), pyramidal cones, 2 ms step,
+Chosen: implicitfast, Newton (20 iterations, 10 line-search), pyramidal cones, 1 ms step
+(the table below was measured at 2 ms; 1 ms with a 2 ms gripper contact was chosen later,
+see SceneConfig.timestep),
 ball-joint armature giving a 14-step spring period (2e-7 kg m^2 at EI = 1e-4), damping
-20 ms * k, gripper contacts with a 4 ms solref, cable-cable and cable-static contacts on.
+20 ms * k, gripper contacts with a 2 ms solref, cable-cable and cable-static contacts on.
 
 Measured on 10 seeds, each executing two pushing paths (p0 -> above pp -> pp, and a 2.5 cm
 straight push down onto pp), 10.7 k steps per setting; "sane" counts runs without NaN,
