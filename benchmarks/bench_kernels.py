@@ -55,8 +55,13 @@ def cable_cloud(n: int, rng: np.random.Generator) -> np.ndarray:
     """Points 1 mm around 30 wavy cables across a 40 x 10 x 10 cm switch front."""
     t = rng.uniform(0, 1, n)
     cable = np.arange(n) % 30
-    centre = np.column_stack([0.4 * t - 0.2, -0.05 + 0.03 * np.sin(5 * t + cable),
-                              0.1 * cable / 30 - 0.05 + 0.01 * np.cos(7 * t)])
+    centre = np.column_stack(
+        [
+            0.4 * t - 0.2,
+            -0.05 + 0.03 * np.sin(5 * t + cable),
+            0.1 * cable / 30 - 0.05 + 0.01 * np.cos(7 * t),
+        ]
+    )
     return centre + rng.normal(0, 0.001, (n, 3))
 
 
@@ -65,16 +70,26 @@ def bench_triangulation(rng, repeats):
     rows = []
     for views in (2, 6):
         cameras = front_cameras(views)
-        pixels = np.stack([c.project(points) for c in cameras]) + rng.normal(0, 0.5, (views, 10_000, 2))
-        refined = median_seconds(lambda: tabgrasp.triangulate(cameras, pixels), repeats)
+        pixels = np.stack([c.project(points) for c in cameras]) + rng.normal(
+            0, 0.5, (views, 10_000, 2)
+        )
+        refined = median_seconds(lambda c=cameras, p=pixels: tabgrasp.triangulate(c, p), repeats)
         linear = median_seconds(
-            lambda: tabgrasp.triangulate(cameras, pixels, max_iterations=0), repeats)
-        row = {"views": views, "points": 10_000, "tabgrasp_refined_s": refined,
-               "tabgrasp_dlt_s": linear}
+            lambda c=cameras, p=pixels: tabgrasp.triangulate(c, p, max_iterations=0), repeats
+        )
+        row = {
+            "views": views,
+            "points": 10_000,
+            "tabgrasp_refined_s": refined,
+            "tabgrasp_dlt_s": linear,
+        }
         if views == 2:
             P0, P1 = (c.projection_matrix for c in cameras)
             a, b = pixels[0].T.copy(), pixels[1].T.copy()
-            row["opencv_dlt_s"] = median_seconds(lambda: cv2.triangulatePoints(P0, P1, a, b), repeats)
+            row["opencv_dlt_s"] = median_seconds(
+                lambda: cv2.triangulatePoints(P0, P1, a, b),  # noqa: B023 (called at once)
+                repeats,
+            )
             row["opencv_over_tabgrasp_dlt"] = row["opencv_dlt_s"] / linear
             row["opencv_over_tabgrasp_refined"] = row["opencv_dlt_s"] / refined
         rows.append(row)
@@ -86,7 +101,9 @@ def bench_kdtree(rng, repeats):
     queries = points[:1000].copy()
     ours, theirs = tabgrasp.KDTree(points), cKDTree(points)
     row = {
-        "points": 50_000, "queries": 1000, "radius_m": 0.015,
+        "points": 50_000,
+        "queries": 1000,
+        "radius_m": 0.015,
         "tabgrasp_build_s": median_seconds(lambda: tabgrasp.KDTree(points), repeats),
         "scipy_build_s": median_seconds(lambda: cKDTree(points), repeats),
         "tabgrasp_radius_s": median_seconds(lambda: ours.radius(queries, 0.015), repeats),
@@ -104,21 +121,29 @@ def main() -> None:
     args = parser.parse_args()
     rng = np.random.default_rng(0)
     result = {
-        "machine": {"cpu": platform.processor() or platform.machine(), "python": platform.python_version(),
-                    "opencv": cv2.__version__, "numpy": np.__version__},
+        "machine": {
+            "cpu": platform.processor() or platform.machine(),
+            "python": platform.python_version(),
+            "opencv": cv2.__version__,
+            "numpy": np.__version__,
+        },
         "triangulation": bench_triangulation(rng, args.repeats),
         "kdtree": bench_kdtree(rng, args.repeats),
     }
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "kernels.json").write_text(json.dumps(result, indent=2))
     for row in result["triangulation"]:
-        print(f"triangulate {row['views']} views: refined {row['tabgrasp_refined_s'] * 1e3:.2f} ms, "
-              f"DLT {row['tabgrasp_dlt_s'] * 1e3:.2f} ms"
-              + (f", cv2 DLT {row['opencv_dlt_s'] * 1e3:.2f} ms" if "opencv_dlt_s" in row else ""))
+        print(
+            f"triangulate {row['views']} views: refined {row['tabgrasp_refined_s'] * 1e3:.2f} ms, "
+            f"DLT {row['tabgrasp_dlt_s'] * 1e3:.2f} ms"
+            + (f", cv2 DLT {row['opencv_dlt_s'] * 1e3:.2f} ms" if "opencv_dlt_s" in row else "")
+        )
     k = result["kdtree"]
-    print(f"kd-tree radius: tabgrasp {k['tabgrasp_radius_s'] * 1e3:.2f} ms, scipy "
-          f"{k['scipy_radius_s'] * 1e3:.2f} ms (ratio {k['scipy_over_tabgrasp_radius']:.2f}); build "
-          f"{k['tabgrasp_build_s'] * 1e3:.2f} vs {k['scipy_build_s'] * 1e3:.2f} ms")
+    print(
+        f"kd-tree radius: tabgrasp {k['tabgrasp_radius_s'] * 1e3:.2f} ms, scipy "
+        f"{k['scipy_radius_s'] * 1e3:.2f} ms (ratio {k['scipy_over_tabgrasp_radius']:.2f}); build "
+        f"{k['tabgrasp_build_s'] * 1e3:.2f} vs {k['scipy_build_s'] * 1e3:.2f} ms"
+    )
 
 
 if __name__ == "__main__":

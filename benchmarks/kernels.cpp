@@ -2,7 +2,6 @@
 #include <benchmark/benchmark.h>
 
 #include <random>
-
 #include <tabgrasp/tabgrasp.hpp>
 
 using namespace tabgrasp;
@@ -54,7 +53,8 @@ void BM_Triangulate(benchmark::State& state) {
   for (std::size_t v = 0; v < cameras.size(); ++v) {
     pixels.middleRows(v * n, n) = cameras[v].project(points);
   }
-  for (int i = 0; i < pixels.rows(); ++i) pixels.row(i) += Eigen::RowVector2d(noise(generator), noise(generator));
+  for (int i = 0; i < pixels.rows(); ++i)
+    pixels.row(i) += Eigen::RowVector2d(noise(generator), noise(generator));
   for (auto _ : state) benchmark::DoNotOptimize(triangulate(cameras, pixels));
   state.SetItemsProcessed(state.iterations() * n);
 }
@@ -91,9 +91,11 @@ void BM_PlanAcrossCables(benchmark::State& state) {
   Points3<double> cables(4 * 81, 3);
   for (int c = 0; c < 4; ++c)
     for (int i = 0; i < 81; ++i)
-      cables.row(c * 81 + i) << -0.04 + 0.001 * i, goal.y() - 0.012 - 0.004 * c, goal.z() + 0.002 * c;
+      cables.row(c * 81 + i) << -0.04 + 0.001 * i, goal.y() - 0.012 - 0.004 * c,
+          goal.z() + 0.002 * c;
   const Points3<double> none(0, 3);
-  for (auto _ : state) benchmark::DoNotOptimize(planPregrasp<double>(none, cables, start, goal, goal, box));
+  for (auto _ : state)
+    benchmark::DoNotOptimize(planPregrasp<double>(none, cables, start, goal, goal, box));
 }
 BENCHMARK(BM_PlanAcrossCables)->Unit(benchmark::kMillisecond);
 

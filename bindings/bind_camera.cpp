@@ -18,10 +18,12 @@ void bind_camera(py::module_& module) {
       .def_property_readonly("center", &Camera::center)
       .def("projection_matrix", &Camera::projectionMatrix, "(3, 4) matrix K [R | t].")
       .def(
-          "project", [](const Camera& camera, const PointsIn& points) { return camera.project(points); },
+          "project",
+          [](const Camera& camera, const PointsIn& points) { return camera.project(points); },
           py::arg("points"), "Pixels (N, 2) of world points (N, 3); NaN behind the camera.")
       .def(
-          "depth", [](const Camera& camera, const PointsIn& points) { return camera.depth(points); },
+          "depth",
+          [](const Camera& camera, const PointsIn& points) { return camera.depth(points); },
           py::arg("points"), "Camera-frame z (N,) of world points (N, 3).")
       .def(
           "visible",

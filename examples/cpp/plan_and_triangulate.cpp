@@ -1,8 +1,7 @@
 // Minimal consumer of the installed headers: triangulate a pull-tab tip from two cameras,
 // then plan the gripper under it past one cable. Prints the numbers and exits 0 on success.
-#include <tabgrasp/tabgrasp.hpp>
-
 #include <iostream>
+#include <tabgrasp/tabgrasp.hpp>
 
 int main() {
   using namespace tabgrasp;
@@ -32,8 +31,8 @@ int main() {
   const Vector3<double> goal = k5 - Vector3<double>(0, 0, 0.012);
   const Vector3<double> start = goal + Vector3<double>(0, -0.03, 0.015);
   const Points3<double> target(0, 3);
-  const auto plan = planPregrasp<double>(target, cable, start, goal, goal,
-                                         Vector3<double>(0.01, 0.03, 0.006));
+  const auto plan =
+      planPregrasp<double>(target, cable, start, goal, goal, Vector3<double>(0.01, 0.03, 0.006));
   std::cout << "plan: " << planStatusName(plan.status) << ", " << plan.waypoints.rows()
             << " waypoints, " << plan.expansions << " expansions\n";
   return plan.status == PlanStatus::kFound && (k5 - tip.row(0).transpose()).norm() < 1e-9 ? 0 : 1;

@@ -30,7 +30,8 @@ class BoxCounter {
       size_[axis] = std::max(1, static_cast<int>(cells));
     }
     const double cells = double(size_[0] + 1) * (size_[1] + 1) * (size_[2] + 1);
-    detail::require(cells <= 64e6, "box counter grid needs over 64 million cells: use a coarser cell");
+    detail::require(cells <= 64e6,
+                    "box counter grid needs over 64 million cells: use a coarser cell");
     // One extra zero plane per axis so that prefix lookups need no bounds tests.
     table_.assign(static_cast<std::size_t>(size_[0] + 1) * (size_[1] + 1) * (size_[2] + 1), 0);
   }

@@ -2,11 +2,10 @@
 // points. Compiles against nanoflann 1.4.x (Debian 12) and 1.5+.
 #pragma once
 
-#include <nanoflann.hpp>
-
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <nanoflann.hpp>
 #include <vector>
 
 #include "tabgrasp/types.hpp"
@@ -55,7 +54,8 @@ class KDTree {
 
   /// View of `rows` contiguous xyz triples at `data` (e.g. a numpy buffer), not copied.
   KDTree(const Scalar* data, Eigen::Index rows, int leaf_size = 10)
-      : points_(checked(data, rows, leaf_size), rows, 3), adaptor_{&points_},
+      : points_(checked(data, rows, leaf_size), rows, 3),
+        adaptor_{&points_},
         index_(3, adaptor_, nanoflann::KDTreeSingleIndexAdaptorParams(leaf_size)) {}
 
   KDTree(const KDTree&) = delete;
@@ -72,7 +72,8 @@ class KDTree {
     detail::requireFinite(query, "query");
     std::vector<nanoflann_compat::RadiusMatch<Index, Scalar>> matches;
     // nanoflann keeps d^2 < r^2 strictly; the next float up makes it d^2 <= r^2, as SciPy does.
-    const Scalar inclusive = std::nextafter(radius * radius, std::numeric_limits<Scalar>::infinity());
+    const Scalar inclusive =
+        std::nextafter(radius * radius, std::numeric_limits<Scalar>::infinity());
     index_.radiusSearch(query.data(), inclusive, matches, nanoflann_compat::sortedSearch());
     indices->resize(matches.size());
     squared_distances->resize(matches.size());

@@ -22,26 +22,35 @@
 
 namespace tabgrasp {
 
-enum class PlanStatus : std::uint8_t { kFound = 0, kNoPath = 1, kBudgetExhausted = 2, kInvalidInput = 3 };
+enum class PlanStatus : std::uint8_t {
+  kFound = 0,
+  kNoPath = 1,
+  kBudgetExhausted = 2,
+  kInvalidInput = 3
+};
 
 inline const char* planStatusName(PlanStatus status) {
   switch (status) {
-    case PlanStatus::kFound: return "found";
-    case PlanStatus::kNoPath: return "no_path";
-    case PlanStatus::kBudgetExhausted: return "budget_exhausted";
-    default: return "invalid_input";
+    case PlanStatus::kFound:
+      return "found";
+    case PlanStatus::kNoPath:
+      return "no_path";
+    case PlanStatus::kBudgetExhausted:
+      return "budget_exhausted";
+    default:
+      return "invalid_input";
   }
 }
 
 template <typename Scalar>
 struct PlannerConfig {
   using Vec3 = Vector3<Scalar>;
-  Scalar resolution = Scalar(0.002);   ///< lattice step (m)
-  int connectivity = 26;               ///< 6 (axis moves) or 26 (diagonals too)
+  Scalar resolution = Scalar(0.002);  ///< lattice step (m)
+  int connectivity = 26;              ///< 6 (axis moves) or 26 (diagonals too)
   Vec3 crop_size{Scalar(0.08), Scalar(0.04), Scalar(0.04)};
   Vec3 crop_offset{Scalar(0), Scalar(-0.015), Scalar(0.01)};  ///< crop centre minus goal
-  Scalar rule2_ahead = Scalar(0.01);   ///< rule-2 region depth in front of the front face
-  Scalar rule2_above = Scalar(0.015);  ///< rule-2 region height above the top face
+  Scalar rule2_ahead = Scalar(0.01);     ///< rule-2 region depth in front of the front face
+  Scalar rule2_above = Scalar(0.015);    ///< rule-2 region height above the top face
   Scalar rule2_side_margin = Scalar(0);  ///< rule-2 region extra width on each side
   std::int64_t max_expansions = 500000;
   Scalar index_cell = Scalar(0.0005);  ///< voxel size of the point index (rule resolution)
@@ -80,7 +89,10 @@ class PushingRules {
 
   PushingRules(const BoxCounter<Scalar>* all_points, const BoxCounter<Scalar>* obstacles,
                const Vec3& gripper_size, const PlannerConfig<Scalar>& config)
-      : all_(all_points), obstacles_(obstacles), half_(gripper_size / 2), length_(gripper_size.y()),
+      : all_(all_points),
+        obstacles_(obstacles),
+        half_(gripper_size / 2),
+        length_(gripper_size.y()),
         config_(config) {}
 
   /// True when the move a -> b of the gripper tip breaks none of the three rules.
@@ -98,12 +110,12 @@ class PushingRules {
                      std::min(a.z(), b.z()) - half_.z() - e);
       const Vec3 high(std::max(a.x(), b.x()) + half_.x() + e, b.y() + e,
                       std::max(a.z(), b.z()) + half_.z() + e);
-      if (all_->any(low, high)) return false;  // rule 1: the front face hits a cable
+      if (all_->any(low, high)) return false;   // rule 1: the front face hits a cable
       if (obstacleAheadAbove(a)) return false;  // rule 2
     }
     if (b.z() > a.z()) {
-      const Vec3 low(std::min(a.x(), b.x()) - half_.x() - e,
-                     std::min(a.y(), b.y()) - length_ - e, a.z() + half_.z() - e);
+      const Vec3 low(std::min(a.x(), b.x()) - half_.x() - e, std::min(a.y(), b.y()) - length_ - e,
+                     a.z() + half_.z() - e);
       const Vec3 high(std::max(a.x(), b.x()) + half_.x() + e, std::max(a.y(), b.y()) + e,
                       b.z() + half_.z() + e);
       if (obstacles_->any(low, high)) return false;  // rule 3: the top face lifts an obstacle
@@ -114,9 +126,9 @@ class PushingRules {
   bool obstacleAheadAbove(const Vec3& tip) const {
     const Scalar side = half_.x() + config_.rule2_side_margin;
     const Scalar top = tip.z() + half_.z();
-    return obstacles_->any(Vec3(tip.x() - side, tip.y(), top),
-                           Vec3(tip.x() + side, tip.y() + config_.rule2_ahead,
-                                top + config_.rule2_above));
+    return obstacles_->any(
+        Vec3(tip.x() - side, tip.y(), top),
+        Vec3(tip.x() + side, tip.y() + config_.rule2_ahead, top + config_.rule2_above));
   }
 
   /// Obstacle points inside the gripper box swept from a to b (the cables it pushes).
@@ -187,7 +199,9 @@ struct Lattice {
     const int x = int(index / (std::int64_t(count(1)) * count(2)));
     return Eigen::Vector3i(x, y, z) + lower;
   }
-  Vector3<Scalar> position(const Eigen::Vector3i& c) const { return origin + step * c.cast<Scalar>(); }
+  Vector3<Scalar> position(const Eigen::Vector3i& c) const {
+    return origin + step * c.cast<Scalar>();
+  }
 };
 
 inline std::vector<Eigen::Vector3i> latticeMoves(int connectivity) {
@@ -377,8 +391,8 @@ Plan<Scalar> planPregrasp(const Eigen::Ref<const Points3<Scalar>>& target_points
   plan.smoothing_kept = true;
   if (config.validate_smoothing) {
     for (Eigen::Index i = 0; i + 1 < plan.trajectory.rows() && plan.smoothing_kept; ++i) {
-      plan.smoothing_kept = rules.allowed(plan.trajectory.row(i).transpose(),
-                                          plan.trajectory.row(i + 1).transpose());
+      plan.smoothing_kept =
+          rules.allowed(plan.trajectory.row(i).transpose(), plan.trajectory.row(i + 1).transpose());
     }
     if (!plan.smoothing_kept) plan.trajectory = plan.waypoints;
   }
@@ -389,7 +403,8 @@ Plan<Scalar> planPregrasp(const Eigen::Ref<const Points3<Scalar>>& target_points
 /// Index of the cable whose least-squares spline passes closest to `tip` (the pull tab's k5).
 /// Clouds with fewer than 4 points are measured by their nearest point.
 template <typename Scalar>
-Eigen::Index selectTargetCable(const std::vector<Points3<Scalar>>& clouds, const Vector3<Scalar>& tip,
+Eigen::Index selectTargetCable(const std::vector<Points3<Scalar>>& clouds,
+                               const Vector3<Scalar>& tip,
                                std::vector<Scalar>* distances_out = nullptr) {
   detail::require(!clouds.empty(), "no cable clouds given");
   detail::requireFinite(tip, "k5");

@@ -35,7 +35,8 @@ class CubicSpline3 {
 
   CubicSpline3(std::vector<Scalar> knots, Points3<Scalar> control_points)
       : knots_(std::move(knots)), control_(std::move(control_points)) {
-    detail::require(control_.rows() >= kDegree + 1, "a cubic spline needs at least 4 control points");
+    detail::require(control_.rows() >= kDegree + 1,
+                    "a cubic spline needs at least 4 control points");
     detail::require(static_cast<Eigen::Index>(knots_.size()) == control_.rows() + kDegree + 1,
                     "knot count must equal control points + 4");
     detail::require(std::is_sorted(knots_.begin(), knots_.end()), "knots must be non-decreasing");
@@ -53,10 +54,10 @@ class CubicSpline3 {
     detail::require(n >= kDegree + 1, "a cubic spline fit needs at least 4 points");
     detail::require(options.smoothing >= Scalar(0) && std::isfinite(options.smoothing),
                     "smoothing must be finite and non-negative");
-    const int n_control = options.n_control > 0
-                              ? options.n_control
-                              : static_cast<int>(std::max<Eigen::Index>(4, std::min<Eigen::Index>(
-                                                                               n, (n + 2) / 3)));
+    const int n_control =
+        options.n_control > 0
+            ? options.n_control
+            : static_cast<int>(std::max<Eigen::Index>(4, std::min<Eigen::Index>(n, (n + 2) / 3)));
     detail::require(n_control >= kDegree + 1, "n_control must be at least 4");
     detail::require(n_control <= n, "n_control must not exceed the number of points");
 

@@ -1,8 +1,8 @@
 // Everything tabgrasp offers to C++ code, in one include.
 #pragma once
 
-#include "tabgrasp/camera.hpp"
 #include "tabgrasp/box_counter.hpp"
+#include "tabgrasp/camera.hpp"
 #include "tabgrasp/kdtree.hpp"
 #include "tabgrasp/planner.hpp"
 #include "tabgrasp/spline.hpp"

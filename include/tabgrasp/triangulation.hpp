@@ -31,10 +31,10 @@ struct TriangulationOptions {
 
 template <typename Scalar>
 struct TriangulationResult {
-  Points3<Scalar> points;                                 ///< (N, 3)
-  RowMatrix<Scalar> reprojection_error;                    ///< (N, V) pixels
-  Points3<Scalar> linear_points;                           ///< (N, 3) DLT before refinement
-  std::vector<TriangulationStatus> status;                 ///< (N,)
+  Points3<Scalar> points;                   ///< (N, 3)
+  RowMatrix<Scalar> reprojection_error;     ///< (N, V) pixels
+  Points3<Scalar> linear_points;            ///< (N, 3) DLT before refinement
+  std::vector<TriangulationStatus> status;  ///< (N,)
   bool ok(Eigen::Index i) const { return status[i] == TriangulationStatus::kOk; }
 };
 
@@ -60,8 +60,8 @@ Vector3<Scalar> linearTriangulation(const std::vector<PinholeCamera<Scalar>>& ca
   // two smallest eigenvalues.
   const Eigen::LDLT<Matrix3<Scalar>> block(normal.template topLeftCorner<3, 3>());
   const Vector3<Scalar> pivots = block.vectorD().cwiseAbs();
-  *ill_conditioned = block.info() != Eigen::Success ||
-                     !(pivots.minCoeff() > Scalar(1e-14) * pivots.maxCoeff());
+  *ill_conditioned =
+      block.info() != Eigen::Success || !(pivots.minCoeff() > Scalar(1e-14) * pivots.maxCoeff());
   if (*ill_conditioned) return Vector3<Scalar>::Constant(std::numeric_limits<Scalar>::quiet_NaN());
   Eigen::Matrix<Scalar, 4, 1> homogeneous;
   homogeneous << block.solve(-normal.template topRightCorner<3, 1>()), Scalar(1);
@@ -170,8 +170,8 @@ TriangulationResult<Scalar> triangulate(const std::vector<PinholeCamera<Scalar>>
       normalized[v] = cameras[v].K_inverse() * Vector3<Scalar>(observed[v].x(), observed[v].y(), 1);
     }
     bool ill_conditioned = false;
-    Vector3<Scalar> point = detail::linearTriangulation(cameras, extrinsics, normalized,
-                                                        &ill_conditioned);
+    Vector3<Scalar> point =
+        detail::linearTriangulation(cameras, extrinsics, normalized, &ill_conditioned);
     result.linear_points.row(i) = point.transpose();
     TriangulationStatus& status = result.status[i];
     if (detail::raysNearlyParallel(cameras, normalized, options.min_ray_angle, directions)) {

@@ -20,6 +20,19 @@ from .triangulation import STATUS_NAMES, Triangulation, triangulate
 
 __version__ = "0.1.0"
 
-__all__ = ["Camera", "CubicSpline3", "KDTree", "PLAN_STATUSES", "Plan", "PlannerConfig",
-           "STATUS_NAMES", "Triangulation", "__version__", "densify_polyline", "move_allowed",
-           "plan_pregrasp", "select_target_cable", "triangulate"]
+__all__ = [
+    "Camera",
+    "CubicSpline3",
+    "KDTree",
+    "PLAN_STATUSES",
+    "Plan",
+    "PlannerConfig",
+    "STATUS_NAMES",
+    "Triangulation",
+    "__version__",
+    "densify_polyline",
+    "move_allowed",
+    "plan_pregrasp",
+    "select_target_cable",
+    "triangulate",
+]

@@ -7,8 +7,14 @@ from typing import Any
 import numpy as np
 
 
-def as_array(value: Any, name: str, *, shape: tuple[int | None, ...], allow_empty: bool = False,
-             dtype: type = np.float64) -> np.ndarray:
+def as_array(
+    value: Any,
+    name: str,
+    *,
+    shape: tuple[int | None, ...],
+    allow_empty: bool = False,
+    dtype: type = np.float64,
+) -> np.ndarray:
     """Return ``value`` as a C-contiguous array of ``dtype`` with the given shape.
 
     ``None`` in ``shape`` matches any length. Raises ValueError for a wrong number of

@@ -26,11 +26,14 @@ class Camera:
     def __init__(self, K: ArrayLike, T_world_camera: ArrayLike, width: int, height: int) -> None:
         K = as_array(K, "K", shape=(3, 3))
         T = as_array(T_world_camera, "T_world_camera", shape=(4, 4))
-        self._native = _core.Camera(K, T, _image_side(width, "width"), _image_side(height, "height"))
+        self._native = _core.Camera(
+            K, T, _image_side(width, "width"), _image_side(height, "height")
+        )
 
     @classmethod
-    def from_opencv(cls, K: ArrayLike, rvec: ArrayLike, tvec: ArrayLike, width: int,
-                    height: int) -> Camera:
+    def from_opencv(
+        cls, K: ArrayLike, rvec: ArrayLike, tvec: ArrayLike, width: int, height: int
+    ) -> Camera:
         """Camera from OpenCV extrinsics: ``x_camera = R(rvec) @ x_world + tvec``.
 
         Parameters

@@ -30,21 +30,32 @@ def demo(args: argparse.Namespace) -> int:
     pixels += rng.normal(0.0, args.noise, size=pixels.shape)
     result = triangulate(cameras, pixels)
     error = np.linalg.norm(result.points - points, axis=1)
-    print(f"{args.points} points, 2 views, {args.noise} px noise: 3D error median "
-          f"{np.median(error) * 1e3:.3f} mm, p95 {np.percentile(error, 95) * 1e3:.3f} mm; "
-          f"reprojection error median {np.median(result.reprojection_error):.3f} px")
+    print(
+        f"{args.points} points, 2 views, {args.noise} px noise: 3D error median "
+        f"{np.median(error) * 1e3:.3f} mm, p95 {np.percentile(error, 95) * 1e3:.3f} mm; "
+        f"reprojection error median {np.median(result.reprojection_error):.3f} px"
+    )
     return 0
 
 
 def bench_planning(args: argparse.Namespace) -> int:
     from .bench import run_planning
 
-    summary = run_planning(args.scenes, args.seed, args.planner or ["paper"], args.workers,
-                           out=args.out, progress=not args.quiet)
+    summary = run_planning(
+        args.scenes,
+        args.seed,
+        args.planner or ["paper"],
+        args.workers,
+        out=args.out,
+        progress=not args.quiet,
+    )
     for name, row in summary["planners"].items():
         low, high = row["wilson_95"]
-        print(f"{name:>40}: {100 * row['success_rate']:5.1f} % [{100 * low:.1f}, {100 * high:.1f}]"
-              f"  failures {row['failures']}  median plan {row['median_planning_time_s'] * 1e3:.1f} ms")
+        print(
+            f"{name:>40}: {100 * row['success_rate']:5.1f} % [{100 * low:.1f}, {100 * high:.1f}]"
+            f"  failures {row['failures']}"
+            f"  median plan {row['median_planning_time_s'] * 1e3:.1f} ms"
+        )
     print(f"wall time {summary['run']['wall_time_s']:.0f} s; results in {args.out}")
     return 0
 
@@ -73,14 +84,17 @@ def main(argv: list[str] | None = None) -> int:
     demo_parser.add_argument("--seed", type=int, default=0)
     demo_parser.set_defaults(run=demo)
 
-    bench = commands.add_parser("bench", help="benchmarks").add_subparsers(dest="bench",
-                                                                           required=True)
+    bench = commands.add_parser("bench", help="benchmarks").add_subparsers(
+        dest="bench", required=True
+    )
     planning = bench.add_parser("planning", help="the N-scene planning benchmark")
     planning.add_argument("--scenes", type=int, default=100)
     planning.add_argument("--seed", type=int, default=0)
-    planning.add_argument("--planner", action="append",
-                          help="paper, straight, avoid, tabgrasp or paper+<improvement>...; "
-                               "repeat for several")
+    planning.add_argument(
+        "--planner",
+        action="append",
+        help="paper, straight, avoid, tabgrasp or paper+<improvement>...; repeat for several",
+    )
     planning.add_argument("--workers", type=int, default=2)
     planning.add_argument("--out", type=Path, default=Path("results/planning"))
     planning.add_argument("--quiet", action="store_true", help="no progress bar")

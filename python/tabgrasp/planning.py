@@ -75,8 +75,13 @@ class PlannerConfig:
     def __post_init__(self) -> None:
         for name in ("resolution", "index_cell", "trajectory_step"):
             positive(getattr(self, name), name)
-        for name in ("rule2_ahead", "rule2_above", "rule2_side_margin", "point_inflation",
-                     "contact_weight"):
+        for name in (
+            "rule2_ahead",
+            "rule2_above",
+            "rule2_side_margin",
+            "point_inflation",
+            "contact_weight",
+        ):
             value = float(getattr(self, name))
             if not np.isfinite(value) or value < 0:
                 raise ValueError(f"{name} must be finite and non-negative, got {value!r}")
@@ -93,8 +98,11 @@ class PlannerConfig:
         native = _core.PlannerConfig()
         for item in fields(self):
             value = getattr(self, item.name)
-            setattr(native, item.name, np.asarray(value, dtype=float) if item.name.startswith(
-                "crop") else value)
+            setattr(
+                native,
+                item.name,
+                np.asarray(value, dtype=float) if item.name.startswith("crop") else value,
+            )
         return native
 
     def to_dict(self) -> dict:
@@ -143,9 +151,16 @@ class Plan:
         return self.status == "found"
 
 
-def plan_pregrasp(target_points: ArrayLike, obstacle_points: ArrayLike, start: ArrayLike,
-                  goal: ArrayLike, box: ArrayLike, config: PlannerConfig | None = None, *,
-                  final_goal: ArrayLike | None = None) -> Plan:
+def plan_pregrasp(
+    target_points: ArrayLike,
+    obstacle_points: ArrayLike,
+    start: ArrayLike,
+    goal: ArrayLike,
+    box: ArrayLike,
+    config: PlannerConfig | None = None,
+    *,
+    final_goal: ArrayLike | None = None,
+) -> Plan:
     """Plan the gripper tip from ``start`` to the pre-grasp ``goal`` by pushing cables.
 
     Parameters
@@ -178,12 +193,19 @@ def plan_pregrasp(target_points: ArrayLike, obstacle_points: ArrayLike, start: A
     if np.any(box <= 0):
         raise ValueError(f"box sizes must be positive, got {box}")
     native = _core.plan_pregrasp(target, obstacles, start, goal, final, box, config.to_native())
-    return Plan(status=native.status, message=native.message, waypoints=native.waypoints,
-                trajectory=native.trajectory, final_segment=native.final_segment,
-                expansions=native.expansions, cost=native.cost,
-                planning_time_s=native.planning_time_s, smoothing_kept=native.smoothing_kept,
-                target_points_used=native.target_points_used,
-                obstacle_points_used=native.obstacle_points_used)
+    return Plan(
+        status=native.status,
+        message=native.message,
+        waypoints=native.waypoints,
+        trajectory=native.trajectory,
+        final_segment=native.final_segment,
+        expansions=native.expansions,
+        cost=native.cost,
+        planning_time_s=native.planning_time_s,
+        smoothing_kept=native.smoothing_kept,
+        target_points_used=native.target_points_used,
+        obstacle_points_used=native.obstacle_points_used,
+    )
 
 
 def select_target_cable(clouds: Sequence[ArrayLike], k5: ArrayLike) -> int:
@@ -211,15 +233,28 @@ def densify_polyline(points: ArrayLike, spacing: float) -> np.ndarray:
     return _core.densify_polyline(as_points(points), positive(spacing, "spacing"))
 
 
-def move_allowed(target_points: ArrayLike, obstacle_points: ArrayLike, start: ArrayLike,
-                 end: ArrayLike, box: ArrayLike, goal: ArrayLike,
-                 config: PlannerConfig | None = None) -> bool:
+def move_allowed(
+    target_points: ArrayLike,
+    obstacle_points: ArrayLike,
+    start: ArrayLike,
+    end: ArrayLike,
+    box: ArrayLike,
+    goal: ArrayLike,
+    config: PlannerConfig | None = None,
+) -> bool:
     """Whether the single tip move ``start -> end`` obeys the three pushing rules.
 
     The points are cropped around ``goal`` exactly as :func:`plan_pregrasp` crops them.
     """
     config = config or PlannerConfig()
-    return bool(_core.pushing_rules_allow(
-        as_points(target_points, "target_points", allow_empty=True),
-        as_points(obstacle_points, "obstacle_points", allow_empty=True), as_point(start, "start"),
-        as_point(end, "end"), as_point(box, "box"), config.to_native(), as_point(goal, "goal")))
+    return bool(
+        _core.pushing_rules_allow(
+            as_points(target_points, "target_points", allow_empty=True),
+            as_points(obstacle_points, "obstacle_points", allow_empty=True),
+            as_point(start, "start"),
+            as_point(end, "end"),
+            as_point(box, "box"),
+            config.to_native(),
+            as_point(goal, "goal"),
+        )
+    )

@@ -29,8 +29,9 @@ class CubicSpline3:
         self.parameters: np.ndarray | None = None
 
     @classmethod
-    def fit(cls, points: ArrayLike, n_control: int | None = None,
-            smoothing: float = 0.0) -> CubicSpline3:
+    def fit(
+        cls, points: ArrayLike, n_control: int | None = None, smoothing: float = 0.0
+    ) -> CubicSpline3:
         """Least-squares fit to an ordered point sequence.
 
         Parameters are chord length normalised to [0, 1]; interior knots are averages of
@@ -55,10 +56,14 @@ class CubicSpline3:
             raise ValueError(f"a cubic spline fit needs at least 4 points, got {len(points)}")
         if n_control is None:
             n_control = 0
-        elif isinstance(n_control, bool) or int(n_control) != n_control or not (
-            4 <= n_control <= len(points)
+        elif (
+            isinstance(n_control, bool)
+            or int(n_control) != n_control
+            or not (4 <= n_control <= len(points))
         ):
-            raise ValueError(f"n_control must be an integer in [4, {len(points)}], got {n_control!r}")
+            raise ValueError(
+                f"n_control must be an integer in [4, {len(points)}], got {n_control!r}"
+            )
         smoothing = float(smoothing)
         if not np.isfinite(smoothing) or smoothing < 0:
             raise ValueError(f"smoothing must be finite and non-negative, got {smoothing!r}")
@@ -121,7 +126,8 @@ class CubicSpline3:
     @staticmethod
     def _at(t: ArrayLike, function) -> np.ndarray:
         scalar = np.ndim(t) == 0
-        values = as_array(np.atleast_1d(np.asarray(t, dtype=float)), "t", shape=(None,),
-                          allow_empty=True)
+        values = as_array(
+            np.atleast_1d(np.asarray(t, dtype=float)), "t", shape=(None,), allow_empty=True
+        )
         result = function(values)
         return result[0] if scalar else result

@@ -41,8 +41,14 @@ class Triangulation:
     linear_points: np.ndarray
 
 
-def triangulate(cameras: Sequence[Camera], pixels: ArrayLike, *, max_iterations: int = 10,
-                min_ray_angle: float = 1e-3, strict: bool = False) -> Triangulation:
+def triangulate(
+    cameras: Sequence[Camera],
+    pixels: ArrayLike,
+    *,
+    max_iterations: int = 10,
+    min_ray_angle: float = 1e-3,
+    strict: bool = False,
+) -> Triangulation:
     """Triangulate N points seen in V >= 2 views.
 
     Parameters
@@ -69,18 +75,28 @@ def triangulate(cameras: Sequence[Camera], pixels: ArrayLike, *, max_iterations:
         raise ValueError("cameras must be tabgrasp.Camera objects")
     pixels = as_array(pixels, "pixels", shape=(None, None, 2))
     if pixels.shape[0] != len(cameras):
-        raise ValueError(f"pixels has {pixels.shape[0]} views but {len(cameras)} cameras were given")
+        raise ValueError(
+            f"pixels has {pixels.shape[0]} views but {len(cameras)} cameras were given"
+        )
     if int(max_iterations) != max_iterations or max_iterations < 0:
         raise ValueError("max_iterations must be a non-negative integer")
     if not np.isfinite(min_ray_angle) or min_ray_angle < 0:
         raise ValueError("min_ray_angle must be finite and non-negative")
     stacked = pixels.reshape(-1, 2)
     points, errors, status, linear = _core.triangulate(
-        [camera._native for camera in cameras], stacked, int(max_iterations), float(min_ray_angle))
+        [camera._native for camera in cameras], stacked, int(max_iterations), float(min_ray_angle)
+    )
     status = np.asarray(status, dtype=np.uint8)
     if strict and np.any(status != 0):
         first = int(np.flatnonzero(status)[0])
-        raise ValueError(f"point {first} cannot be triangulated: {STATUS_NAMES[status[first]]} "
-                         f"({int(np.count_nonzero(status))} of {len(status)} points failed)")
-    return Triangulation(points=points, reprojection_error=errors, ok=status == 0, status=status,
-                         linear_points=linear)
+        raise ValueError(
+            f"point {first} cannot be triangulated: {STATUS_NAMES[status[first]]} "
+            f"({int(np.count_nonzero(status))} of {len(status)} points failed)"
+        )
+    return Triangulation(
+        points=points,
+        reprojection_error=errors,
+        ok=status == 0,
+        status=status,
+        linear_points=linear,
+    )

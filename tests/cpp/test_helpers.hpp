@@ -43,7 +43,8 @@ inline Points3<double> randomPoints(int n, double half_width, unsigned seed) {
   std::mt19937 generator(seed);
   std::uniform_real_distribution<double> uniform(-half_width, half_width);
   Points3<double> points(n, 3);
-  for (int i = 0; i < n; ++i) points.row(i) << uniform(generator), uniform(generator), uniform(generator);
+  for (int i = 0; i < n; ++i)
+    points.row(i) << uniform(generator), uniform(generator), uniform(generator);
   return points;
 }
 

@@ -34,7 +34,8 @@ TEST(KDTree, KnnMatchesBruteForce) {
   tree.knn(queries, 5, &indices, &squared);
   for (int q = 0; q < queries.rows(); ++q) {
     std::vector<std::pair<double, int>> all;
-    for (int i = 0; i < points.rows(); ++i) all.emplace_back((points.row(i) - queries.row(q)).squaredNorm(), i);
+    for (int i = 0; i < points.rows(); ++i)
+      all.emplace_back((points.row(i) - queries.row(q)).squaredNorm(), i);
     std::sort(all.begin(), all.end());
     for (int j = 0; j < 5; ++j) {
       EXPECT_EQ(indices(q, j), all[j].second);

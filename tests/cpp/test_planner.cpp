@@ -27,7 +27,8 @@ TEST(Planner, FreeSpaceReachesTheGoal) {
 TEST(Planner, AWallAcrossTheCropLeavesNoPath) {
   Points3<double> wall(101 * 81, 3);
   for (int i = 0; i < 101; ++i)
-    for (int k = 0; k < 81; ++k) wall.row(i * 81 + k) << -0.05 + 0.001 * i, kGoal.y() - 0.01, -0.03 + 0.001 * k;
+    for (int k = 0; k < 81; ++k)
+      wall.row(i * 81 + k) << -0.05 + 0.001 * i, kGoal.y() - 0.01, -0.03 + 0.001 * k;
   const Points3<double> none(0, 3);
   const auto plan = planPregrasp<double>(none, wall, kStart, kGoal, kGoal, kBox);
   EXPECT_EQ(plan.status, PlanStatus::kNoPath);
@@ -50,9 +51,10 @@ TEST(Planner, RejectsBadInput) {
   config.connectivity = 7;
   EXPECT_THROW(planPregrasp<double>(none, none, kStart, kGoal, kGoal, kBox, config),
                std::invalid_argument);
-  EXPECT_THROW(planPregrasp<double>(none, none, kStart, kGoal, kGoal, -kBox), std::invalid_argument);
-  const auto outside = planPregrasp<double>(none, none, kStart - Vector3<double>(0, 1, 0), kGoal,
-                                            kGoal, kBox);
+  EXPECT_THROW(planPregrasp<double>(none, none, kStart, kGoal, kGoal, -kBox),
+               std::invalid_argument);
+  const auto outside =
+      planPregrasp<double>(none, none, kStart - Vector3<double>(0, 1, 0), kGoal, kGoal, kBox);
   EXPECT_EQ(outside.status, PlanStatus::kInvalidInput);
 }
 

@@ -18,8 +18,8 @@ TEST(Spline, ReproducesAStraightLineExactly) {
   const double length = (points.row(19) - points.row(0)).norm();
   EXPECT_NEAR(spline.length(), length, 1e-12);
   for (double t : {0.0, 0.25, 0.5, 1.0}) {
-    const Vector3<double> expected = points.row(0).transpose() +
-                                     t * (points.row(19) - points.row(0)).transpose();
+    const Vector3<double> expected =
+        points.row(0).transpose() + t * (points.row(19) - points.row(0)).transpose();
     EXPECT_LT((spline.evaluate(t) - expected).norm(), 1e-12);
     EXPECT_NEAR(spline.tangent(t).norm(), length, 1e-9);
   }

@@ -42,7 +42,8 @@ TEST(Triangulation, RefinementNeverIncreasesReprojectionError) {
   Points2<double> pixels = observe(cameras, points);
   std::mt19937 generator(5);
   std::normal_distribution<double> noise(0.0, 1.0);
-  for (int i = 0; i < pixels.rows(); ++i) pixels.row(i) += Eigen::RowVector2d(noise(generator), noise(generator));
+  for (int i = 0; i < pixels.rows(); ++i)
+    pixels.row(i) += Eigen::RowVector2d(noise(generator), noise(generator));
   TriangulationOptions<double> linear_only;
   linear_only.max_iterations = 0;
   const auto linear = triangulate(cameras, pixels, linear_only);

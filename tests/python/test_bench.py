@@ -58,8 +58,9 @@ def test_short_run_writes_results_and_is_deterministic(tmp_path):
             assert record["tip_error"] < 1e-3 and record["obstacles_above"] == []
     # The same seed gives the same outcomes (timings aside), also when run in two workers.
     run_planning(3, seed=7, planners=planners, workers=2, out=tmp_path / "again", progress=False)
-    repeated = [json.loads(line) for line in (tmp_path / "again" / "scenes.jsonl").read_text()
-                .splitlines()]
+    repeated = [
+        json.loads(line) for line in (tmp_path / "again" / "scenes.jsonl").read_text().splitlines()
+    ]
 
     def untimed(record):
         return {key: value for key, value in record.items() if "time" not in key}
@@ -69,11 +70,29 @@ def test_short_run_writes_results_and_is_deterministic(tmp_path):
 
 
 def test_cli_bench_and_show(tmp_path, capsys):
-    assert main(["bench", "planning", "--scenes", "2", "--planner", "tabgrasp", "--workers", "2",
-                 "--out", str(tmp_path / "run"), "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "bench",
+                "planning",
+                "--scenes",
+                "2",
+                "--planner",
+                "tabgrasp",
+                "--workers",
+                "2",
+                "--out",
+                str(tmp_path / "run"),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     assert (tmp_path / "run" / "summary.json").exists()
-    assert main(["show", "--seed", "3", "--planner", "paper", "--out",
-                 str(tmp_path / "scene.png")]) == 0
+    assert (
+        main(["show", "--seed", "3", "--planner", "paper", "--out", str(tmp_path / "scene.png")])
+        == 0
+    )
     assert (tmp_path / "scene.png").stat().st_size > 10_000
     assert main(["bench", "planning", "--scenes", "0", "--out", str(tmp_path / "x")]) == 2
     assert "n_scenes" in capsys.readouterr().err

@@ -27,7 +27,9 @@ def test_rays_pass_through_their_points(ring_cameras, rng):
 def test_visibility_and_behind_camera(ring_cameras):
     camera = ring_cameras[0]
     behind = camera.center - 0.1 * camera.T_world_camera[:3, 2]
-    far_side = camera.center + 0.4 * camera.T_world_camera[:3, 2] + 10.0 * camera.T_world_camera[:3, 0]
+    far_side = (
+        camera.center + 0.4 * camera.T_world_camera[:3, 2] + 10.0 * camera.T_world_camera[:3, 0]
+    )
     visible = camera.visible(np.stack([[0.0, 0.0, 0.0], behind, far_side]))
     assert visible.tolist() == [True, False, False]
     assert np.all(np.isnan(camera.project(behind[None, :])))

@@ -40,8 +40,10 @@ def test_cable_across_the_approach_is_pushed_down():
     assert plan.found
     # The cable lies between the start height and the goal height, so the gripper must pass
     # through it; it does so on a downward move (a push), and every move obeys the rules.
-    pushes = [b[2] < a[2] and box_contains(b, cable).any()
-              for a, b in zip(plan.waypoints[:-1], plan.waypoints[1:])]
+    pushes = [
+        b[2] < a[2] and box_contains(b, cable).any()
+        for a, b in zip(plan.waypoints[:-1], plan.waypoints[1:])
+    ]
     assert any(pushes)
     for a, b in zip(plan.waypoints[:-1], plan.waypoints[1:]):
         assert tabgrasp.move_allowed(NONE, cable, a, b, BOX, GOAL)
@@ -95,8 +97,9 @@ def test_start_outside_the_crop_is_invalid_input():
 
 
 def test_six_connectivity_moves_along_axes_only():
-    plan = tabgrasp.plan_pregrasp(NONE, NONE, START, GOAL, BOX,
-                                  tabgrasp.PlannerConfig(connectivity=6))
+    plan = tabgrasp.plan_pregrasp(
+        NONE, NONE, START, GOAL, BOX, tabgrasp.PlannerConfig(connectivity=6)
+    )
     steps = np.abs(np.diff(plan.waypoints[1:], axis=0)) > 1e-12
     assert plan.found and np.all(steps.sum(axis=1) == 1)
 
@@ -133,15 +136,22 @@ def test_densify_polyline_spacing():
     ],
 )
 def test_invalid_inputs_raise(kwargs, message):
-    arguments = {"target_points": NONE, "obstacle_points": NONE, "start": START, "goal": GOAL,
-                 "box": BOX}
+    arguments = {
+        "target_points": NONE,
+        "obstacle_points": NONE,
+        "start": START,
+        "goal": GOAL,
+        "box": BOX,
+    }
     arguments.update(kwargs)
     with pytest.raises(ValueError, match=message):
         tabgrasp.plan_pregrasp(**arguments)
 
 
-@pytest.mark.parametrize("field, value", [("resolution", 0.0), ("connectivity", 8),
-                                          ("max_expansions", 0), ("contact_weight", -1.0)])
+@pytest.mark.parametrize(
+    "field, value",
+    [("resolution", 0.0), ("connectivity", 8), ("max_expansions", 0), ("contact_weight", -1.0)],
+)
 def test_invalid_config_raises(field, value):
     with pytest.raises(ValueError, match=field):
         tabgrasp.PlannerConfig(**{field: value})

@@ -43,8 +43,12 @@ def dense_capsule_samples(points: np.ndarray, spacing: float = 2e-4) -> np.ndarr
 
 
 def in_footprint(samples: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
-    return ((samples[:, 0] >= low[0]) & (samples[:, 0] <= high[0])
-            & (samples[:, 1] >= low[1]) & (samples[:, 1] <= high[1]))
+    return (
+        (samples[:, 0] >= low[0])
+        & (samples[:, 0] <= high[0])
+        & (samples[:, 1] >= low[1])
+        & (samples[:, 1] <= high[1])
+    )
 
 
 def box_corners(tip: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -203,8 +207,9 @@ def test_same_seed_is_bit_identical_and_seeds_differ(scenes):
     assert np.array_equal(again.keypoints, first.keypoints)
     assert np.array_equal(again.p0, first.p0)
     other = scenes[SEEDS[2]]
-    assert (other.occupied_ports != first.occupied_ports
-            or not np.array_equal(other.keypoints, first.keypoints))
+    assert other.occupied_ports != first.occupied_ports or not np.array_equal(
+        other.keypoints, first.keypoints
+    )
 
 
 # ---------------------------------------------------------------- success check
@@ -222,8 +227,7 @@ def test_obstacle_cable_above_the_gripper_fails(scene):
     assert outcome.tip_error == pytest.approx(0.0, abs=1e-9)
     assert outcome.reason == "obstacle_above"
     assert not outcome.success
-    assert set(outcome.obstacles_above) == cables_over_footprint(scene, tip) - {
-        scene.target_cable}
+    assert set(outcome.obstacles_above) == cables_over_footprint(scene, tip) - {scene.target_cable}
 
 
 def test_target_cable_alone_above_passes(scenes):
@@ -261,8 +265,9 @@ def test_execute_reaches_the_goal_and_is_repeatable(scene):
     assert first.physically_sane
     assert first.tip_error < 1e-3  # the servo tracks to well under the success tolerance
     length = np.linalg.norm(path[0] - scene.p0) + 0.02
-    expected_steps = (np.ceil(length / (CONFIG.gripper_speed * CONFIG.timestep))
-                      + np.ceil(CONFIG.hold_time / CONFIG.timestep))
+    expected_steps = np.ceil(length / (CONFIG.gripper_speed * CONFIG.timestep)) + np.ceil(
+        CONFIG.hold_time / CONFIG.timestep
+    )
     assert abs(first.sim_steps - expected_steps) <= 2
     assert first.sim_time_s == pytest.approx(first.sim_steps * CONFIG.timestep)
     assert first.max_obstacle_displacement >= 0.0
@@ -277,19 +282,32 @@ def test_bad_seed_raises(seed):
         make_scene(seed)
 
 
-@pytest.mark.parametrize("changes", [
-    {"n_occupied": 0}, {"n_occupied": 19}, {"timestep": -0.001},
-    {"cable_radius": float("nan")}, {"solver": "magic"}, {"crop_size": (0.08, 0.04)},
-])
+@pytest.mark.parametrize(
+    "changes",
+    [
+        {"n_occupied": 0},
+        {"n_occupied": 19},
+        {"timestep": -0.001},
+        {"cable_radius": float("nan")},
+        {"solver": "magic"},
+        {"crop_size": (0.08, 0.04)},
+    ],
+)
 def test_bad_config_raises(changes):
     with pytest.raises(ValueError):
         SceneConfig(**changes)
 
 
-@pytest.mark.parametrize("path", [
-    np.zeros((3, 2)), np.zeros((0, 3)), np.zeros(3), np.array([[0.0, np.nan, 0.0]]),
-    np.array([[0.0, 0.0, 0.0], [2.0, 0.0, 0.0]]),  # longer than max_path_length
-])
+@pytest.mark.parametrize(
+    "path",
+    [
+        np.zeros((3, 2)),
+        np.zeros((0, 3)),
+        np.zeros(3),
+        np.array([[0.0, np.nan, 0.0]]),
+        np.array([[0.0, 0.0, 0.0], [2.0, 0.0, 0.0]]),  # longer than max_path_length
+    ],
+)
 def test_bad_path_raises(scene, path):
     scene.reset()
     with pytest.raises(ValueError):

@@ -29,7 +29,9 @@ def test_recovers_known_cubic_curve():
 
 
 def test_distance_agrees_with_dense_sampling(rng):
-    spline = tabgrasp.CubicSpline3.fit(known_cubic(np.linspace(0, 1, 30)) + rng.normal(0, 2e-3, (30, 3)))
+    spline = tabgrasp.CubicSpline3.fit(
+        known_cubic(np.linspace(0, 1, 30)) + rng.normal(0, 2e-3, (30, 3))
+    )
     dense = spline.sample(200001)
     queries = rng.uniform([-0.02, -0.05, -0.02], [0.22, 0.05, 0.05], size=(50, 3))
     brute = np.min(np.linalg.norm(dense[None, :, :] - queries[:, None, :], axis=2), axis=1)

@@ -22,8 +22,9 @@ def test_two_views_match_opencv(ring_cameras, rng):
     pair = [ring_cameras[0], ring_cameras[5]]
     points = rng.uniform(-0.05, 0.05, size=(100, 3))
     pixels = observe(pair, points) + rng.normal(0.0, 0.5, size=(2, 100, 2))
-    homogeneous = cv2.triangulatePoints(pair[0].projection_matrix, pair[1].projection_matrix,
-                                        pixels[0].T, pixels[1].T)
+    homogeneous = cv2.triangulatePoints(
+        pair[0].projection_matrix, pair[1].projection_matrix, pixels[0].T, pixels[1].T
+    )
     opencv = (homogeneous[:3] / homogeneous[3]).T
     linear = tabgrasp.triangulate(pair, pixels, max_iterations=0)
     # OpenCV's DLT works on raw pixels, ours on normalised coordinates: equal to noise level.
@@ -37,8 +38,8 @@ def test_refinement_lowers_reprojection_error(ring_cameras, rng):
     pixels = observe(ring_cameras, points) + rng.normal(0.0, 1.0, size=(6, 300, 2))
     linear = tabgrasp.triangulate(ring_cameras, pixels, max_iterations=0)
     refined = tabgrasp.triangulate(ring_cameras, pixels)
-    linear_rms = np.sqrt((linear.reprojection_error ** 2).mean(axis=1))
-    refined_rms = np.sqrt((refined.reprojection_error ** 2).mean(axis=1))
+    linear_rms = np.sqrt((linear.reprojection_error**2).mean(axis=1))
+    refined_rms = np.sqrt((refined.reprojection_error**2).mean(axis=1))
     assert np.all(refined_rms <= linear_rms + 1e-9)
     assert refined_rms.mean() < linear_rms.mean()
 
@@ -55,8 +56,9 @@ def test_point_behind_cameras_is_flagged(ring_cameras):
     pair = [ring_cameras[0], ring_cameras[5]]
     # Mirror a point through both centres' midpoint: the rays meet behind the cameras.
     behind = 2 * (pair[0].center + pair[1].center) / 2 - np.zeros(3)
-    projections = [camera.K @ (camera.T_world_camera[:3, :3].T @ (behind - camera.center))
-                   for camera in pair]
+    projections = [
+        camera.K @ (camera.T_world_camera[:3, :3].T @ (behind - camera.center)) for camera in pair
+    ]
     pixels = np.stack([(p[:2] / p[2])[None, :] for p in projections])
     result = tabgrasp.triangulate(pair, pixels)
     assert tabgrasp.STATUS_NAMES[result.status[0]] == "behind_camera"

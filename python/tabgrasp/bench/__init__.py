@@ -7,5 +7,15 @@ from .planning import run_planning, run_scene, scene_seed, summarize
 from .stats import wilson_interval
 from .strategies import IMPROVEMENTS, TABGRASP_RECIPE, Strategy, run_strategy, strategy
 
-__all__ = ["IMPROVEMENTS", "TABGRASP_RECIPE", "Strategy", "run_planning", "run_scene",
-           "run_strategy", "scene_seed", "strategy", "summarize", "wilson_interval"]
+__all__ = [
+    "IMPROVEMENTS",
+    "TABGRASP_RECIPE",
+    "Strategy",
+    "run_planning",
+    "run_scene",
+    "run_strategy",
+    "scene_seed",
+    "strategy",
+    "summarize",
+    "wilson_interval",
+]

@@ -35,8 +35,12 @@ def run_scene(seed: int, planners: Sequence[str], config: SceneConfig | None = N
     for name in planners:
         started = time.perf_counter()
         record = run_strategy(scene, strategy(name))
-        record.update(seed=seed, target_port=scene.target_port, build_time_s=build_time,
-                      wall_time_s=time.perf_counter() - started)
+        record.update(
+            seed=seed,
+            target_port=scene.target_port,
+            build_time_s=build_time,
+            wall_time_s=time.perf_counter() - started,
+        )
         records.append(record)
     return records
 
@@ -45,9 +49,15 @@ def _run_scene_job(job):
     return run_scene(*job)
 
 
-def run_planning(n_scenes: int = 100, seed: int = 0, planners: Sequence[str] = ("paper",),
-                 workers: int = 1, config: SceneConfig | None = None,
-                 out: str | Path | None = None, progress: bool = True) -> dict:
+def run_planning(
+    n_scenes: int = 100,
+    seed: int = 0,
+    planners: Sequence[str] = ("paper",),
+    workers: int = 1,
+    config: SceneConfig | None = None,
+    out: str | Path | None = None,
+    progress: bool = True,
+) -> dict:
     """Run the benchmark and return its summary.
 
     Parameters
@@ -95,8 +105,14 @@ def run_planning(n_scenes: int = 100, seed: int = 0, planners: Sequence[str] = (
                 bar.update(1)
     bar.close()
     wall = time.perf_counter() - started
-    summary = summarize(records, planners, wall_time_s=wall, n_scenes=int(n_scenes),
-                        seed=int(seed), workers=int(workers))
+    summary = summarize(
+        records,
+        planners,
+        wall_time_s=wall,
+        n_scenes=int(n_scenes),
+        seed=int(seed),
+        workers=int(workers),
+    )
     if out is not None:
         write_results(Path(out), records, summary)
     return summary
@@ -118,14 +134,17 @@ def summarize(records: list[dict], planners: Sequence[str], **run: object) -> di
             "success_rate": successes / len(rows) if rows else float("nan"),
             "wilson_95": [low, high],
             "failures": dict(Counter(r["reason"] for r in rows if not r["success"])),
-            "success_per_port": {str(port): float(np.mean(v)) for port, v in sorted(per_port.items())},
+            "success_per_port": {
+                str(port): float(np.mean(v)) for port, v in sorted(per_port.items())
+            },
             "scenes_per_port": {str(port): len(v) for port, v in sorted(per_port.items())},
             "median_planning_time_s": float(np.median([r["planning_time_s"] for r in rows])),
             "median_first_plan_time_s": float(np.median([r["first_plan_time_s"] for r in rows])),
             "median_sim_time_s": float(np.median([r.get("sim_time_s", 0.0) for r in rows])),
             "target_chosen_right": float(np.mean([r["target_chosen_right"] for r in rows])),
-            "total_wall_time_s": float(sum(r["wall_time_s"] + r["build_time_s"] / len(planners)
-                                           for r in rows)),
+            "total_wall_time_s": float(
+                sum(r["wall_time_s"] + r["build_time_s"] / len(planners) for r in rows)
+            ),
         }
     return result
 

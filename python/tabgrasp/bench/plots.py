@@ -15,12 +15,12 @@ def plot_summary(summary: dict, path: Path) -> None:
     """Success rate per planner (with Wilson 95 % bars) and success per target port."""
     planners = summary["planners"]
     names = list(planners)
-    figure, (left, right) = plt.subplots(1, 2, figsize=(13, 4.5),
-                                         gridspec_kw={"width_ratios": [1, 2]})
+    figure, (left, right) = plt.subplots(
+        1, 2, figsize=(13, 4.5), gridspec_kw={"width_ratios": [1, 2]}
+    )
     rates = np.array([planners[n]["success_rate"] for n in names])
     bounds = np.array([planners[n]["wilson_95"] for n in names])
-    left.bar(names, 100 * rates, color="tab:blue",
-             yerr=100 * np.abs(bounds.T - rates), capsize=4)
+    left.bar(names, 100 * rates, color="tab:blue", yerr=100 * np.abs(bounds.T - rates), capsize=4)
     left.axhline(92.6, color="tab:red", linestyle="--", label="paper (92.6 %)")
     left.set_ylabel("success (%)")
     left.set_ylim(0, 100)
@@ -43,8 +43,14 @@ def plot_summary(summary: dict, path: Path) -> None:
     plt.close(figure)
 
 
-def plot_scene(scene, before: list[np.ndarray], after: list[np.ndarray], record: dict,
-               trajectory: np.ndarray | None, path: Path) -> None:
+def plot_scene(
+    scene,
+    before: list[np.ndarray],
+    after: list[np.ndarray],
+    record: dict,
+    trajectory: np.ndarray | None,
+    path: Path,
+) -> None:
     """Side (y-z) and front (x-z) views of the cables before and after, the path and the gripper."""
     figure, axes = plt.subplots(1, 2, figsize=(13, 5.5))
     for axis, (i, j), title in zip(axes, [(1, 2), (0, 2)], ["side view (y-z)", "front view (x-z)"]):
@@ -53,21 +59,41 @@ def plot_scene(scene, before: list[np.ndarray], after: list[np.ndarray], record:
             axis.plot(start[:, i] * 1e3, start[:, j] * 1e3, color=colour, alpha=0.25, lw=1)
             axis.plot(end[:, i] * 1e3, end[:, j] * 1e3, color=colour, lw=1.5)
         if trajectory is not None:
-            axis.plot(trajectory[:, i] * 1e3, trajectory[:, j] * 1e3, color="tab:green", lw=2,
-                      label="trajectory")
+            axis.plot(
+                trajectory[:, i] * 1e3,
+                trajectory[:, j] * 1e3,
+                color="tab:green",
+                lw=2,
+                label="trajectory",
+            )
         for tip, style in [(scene.p0, ":"), (scene.gripper_tip, "-")]:
             low, high = scene.gripper_box(tip)
-            axis.add_patch(plt.Rectangle((low[i] * 1e3, low[j] * 1e3), (high[i] - low[i]) * 1e3,
-                                         (high[j] - low[j]) * 1e3, fill=False, ls=style,
-                                         color="black"))
+            axis.add_patch(
+                plt.Rectangle(
+                    (low[i] * 1e3, low[j] * 1e3),
+                    (high[i] - low[i]) * 1e3,
+                    (high[j] - low[j]) * 1e3,
+                    fill=False,
+                    ls=style,
+                    color="black",
+                )
+            )
         k = scene.keypoints[scene.target_cable]
         axis.plot(k[:, i] * 1e3, k[:, j] * 1e3, "o", color="darkred", ms=3, label="tab k1..k5")
-        axis.plot(scene.pp[i] * 1e3, scene.pp[j] * 1e3, "*", color="gold", ms=12, mec="k",
-                  label="p_p")
+        axis.plot(
+            scene.pp[i] * 1e3, scene.pp[j] * 1e3, "*", color="gold", ms=12, mec="k", label="p_p"
+        )
         crop_low = (scene.crop_center - scene.crop_size / 2) * 1e3
-        axis.add_patch(plt.Rectangle((crop_low[i], crop_low[j]), scene.crop_size[i] * 1e3,
-                                     scene.crop_size[j] * 1e3, fill=False, ls="--",
-                                     color="gray"))
+        axis.add_patch(
+            plt.Rectangle(
+                (crop_low[i], crop_low[j]),
+                scene.crop_size[i] * 1e3,
+                scene.crop_size[j] * 1e3,
+                fill=False,
+                ls="--",
+                color="gray",
+            )
+        )
         axis.set_xlabel("xyz"[i] + " (mm)")
         axis.set_ylabel("xyz"[j] + " (mm)")
         axis.set_title(title)
@@ -77,9 +103,11 @@ def plot_scene(scene, before: list[np.ndarray], after: list[np.ndarray], record:
         axis.set_xlim(centre[i] - half, centre[i] + half)
         axis.set_ylim(centre[j] - half * 0.7, centre[j] + half * 0.7)
     axes[0].legend(loc="lower left", fontsize=8)
-    figure.suptitle(f"scene seed {scene.seed}, port {scene.target_port}, {record['planner']}: "
-                    f"{record['reason']} (tip error {record.get('tip_error', float('nan')) * 1e3:.2f} mm, "
-                    f"above: {record.get('obstacles_above')})")
+    figure.suptitle(
+        f"scene seed {scene.seed}, port {scene.target_port}, {record['planner']}: "
+        f"{record['reason']} (tip error {record.get('tip_error', float('nan')) * 1e3:.2f} mm, "
+        f"above: {record.get('obstacles_above')})"
+    )
     figure.tight_layout()
     figure.savefig(path, dpi=120)
     plt.close(figure)

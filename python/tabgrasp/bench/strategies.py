@@ -91,8 +91,11 @@ def strategy(name: str) -> Strategy:
 
 def scene_planner_config(strategy_: Strategy, scene) -> PlannerConfig:
     """The strategy's config with the scene's crop (so p_0 is inside it by construction)."""
-    return replace(strategy_.config, crop_size=tuple(scene.crop_size),
-                   crop_offset=tuple(scene.crop_center - scene.pp))
+    return replace(
+        strategy_.config,
+        crop_size=tuple(scene.crop_size),
+        crop_offset=tuple(scene.crop_center - scene.pp),
+    )
 
 
 def observe(scene, strategy_: Strategy) -> tuple[np.ndarray, np.ndarray, int]:
@@ -107,8 +110,15 @@ def observe(scene, strategy_: Strategy) -> tuple[np.ndarray, np.ndarray, int]:
 
 def plan_once(scene, strategy_: Strategy, start: np.ndarray) -> tuple[Plan, int]:
     target_points, obstacle_points, target = observe(scene, strategy_)
-    plan = plan_pregrasp(target_points, obstacle_points, start, scene.pp, scene.gripper_size,
-                         scene_planner_config(strategy_, scene), final_goal=scene.pf)
+    plan = plan_pregrasp(
+        target_points,
+        obstacle_points,
+        start,
+        scene.pp,
+        scene.gripper_size,
+        scene_planner_config(strategy_, scene),
+        final_goal=scene.pf,
+    )
     return plan, target
 
 
@@ -116,11 +126,18 @@ def straight_plan(scene) -> Plan:
     started = time.perf_counter()
     count = max(2, int(np.ceil(np.linalg.norm(scene.pp - scene.p0) / 0.001)) + 1)
     line = np.linspace(scene.p0, scene.pp, count)
-    final = np.linspace(scene.pp, scene.pf, max(2, int(np.ceil(
-        np.linalg.norm(scene.pf - scene.pp) / 0.001)) + 1))
-    return Plan(status="found", message="", waypoints=line[[0, -1]], trajectory=line,
-                final_segment=final, planning_time_s=time.perf_counter() - started,
-                smoothing_kept=True)
+    final = np.linspace(
+        scene.pp, scene.pf, max(2, int(np.ceil(np.linalg.norm(scene.pf - scene.pp) / 0.001)) + 1)
+    )
+    return Plan(
+        status="found",
+        message="",
+        waypoints=line[[0, -1]],
+        trajectory=line,
+        final_segment=final,
+        planning_time_s=time.perf_counter() - started,
+        smoothing_kept=True,
+    )
 
 
 def path_prefix(path: np.ndarray, length: float) -> tuple[np.ndarray, bool]:
@@ -168,7 +185,7 @@ def run_strategy(scene, strategy_: Strategy, keep_path: bool = False) -> dict:
         record["expansions"] += replanned.expansions
         record["planning_time_s"] += replanned.planning_time_s
         # A failed replan keeps following the previous plan rather than stopping mid-push.
-        trajectory = replanned.trajectory if replanned.found else trajectory[len(prefix) - 1:]
+        trajectory = replanned.trajectory if replanned.found else trajectory[len(prefix) - 1 :]
     scene.move_gripper(trajectory)
     executed.append(trajectory[1:])
     record.update(scene.evaluate().to_dict())

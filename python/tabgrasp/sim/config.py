@@ -214,36 +214,66 @@ class SceneConfig:
 
     # ------------------------------------------------------------------ validation
     def _check_integers(self) -> None:
-        for name in ("n_rows", "n_columns", "n_occupied", "solver_iterations",
-                     "solver_ls_iterations"):
+        for name in (
+            "n_rows",
+            "n_columns",
+            "n_occupied",
+            "solver_iterations",
+            "solver_ls_iterations",
+        ):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ValueError(f"SceneConfig.{name} must be a positive int, got {value!r}")
         if self.n_occupied > self.n_columns:
             raise ValueError(
-                f"SceneConfig.n_occupied ({self.n_occupied}) exceeds n_columns "
-                f"({self.n_columns})")
+                f"SceneConfig.n_occupied ({self.n_occupied}) exceeds n_columns ({self.n_columns})"
+            )
         if self.solver not in ("newton", "cg", "pgs"):
-            raise ValueError(f"SceneConfig.solver must be 'newton', 'cg' or 'pgs', got "
-                             f"{self.solver!r}")
+            raise ValueError(
+                f"SceneConfig.solver must be 'newton', 'cg' or 'pgs', got {self.solver!r}"
+            )
         for name in ("cable_cable_contacts", "cable_static_contacts"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"SceneConfig.{name} must be a bool")
 
     def _check_positive_floats(self) -> None:
         positive = (
-            "port_pitch_x", "row_spacing_z", "module_width", "module_height",
-            "module_standout", "tab_length", "tab_width", "tab_thickness", "tab_side_width",
-            "tab_tip_length", "tab_tip_width", "cable_segment_length", "cable_radius",
-            "cable_boot_length", "cable_mass_per_length", "cable_bending_stiffness",
-            "cable_damping_time", "cable_joint_period_steps", "cable_friction",
-            "bundle_radius", "bundle_half_length",
-            "gripper_width", "gripper_length", "gripper_height", "gripper_mass",
-            "gripper_kp", "gripper_speed", "pregrasp_drop", "start_height", "timestep",
+            "port_pitch_x",
+            "row_spacing_z",
+            "module_width",
+            "module_height",
+            "module_standout",
+            "tab_length",
+            "tab_width",
+            "tab_thickness",
+            "tab_side_width",
+            "tab_tip_length",
+            "tab_tip_width",
+            "cable_segment_length",
+            "cable_radius",
+            "cable_boot_length",
+            "cable_mass_per_length",
+            "cable_bending_stiffness",
+            "cable_damping_time",
+            "cable_joint_period_steps",
+            "cable_friction",
+            "bundle_radius",
+            "bundle_half_length",
+            "gripper_width",
+            "gripper_length",
+            "gripper_height",
+            "gripper_mass",
+            "gripper_kp",
+            "gripper_speed",
+            "pregrasp_drop",
+            "start_height",
+            "timestep",
             "contact_timeconst",
-            "settle_time", "settle_velocity_tol", "max_path_length")
-        non_negative = ("cable_slack", "bundle_height_offset",
-                        "hold_time", "start_clearance_x")
+            "settle_time",
+            "settle_velocity_tol",
+            "max_path_length",
+        )
+        non_negative = ("cable_slack", "bundle_height_offset", "hold_time", "start_clearance_x")
         for name in positive + non_negative:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -256,11 +286,15 @@ class SceneConfig:
                 raise ValueError(f"SceneConfig.{name} must be >= 0, got {value!r}")
 
     def _check_ranges(self) -> None:
-        for name, length in (("tab_droop_deg_range", 2), ("crop_size", 3),
-                             ("crop_center_offset", 3)):
+        for name, length in (
+            ("tab_droop_deg_range", 2),
+            ("crop_size", 3),
+            ("crop_center_offset", 3),
+        ):
             value = getattr(self, name)
             if len(value) != length or not all(
-                    isinstance(v, (int, float)) and math.isfinite(v) for v in value):
+                isinstance(v, (int, float)) and math.isfinite(v) for v in value
+            ):
                 raise ValueError(f"SceneConfig.{name} must be {length} finite numbers")
         low, high = self.tab_droop_deg_range
         if not 0.0 <= low <= high < 45.0:

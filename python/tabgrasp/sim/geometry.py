@@ -24,8 +24,13 @@ _CURVE_SAMPLES = 2000
 _MAX_CHORDS = 1000
 
 
-def hermite_curve(start: np.ndarray, end: np.ndarray, start_tangent: np.ndarray,
-                  end_tangent: np.ndarray, n_samples: int = _CURVE_SAMPLES) -> np.ndarray:
+def hermite_curve(
+    start: np.ndarray,
+    end: np.ndarray,
+    start_tangent: np.ndarray,
+    end_tangent: np.ndarray,
+    n_samples: int = _CURVE_SAMPLES,
+) -> np.ndarray:
     """Sample a cubic Hermite spline.
 
     Parameters
@@ -73,7 +78,7 @@ def chord_walk(curve: np.ndarray, chord: float) -> tuple[np.ndarray, float]:
     index = 0
     for _ in range(_MAX_CHORDS):
         current = points[-1]
-        distances = np.linalg.norm(curve[index + 1:] - current, axis=1)
+        distances = np.linalg.norm(curve[index + 1 :] - current, axis=1)
         beyond = np.nonzero(distances >= chord)[0]
         if beyond.size == 0:
             break
@@ -98,9 +103,14 @@ def _chord_count(curve: np.ndarray, chord: float) -> float:
     return len(points) - 1 + remaining / chord
 
 
-def fit_chain_to_length(start: np.ndarray, end: np.ndarray, start_direction: np.ndarray,
-                        end_direction: np.ndarray, segment_length: float,
-                        slack: float) -> np.ndarray:
+def fit_chain_to_length(
+    start: np.ndarray,
+    end: np.ndarray,
+    start_direction: np.ndarray,
+    end_direction: np.ndarray,
+    segment_length: float,
+    slack: float,
+) -> np.ndarray:
     """Joint positions of a chain of equal segments along a Hermite spline.
 
     The nominal spline has tangents of length |end - start| along the given directions. The
@@ -128,8 +138,9 @@ def fit_chain_to_length(start: np.ndarray, end: np.ndarray, start_direction: np.
         raise ValueError("fit_chain_to_length: end points closer than two segments")
 
     def curve_for(scale: float) -> np.ndarray:
-        return hermite_curve(start, end, scale * span * start_direction,
-                             scale * span * end_direction)
+        return hermite_curve(
+            start, end, scale * span * start_direction, scale * span * end_direction
+        )
 
     nominal = _chord_count(curve_for(1.0), segment_length)
     n_segments = int(np.ceil(nominal * (1.0 + slack) - 1e-9))
@@ -140,8 +151,13 @@ def fit_chain_to_length(start: np.ndarray, end: np.ndarray, start_direction: np.
             break
     else:
         raise ValueError("fit_chain_to_length: could not lengthen the spline enough")
-    scale = brentq(lambda s: _chord_count(curve_for(s), segment_length) - n_segments,
-                   low, high, xtol=1e-10, maxiter=200)
+    scale = brentq(
+        lambda s: _chord_count(curve_for(s), segment_length) - n_segments,
+        low,
+        high,
+        xtol=1e-10,
+        maxiter=200,
+    )
     points, _ = chord_walk(curve_for(scale), segment_length)
     if len(points) == n_segments:  # the last chord ends at `end` up to the tolerance
         points = np.vstack([points, end])
@@ -149,8 +165,13 @@ def fit_chain_to_length(start: np.ndarray, end: np.ndarray, start_direction: np.
     return points
 
 
-def _clip_segments(starts: np.ndarray, ends: np.ndarray, lower: np.ndarray,
-                   upper: np.ndarray, axes: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
+def _clip_segments(
+    starts: np.ndarray,
+    ends: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    axes: tuple[int, ...],
+) -> tuple[np.ndarray, np.ndarray]:
     """Liang-Barsky clipping of segments to an axis-aligned slab box.
 
     Returns the parameter interval [t0, t1] of each segment inside the box (on the given
@@ -173,8 +194,9 @@ def _clip_segments(starts: np.ndarray, ends: np.ndarray, lower: np.ndarray,
     return t0, t1
 
 
-def segments_above_box_top(starts: np.ndarray, ends: np.ndarray, radius: float,
-                           box_min: np.ndarray, box_max: np.ndarray) -> np.ndarray:
+def segments_above_box_top(
+    starts: np.ndarray, ends: np.ndarray, radius: float, box_min: np.ndarray, box_max: np.ndarray
+) -> np.ndarray:
     """Which capsules lie above the top face of a box, inside its footprint.
 
     A capsule (segment ``starts[i]``-``ends[i]`` of radius ``radius``) counts as above when
@@ -202,8 +224,13 @@ def segments_above_box_top(starts: np.ndarray, ends: np.ndarray, radius: float,
     return hit & (np.maximum(z0, z1) > box_max[2] - radius)
 
 
-def segments_inside_box(starts: np.ndarray, ends: np.ndarray, box_min: np.ndarray,
-                        box_max: np.ndarray, tolerance: float = 0.0) -> np.ndarray:
+def segments_inside_box(
+    starts: np.ndarray,
+    ends: np.ndarray,
+    box_min: np.ndarray,
+    box_max: np.ndarray,
+    tolerance: float = 0.0,
+) -> np.ndarray:
     """Which segments pass through the box shrunk by ``tolerance`` on every side.
 
     A capsule whose centre line enters the box penetrates it by more than its radius.
@@ -218,8 +245,7 @@ def segments_inside_box(starts: np.ndarray, ends: np.ndarray, box_min: np.ndarra
     -------
     (S,) bool array
     """
-    t0, t1 = _clip_segments(starts, ends, box_min + tolerance, box_max - tolerance,
-                            axes=(0, 1, 2))
+    t0, t1 = _clip_segments(starts, ends, box_min + tolerance, box_max - tolerance, axes=(0, 1, 2))
     return t0 <= t1
 
 

@@ -110,9 +110,15 @@ _P0_SEARCH_STEP = 0.0005
 _UNSTABLE_SPEED = 50.0  # m/s or rad/s: no cable dof moves this fast in a sane pushing run
 
 _CABLE_COLORS = (
-    (0.95, 0.75, 0.10, 1.0), (0.10, 0.55, 0.95, 1.0), (0.20, 0.75, 0.30, 1.0),
-    (0.85, 0.45, 0.95, 1.0), (0.95, 0.55, 0.20, 1.0), (0.30, 0.85, 0.85, 1.0),
-    (0.75, 0.75, 0.75, 1.0), (0.55, 0.35, 0.20, 1.0), (0.95, 0.95, 0.50, 1.0),
+    (0.95, 0.75, 0.10, 1.0),
+    (0.10, 0.55, 0.95, 1.0),
+    (0.20, 0.75, 0.30, 1.0),
+    (0.85, 0.45, 0.95, 1.0),
+    (0.95, 0.55, 0.20, 1.0),
+    (0.30, 0.85, 0.85, 1.0),
+    (0.75, 0.75, 0.75, 1.0),
+    (0.55, 0.35, 0.20, 1.0),
+    (0.95, 0.95, 0.50, 1.0),
 )
 _TARGET_TAB_COLOR = (0.9, 0.05, 0.05, 1.0)
 _TAB_COLOR = (0.10, 0.25, 0.80, 1.0)
@@ -182,10 +188,10 @@ class _Layout:
 
     target_port: int
     occupied_ports: list[int]
-    tab_droop: np.ndarray            # (n_cables,) radians
-    bundle_centers: np.ndarray       # (2, 3) left, right
-    cable_ends: np.ndarray           # (n_cables, 3)
-    cable_side: np.ndarray           # (n_cables,) -1 left bundle, +1 right bundle
+    tab_droop: np.ndarray  # (n_cables,) radians
+    bundle_centers: np.ndarray  # (2, 3) left, right
+    cable_ends: np.ndarray  # (n_cables, 3)
+    cable_side: np.ndarray  # (n_cables,) -1 left bundle, +1 right bundle
 
 
 def _check_seed(seed: object) -> int:
@@ -205,8 +211,9 @@ def _sample_occupied(rng: np.random.Generator, config: SceneConfig) -> tuple[int
     return target, list(range(start, start + config.n_occupied))
 
 
-def _sample_bundle_point(rng: np.random.Generator, center: np.ndarray, config: SceneConfig,
-                         taken: list[np.ndarray]) -> np.ndarray:
+def _sample_bundle_point(
+    rng: np.random.Generator, center: np.ndarray, config: SceneConfig, taken: list[np.ndarray]
+) -> np.ndarray:
     """Uniform point in a bundle cylinder (axis x), kept apart from the ends already there."""
     point = center
     for _ in range(100):  # bounded rejection sampling; falls back to the last draw
@@ -224,9 +231,12 @@ def _sample_layout(seed: int, config: SceneConfig) -> _Layout:
     target, occupied = _sample_occupied(rng, config)
     droop = np.deg2rad(rng.uniform(*config.tab_droop_deg_range, size=len(occupied)))
     offsets = rng.uniform(-config.bundle_height_offset, config.bundle_height_offset, size=2)
-    centers = np.array([[side * config.bundle_x, config.bundle_center_y,
-                         config.top_row_z + offset]
-                        for side, offset in zip((-1.0, 1.0), offsets)])
+    centers = np.array(
+        [
+            [side * config.bundle_x, config.bundle_center_y, config.top_row_z + offset]
+            for side, offset in zip((-1.0, 1.0), offsets)
+        ]
+    )
     sides = np.array([-1 if config.column_x(c) < 0.0 else 1 for c in occupied])
     ends: list[np.ndarray] = []
     for side in sides:
@@ -252,12 +262,20 @@ def tab_keypoints(column_x: float, config: SceneConfig, droop: float) -> np.ndar
     side = np.array([0.5 * config.tab_width, 0.0, 0.0])
     mid = pivot
     loop_end = (config.tab_length - config.tab_tip_length) * along
-    return np.array([mid - side, mid + side, mid - side + loop_end, mid + side + loop_end,
-                     mid + config.tab_length * along])
+    return np.array(
+        [
+            mid - side,
+            mid + side,
+            mid - side + loop_end,
+            mid + side + loop_end,
+            mid + config.tab_length * along,
+        ]
+    )
 
 
-def _tab_frame(column_x: float, config: SceneConfig,
-               droop: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _tab_frame(
+    column_x: float, config: SceneConfig, droop: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Pivot (module top front edge centre), unit direction along the tab, unit normal."""
     module_top = config.top_row_z + 0.5 * config.module_height
     pivot = np.array([column_x, -config.module_standout, module_top])
@@ -319,12 +337,13 @@ def _quat(matrix: np.ndarray) -> np.ndarray:
 class _CableBuild:
     """Names and static geometry of one cable, recorded while building the spec."""
 
-    boot_points: np.ndarray                  # (2, 3) module front, boot middle
+    boot_points: np.ndarray  # (2, 3) module front, boot middle
     body_names: list[str] = field(default_factory=list)
 
 
-def _add_box(body: mujoco.MjsBody, pos, half, rgba, quat=None, contype=0, conaffinity=0,
-             name: str = "") -> mujoco.MjsGeom:
+def _add_box(
+    body: mujoco.MjsBody, pos, half, rgba, quat=None, contype=0, conaffinity=0, name: str = ""
+) -> mujoco.MjsGeom:
     geom = body.add_geom()
     geom.type = mujoco.mjtGeom.mjGEOM_BOX
     geom.pos = pos
@@ -343,25 +362,39 @@ def _add_panel(spec: mujoco.MjSpec, config: SceneConfig) -> None:
     world = spec.worldbody
     half_x = config.bundle_x + 0.03
     half_z = 0.5 * config.n_rows * config.row_spacing_z + 0.008
-    _add_box(world, [0.0, 0.0015, 0.0], [half_x, 0.0015, half_z], [0.25, 0.25, 0.27, 1.0],
-             contype=_BIT_STATIC, name="panel")
+    _add_box(
+        world,
+        [0.0, 0.0015, 0.0],
+        [half_x, 0.0015, half_z],
+        [0.25, 0.25, 0.27, 1.0],
+        contype=_BIT_STATIC,
+        name="panel",
+    )
     # Port openings: visual only (cables never reach the panel plane).
     for row in range(config.n_rows):
         for column in range(config.n_columns):
-            _add_box(world, [config.column_x(column), -0.0002, config.row_z(row)],
-                     [0.5 * config.module_width + 0.0005, 0.0002,
-                      0.5 * config.module_height + 0.0005],
-                     [0.05, 0.05, 0.05, 1.0], name=f"port_r{row}_c{column}")
+            _add_box(
+                world,
+                [config.column_x(column), -0.0002, config.row_z(row)],
+                [0.5 * config.module_width + 0.0005, 0.0002, 0.5 * config.module_height + 0.0005],
+                [0.05, 0.05, 0.05, 1.0],
+                name=f"port_r{row}_c{column}",
+            )
 
 
-def _add_transceiver(spec: mujoco.MjSpec, index: int, column: int, droop: float,
-                     is_target: bool, config: SceneConfig) -> None:
+def _add_transceiver(
+    spec: mujoco.MjSpec, index: int, column: int, droop: float, is_target: bool, config: SceneConfig
+) -> None:
     world = spec.worldbody
     x = config.column_x(column)
-    _add_box(world, [x, -0.5 * config.module_standout, config.top_row_z],
-             [0.5 * config.module_width, 0.5 * config.module_standout,
-              0.5 * config.module_height], [0.72, 0.72, 0.75, 1.0],
-             contype=_BIT_STATIC, name=f"module{index}")
+    _add_box(
+        world,
+        [x, -0.5 * config.module_standout, config.top_row_z],
+        [0.5 * config.module_width, 0.5 * config.module_standout, 0.5 * config.module_height],
+        [0.72, 0.72, 0.75, 1.0],
+        contype=_BIT_STATIC,
+        name=f"module{index}",
+    )
     pivot, along, normal = _tab_frame(x, config, droop)
     quat = [np.cos(0.5 * droop), np.sin(0.5 * droop), 0.0, 0.0]  # rotation about +x
     rgba = _TARGET_TAB_COLOR if is_target else _TAB_COLOR
@@ -371,23 +404,44 @@ def _add_transceiver(spec: mujoco.MjSpec, index: int, column: int, droop: float,
     centre = pivot + 0.5 * t * normal
     strip_offset = 0.5 * (config.tab_width - config.tab_side_width)
     pieces = [  # (name, centre along the tab, x offset, half width, half length)
-        ("side_left", 0.5 * loop_length, -strip_offset, 0.5 * config.tab_side_width,
-         0.5 * loop_length),
-        ("side_right", 0.5 * loop_length, strip_offset, 0.5 * config.tab_side_width,
-         0.5 * loop_length),
-        ("bar", loop_length - 0.5 * bar_length, 0.0, 0.5 * config.tab_width,
-         0.5 * bar_length),
-        ("tip", loop_length + 0.5 * config.tab_tip_length, 0.0, 0.5 * config.tab_tip_width,
-         0.5 * config.tab_tip_length),
+        (
+            "side_left",
+            0.5 * loop_length,
+            -strip_offset,
+            0.5 * config.tab_side_width,
+            0.5 * loop_length,
+        ),
+        (
+            "side_right",
+            0.5 * loop_length,
+            strip_offset,
+            0.5 * config.tab_side_width,
+            0.5 * loop_length,
+        ),
+        ("bar", loop_length - 0.5 * bar_length, 0.0, 0.5 * config.tab_width, 0.5 * bar_length),
+        (
+            "tip",
+            loop_length + 0.5 * config.tab_tip_length,
+            0.0,
+            0.5 * config.tab_tip_width,
+            0.5 * config.tab_tip_length,
+        ),
     ]
     for name, distance, x_offset, half_width, half_length in pieces:
-        _add_box(world, centre + distance * along + [x_offset, 0.0, 0.0],
-                 [half_width, half_length, 0.5 * t], rgba, quat=quat,
-                 contype=_BIT_STATIC, name=f"tab{index}_{name}")
+        _add_box(
+            world,
+            centre + distance * along + [x_offset, 0.0, 0.0],
+            [half_width, half_length, 0.5 * t],
+            rgba,
+            quat=quat,
+            contype=_BIT_STATIC,
+            name=f"tab{index}_{name}",
+        )
 
 
-def _cable_geom(body: mujoco.MjsBody, start: list[float], end: list[float], rgba,
-                config: SceneConfig, name: str) -> None:
+def _cable_geom(
+    body: mujoco.MjsBody, start: list[float], end: list[float], rgba, config: SceneConfig, name: str
+) -> None:
     geom = body.add_geom()
     geom.name = name
     geom.type = mujoco.mjtGeom.mjGEOM_CAPSULE
@@ -398,21 +452,24 @@ def _cable_geom(body: mujoco.MjsBody, start: list[float], end: list[float], rgba
     geom.friction = [config.cable_friction, 0.005, 0.0001]
     geom.condim = 3
     geom.contype = _BIT_CABLE
-    geom.conaffinity = (_BIT_GRIPPER
-                        | (_BIT_CABLE if config.cable_cable_contacts else 0)
-                        | (_BIT_STATIC if config.cable_static_contacts else 0))
+    geom.conaffinity = (
+        _BIT_GRIPPER
+        | (_BIT_CABLE if config.cable_cable_contacts else 0)
+        | (_BIT_STATIC if config.cable_static_contacts else 0)
+    )
 
 
-def _add_cable(spec: mujoco.MjSpec, index: int, column: int, end: np.ndarray, side: int,
-               config: SceneConfig) -> tuple[_CableBuild, np.ndarray]:
+def _add_cable(
+    spec: mujoco.MjSpec, index: int, column: int, end: np.ndarray, side: int, config: SceneConfig
+) -> tuple[_CableBuild, np.ndarray]:
     """Boot + capsule chain of one cable; returns its names and the built joint points."""
     seg = config.cable_segment_length
     boot_dir = np.array([0.0, -1.0, 0.0])
-    module_front = np.array([config.column_x(column), -config.module_standout,
-                             config.top_row_z])
+    module_front = np.array([config.column_x(column), -config.module_standout, config.top_row_z])
     boot_end = module_front + config.cable_boot_length * boot_dir
-    points = fit_chain_to_length(boot_end, end, boot_dir, np.array([float(side), 0.0, 0.0]),
-                                 seg, config.cable_slack)
+    points = fit_chain_to_length(
+        boot_end, end, boot_dir, np.array([float(side), 0.0, 0.0]), seg, config.cable_slack
+    )
     rgba = _CABLE_COLORS[index % len(_CABLE_COLORS)]
 
     # Boot: a static body at the boot end, x axis along -y; capsules of 1 cm behind it.
@@ -424,10 +481,15 @@ def _add_cable(spec: mujoco.MjSpec, index: int, column: int, end: np.ndarray, si
     n_boot = max(1, int(round(config.cable_boot_length / seg)))
     boot_step = config.cable_boot_length / n_boot
     for k in range(n_boot):
-        _cable_geom(boot, [-(k + 1) * boot_step, 0, 0], [-k * boot_step, 0, 0], rgba, config,
-                    f"cable{index}_boot{k}")
-    boot_points = np.array([boot_end - (n_boot - k) * boot_step * boot_dir
-                            for k in range(n_boot)])
+        _cable_geom(
+            boot,
+            [-(k + 1) * boot_step, 0, 0],
+            [-k * boot_step, 0, 0],
+            rgba,
+            config,
+            f"cable{index}_boot{k}",
+        )
+    boot_points = np.array([boot_end - (n_boot - k) * boot_step * boot_dir for k in range(n_boot)])
 
     build = _CableBuild(boot_points=boot_points)
     parent, parent_frame, parent_pos = boot, boot_frame, boot_end
@@ -475,9 +537,15 @@ def _add_gripper(spec: mujoco.MjSpec, config: SceneConfig) -> None:
         kv = 2.0 * np.sqrt(config.gripper_kp * config.gripper_mass)  # critical damping
         actuator.set_to_position(kp=config.gripper_kp, kv=kv)
     width, length, height = config.gripper_size
-    geom = _add_box(body, [0.0, -0.5 * length, 0.0], [0.5 * width, 0.5 * length, 0.5 * height],
-                    [0.2, 0.9, 0.3, 0.6], contype=_BIT_GRIPPER, conaffinity=_BIT_CABLE,
-                    name="gripper_box")
+    geom = _add_box(
+        body,
+        [0.0, -0.5 * length, 0.0],
+        [0.5 * width, 0.5 * length, 0.5 * height],
+        [0.2, 0.9, 0.3, 0.6],
+        contype=_BIT_GRIPPER,
+        conaffinity=_BIT_CABLE,
+        name="gripper_box",
+    )
     geom.mass = config.gripper_mass
     geom.friction = [config.cable_friction, 0.005, 0.0001]
     geom.condim = 3
@@ -492,8 +560,11 @@ def _set_options(spec: mujoco.MjSpec, config: SceneConfig) -> None:
     option = spec.option
     option.timestep = config.timestep
     option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
-    option.solver = {"newton": mujoco.mjtSolver.mjSOL_NEWTON, "cg": mujoco.mjtSolver.mjSOL_CG,
-                     "pgs": mujoco.mjtSolver.mjSOL_PGS}[config.solver]
+    option.solver = {
+        "newton": mujoco.mjtSolver.mjSOL_NEWTON,
+        "cg": mujoco.mjtSolver.mjSOL_CG,
+        "pgs": mujoco.mjtSolver.mjSOL_PGS,
+    }[config.solver]
     option.cone = mujoco.mjtCone.mjCONE_PYRAMIDAL
     option.iterations = config.solver_iterations
     option.ls_iterations = config.solver_ls_iterations
@@ -511,8 +582,9 @@ def _build_spec(layout: _Layout, config: SceneConfig) -> tuple[mujoco.MjSpec, li
     for index, column in enumerate(layout.occupied_ports):
         is_target = column == layout.target_port
         _add_transceiver(spec, index, column, layout.tab_droop[index], is_target, config)
-        build, _ = _add_cable(spec, index, column, layout.cable_ends[index],
-                              int(layout.cable_side[index]), config)
+        build, _ = _add_cable(
+            spec, index, column, layout.cable_ends[index], int(layout.cable_side[index]), config
+        )
         builds.append(build)
     _add_gripper(spec, config)
     return spec, builds
@@ -565,8 +637,14 @@ class Scene:
         Steps the settling took.
     """
 
-    def __init__(self, seed: int, config: SceneConfig, layout: _Layout,
-                 model: mujoco.MjModel, builds: list[_CableBuild]) -> None:
+    def __init__(
+        self,
+        seed: int,
+        config: SceneConfig,
+        layout: _Layout,
+        model: mujoco.MjModel,
+        builds: list[_CableBuild],
+    ) -> None:
         self.seed = seed
         self.config = config
         self.model = model
@@ -577,8 +655,12 @@ class Scene:
         self.bundle_centers = layout.bundle_centers.copy()
         self.cable_ends = layout.cable_ends.copy()
         self.gripper_size = np.array(config.gripper_size, dtype=float)
-        self.keypoints = np.array([tab_keypoints(config.column_x(c), config, d)
-                                   for c, d in zip(self.occupied_ports, layout.tab_droop)])
+        self.keypoints = np.array(
+            [
+                tab_keypoints(config.column_x(c), config, d)
+                for c, d in zip(self.occupied_ports, layout.tab_droop)
+            ]
+        )
         self._index_model(builds)
         self._compute_goals()
         self.settle_steps = self._settle()
@@ -591,8 +673,7 @@ class Scene:
     def _index_model(self, builds: list[_CableBuild]) -> None:
         model = self.model
         self._boot_points = [b.boot_points for b in builds]
-        self._cable_bodies = [np.array([model.body(n).id for n in b.body_names])
-                              for b in builds]
+        self._cable_bodies = [np.array([model.body(n).id for n in b.body_names]) for b in builds]
         self._gripper_body = model.body("gripper").id
         self._gripper_geom = model.geom("gripper_box").id
         self._gripper_qpos = np.array([model.joint(f"gripper_{a}").qposadr[0] for a in "xyz"])
@@ -713,8 +794,7 @@ class Scene:
         config = self.config
         height = self.gripper_size[2]
         crop_top = (self.crop_center + 0.5 * self.crop_size)[2]
-        heights = np.arange(self.pp[2] + config.start_height, crop_top - 0.5 * height + 1e-9,
-                            0.004)
+        heights = np.arange(self.pp[2] + config.start_height, crop_top - 0.5 * height + 1e-9, 0.004)
         heights = heights if heights.size else np.array([self.pp[2] + config.start_height])
         points = np.vstack([resample_polyline(p, 0.001) for p in self.cable_points()])
         starts, ends = self._all_segments()
@@ -732,9 +812,15 @@ class Scene:
         y_front = (self.crop_center - 0.5 * self.crop_size)[1] + 0.002
         return np.array([self.pp[0], y_front, self.pp[2] + config.start_height])
 
-    def _start_at_height(self, z0: float, shift: float, points: np.ndarray,
-                         starts: np.ndarray, ends: np.ndarray,
-                         use_lane: bool) -> np.ndarray | None:
+    def _start_at_height(
+        self,
+        z0: float,
+        shift: float,
+        points: np.ndarray,
+        starts: np.ndarray,
+        ends: np.ndarray,
+        use_lane: bool,
+    ) -> np.ndarray | None:
         """Largest free y0 at x = pp.x + shift, height z0 (0.5 mm steps, pp.y to front)."""
         config = self.config
         width, _, height = self.gripper_size
@@ -744,10 +830,12 @@ class Scene:
         # The lane: cable points the gripper could meet on its way from p0 down and in to
         # pp (x within the widened footprint, z between the box bottom at pp and the box
         # top at p0); the gripper must start in front of all of them.
-        in_lane = (np.all((points >= crop_low) & (points <= crop_high), axis=1)
-                   & (np.abs(points[:, 0] - self.pp[0]) < 0.5 * width + config.start_clearance_x)
-                   & (points[:, 2] >= self.pp[2] - 0.5 * height)
-                   & (points[:, 2] <= z0 + 0.5 * height))
+        in_lane = (
+            np.all((points >= crop_low) & (points <= crop_high), axis=1)
+            & (np.abs(points[:, 0] - self.pp[0]) < 0.5 * width + config.start_clearance_x)
+            & (points[:, 2] >= self.pp[2] - 0.5 * height)
+            & (points[:, 2] <= z0 + 0.5 * height)
+        )
         lane_front = points[in_lane, 1].min() if use_lane and in_lane.any() else np.inf
         y_front = crop_low[1] + 0.002
         n_candidates = int(np.floor((self.pp[1] - y_front) / _P0_SEARCH_STEP)) + 1
@@ -787,8 +875,10 @@ class Scene:
         polyline = polyline[keep]
         length = float(np.linalg.norm(np.diff(polyline, axis=0), axis=1).sum())
         if length > self.config.max_path_length:
-            raise ValueError(f"path length {length:.3f} m exceeds "
-                             f"config.max_path_length = {self.config.max_path_length} m")
+            raise ValueError(
+                f"path length {length:.3f} m exceeds "
+                f"config.max_path_length = {self.config.max_path_length} m"
+            )
         step = self.config.gripper_speed * self.model.opt.timestep
         targets = resample_polyline(polyline, step)[1:]
         hold = int(np.ceil(self.config.hold_time / self.model.opt.timestep))
@@ -841,8 +931,9 @@ class Scene:
         for index, points in enumerate(self.cable_points()):
             if index == self.target_cable:
                 continue
-            if segments_above_box_top(points[:-1], points[1:], self.config.cable_radius,
-                                      low, high).any():
+            if segments_above_box_top(
+                points[:-1], points[1:], self.config.cable_radius, low, high
+            ).any():
                 above.append(index)
         return above
 
@@ -889,8 +980,9 @@ class Scene:
             tip_error=tip_error,
             obstacles_above=above,
             peak_contact_force=self._peak_force,
-            max_obstacle_displacement=(self._max_obstacle_displacement() if finite
-                                       else float("nan")),
+            max_obstacle_displacement=(
+                self._max_obstacle_displacement() if finite else float("nan")
+            ),
             physically_sane=sane,
             sim_steps=self._steps,
             sim_time_s=self._steps * float(self.model.opt.timestep),
