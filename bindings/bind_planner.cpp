@@ -19,6 +19,7 @@ void bind_planner(py::module_& module) {
       .def_readwrite("point_inflation", &Config::point_inflation)
       .def_readwrite("contact_weight", &Config::contact_weight)
       .def_readwrite("avoid_contact", &Config::avoid_contact)
+      .def_readwrite("refuse_slide_under", &Config::refuse_slide_under)
       .def_readwrite("validate_smoothing", &Config::validate_smoothing)
       .def_readwrite("trajectory_step", &Config::trajectory_step);
 

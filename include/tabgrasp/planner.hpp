@@ -59,6 +59,10 @@ struct PlannerConfig {
   /// Extra cost per obstacle point inside the swept gripper per metre moved: prefers paths
   /// that push fewer cables. 0 = the paper's pure Euclidean cost.
   Scalar contact_weight = Scalar(0);
+  /// Generalises rule 2 to every horizontal move: refuse a move that brings an obstacle point
+  /// lying above the top face into the gripper's footprint (sliding sideways or forward under
+  /// a cable). The paper checks only the region ahead, so side moves can slip under cables.
+  bool refuse_slide_under = false;
   /// Classical motion planning instead of pushing: a move is refused whenever the swept
   /// gripper box contains any cable point (the `avoid` baseline).
   bool avoid_contact = false;
@@ -113,6 +117,7 @@ class PushingRules {
       if (all_->any(low, high)) return false;   // rule 1: the front face hits a cable
       if (obstacleAheadAbove(a)) return false;  // rule 2
     }
+    if (config_.refuse_slide_under && slidesUnderObstacle(a, b)) return false;
     if (b.z() > a.z()) {
       const Vec3 low(std::min(a.x(), b.x()) - half_.x() - e, std::min(a.y(), b.y()) - length_ - e,
                      a.z() + half_.z() - e);
@@ -129,6 +134,24 @@ class PushingRules {
     return obstacles_->any(
         Vec3(tip.x() - side, tip.y(), top),
         Vec3(tip.x() + side, tip.y() + config_.rule2_ahead, top + config_.rule2_above));
+  }
+
+  /// True when obstacle points above the higher top face of a and b lie over the footprint at
+  /// b but not over the footprint at a: the move would bring them above the gripper.
+  bool slidesUnderObstacle(const Vec3& a, const Vec3& b) const {
+    if (a.x() == b.x() && a.y() == b.y()) return false;
+    const Scalar e = config_.point_inflation;
+    const Scalar top = std::max(a.z(), b.z()) + half_.z();
+    const Scalar sky = std::numeric_limits<Scalar>::max();
+    const Vec3 low_b(b.x() - half_.x() - e, b.y() - length_ - e, top);
+    const Vec3 high_b(b.x() + half_.x() + e, b.y() + e, sky);
+    const std::int64_t over_b = obstacles_->count(low_b, high_b);
+    if (over_b == 0) return false;
+    const Vec3 low_a(a.x() - half_.x() - e, a.y() - length_ - e, top);
+    const Vec3 high_a(a.x() + half_.x() + e, a.y() + e, sky);
+    const Vec3 low_both = low_a.cwiseMax(low_b), high_both = high_a.cwiseMin(high_b);
+    const bool overlap = (low_both.array() <= high_both.array()).all();
+    return over_b > (overlap ? obstacles_->count(low_both, high_both) : 0);
   }
 
   /// Obstacle points inside the gripper box swept from a to b (the cables it pushes).

@@ -47,6 +47,10 @@ class PlannerConfig:
     contact_weight : float
         Extra cost per obstacle point inside the swept gripper per metre moved (0 in the
         paper): prefers paths that push fewer cables.
+    refuse_slide_under : bool
+        Rule 2 for every horizontal move (off in the paper): refuse a move that brings an
+        obstacle point lying above the top face into the gripper's footprint, e.g. sliding
+        sideways under a cable.
     avoid_contact : bool
         Classical motion planning instead of pushing: any cable point inside the swept
         gripper box refuses a move (the ``avoid`` baseline).
@@ -68,6 +72,7 @@ class PlannerConfig:
     index_cell: float = 0.0005
     point_inflation: float = 0.0
     contact_weight: float = 0.0
+    refuse_slide_under: bool = False
     avoid_contact: bool = False
     validate_smoothing: bool = False
     trajectory_step: float = 0.001

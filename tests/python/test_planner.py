@@ -155,3 +155,24 @@ def test_invalid_inputs_raise(kwargs, message):
 def test_invalid_config_raises(field, value):
     with pytest.raises(ValueError, match=field):
         tabgrasp.PlannerConfig(**{field: value})
+
+
+def test_sliding_sideways_under_an_obstacle_is_refused_on_request():
+    tip = GOAL + [0.0, -0.02, 0.0]
+    beside_above = np.array([[tip[0] + BOX[0] / 2 + 0.001, tip[1] - 0.01, tip[2] + 0.01]])
+    sideways = tip + [0.002, 0.0, 0.0]
+    strict = tabgrasp.PlannerConfig(refuse_slide_under=True)
+    # The paper's rule 2 looks only ahead of the front face, so it lets this move pass.
+    assert tabgrasp.move_allowed(NONE, beside_above, tip, sideways, BOX, GOAL)
+    assert not tabgrasp.move_allowed(NONE, beside_above, tip, sideways, BOX, GOAL, strict)
+    # Moving away, or with the point already over the footprint, brings nothing new above.
+    away = tip - [0.002, 0.0, 0.0]
+    assert tabgrasp.move_allowed(NONE, beside_above, tip, away, BOX, GOAL, strict)
+    assert tabgrasp.move_allowed(
+        NONE, beside_above, sideways, sideways + [0.0, 0.002, 0.0], BOX, GOAL, strict
+    )
+    # The target cable may come above the gripper: that is the goal.
+    assert tabgrasp.move_allowed(beside_above, NONE, tip, sideways, BOX, GOAL, strict)
+    # Pushing down through a cable is not sliding under it.
+    inside = np.array([[tip[0], tip[1] - 0.01, tip[2] + 0.002]])
+    assert tabgrasp.move_allowed(NONE, inside, tip + [0, 0, 0.004], tip, BOX, GOAL, strict)

@@ -60,6 +60,9 @@ IMPROVEMENTS = {
     "inflate": lambda s: replace(s, config=replace(s.config, point_inflation=0.001)),
     # Execute the smoothed path only if it keeps the rules (smoothing cuts corners).
     "validate": lambda s: replace(s, config=replace(s.config, validate_smoothing=True)),
+    # Refuse any horizontal move that slides the gripper under an obstacle (the paper's rule 2
+    # looks only ahead, so sideways moves slipped under cables).
+    "no_slide_under": lambda s: replace(s, config=replace(s.config, refuse_slide_under=True)),
     # Prefer paths that push fewer cable points.
     "contact": lambda s: replace(s, config=replace(s.config, contact_weight=0.05)),
     # Replan from the simulator-updated cable clouds after every centimetre pushed.
