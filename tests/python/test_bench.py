@@ -96,3 +96,33 @@ def test_cli_bench_and_show(tmp_path, capsys):
     assert (tmp_path / "scene.png").stat().st_size > 10_000
     assert main(["bench", "planning", "--scenes", "0", "--out", str(tmp_path / "x")]) == 2
     assert "n_scenes" in capsys.readouterr().err
+
+
+def test_clear_above_goes_over_a_cable_and_pushes_it_down():
+    from types import SimpleNamespace
+
+    from tabgrasp import PlannerConfig
+    from tabgrasp.bench.strategies import cables_above_goal, plan_over_cables
+
+    pp = np.array([0.0, -0.05, -0.01])
+    scene = SimpleNamespace(
+        pp=pp,
+        pf=pp + [0, 0.03, 0],
+        gripper_size=np.array([0.01, 0.03, 0.006]),
+        config=SimpleNamespace(cable_radius=0.001),
+    )
+    config = PlannerConfig(crop_offset=(0.0, -0.015, 0.01), point_inflation=0.001)
+    # A cable over the rear of the goal footprint, 8 mm above the top face.
+    cable = np.column_stack([np.linspace(-0.03, 0.03, 61), np.full(61, -0.07), np.full(61, -0.004)])
+    assert len(cables_above_goal(cable, scene, config)) > 0
+    start = pp + [0.0, -0.025, 0.02]
+    plan = plan_over_cables(np.zeros((0, 3)), cable, start, scene, config)
+    assert plan is not None and plan.found
+    top_over_cable = cable[0, 2] + 0.001 + 0.003
+    descent = plan.trajectory[plan.trajectory[:, 2] > top_over_cable]
+    # The gripper reaches the pose above the goal higher than the cable, then comes straight down.
+    np.testing.assert_allclose(plan.trajectory[-1], pp)
+    assert np.allclose(plan.trajectory[-5:, :2], pp[:2])
+    assert len(descent) > 0
+    assert cables_above_goal(cable + [0, 0, -0.02], scene, config).size == 0
+    assert plan_over_cables(np.zeros((0, 3)), cable + [0, 0, -0.02], start, scene, config) is None

@@ -34,6 +34,13 @@ class Strategy:
         from where the gripper is, until the remaining path is shorter than that.
     replan_every : float
     max_replans : int
+    crop_growth : tuple of 3 floats
+        Enlarge the planner's crop by this much (x, y, z), the extra y in front of the goal
+        and the extra z above it, so the gripper can back out and rise over a cable.
+    clear_above : bool
+        Goal handling: when obstacle points lie above the gripper's footprint at the goal,
+        first plan to the point straight above the goal that clears them, then descend to
+        the goal, pushing them down (falls back to the direct plan when that fails).
     """
 
     name: str
@@ -43,6 +50,8 @@ class Strategy:
     closed_loop: bool = False
     replan_every: float = 0.01
     max_replans: int = 12
+    crop_growth: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    clear_above: bool = False
 
 
 BASES = {
@@ -63,13 +72,18 @@ IMPROVEMENTS = {
     # Refuse any horizontal move that slides the gripper under an obstacle (the paper's rule 2
     # looks only ahead, so sideways moves slipped under cables).
     "no_slide_under": lambda s: replace(s, config=replace(s.config, refuse_slide_under=True)),
+    # A larger workspace (3 cm further out, 2 cm higher) to back out from under a cable and
+    # come over it.
+    "wide_crop": lambda s: replace(s, crop_growth=(0.0, 0.03, 0.02)),
+    # Go over cables that would end above the gripper and push them down onto the goal.
+    "clear_above": lambda s: replace(s, clear_above=True),
     # Prefer paths that push fewer cable points.
     "contact": lambda s: replace(s, config=replace(s.config, contact_weight=0.05)),
     # Replan from the simulator-updated cable clouds after every centimetre pushed.
     "closed_loop": lambda s: replace(s, closed_loop=True),
 }
 
-TABGRASP_RECIPE = "paper+densify+inflate+validate+closed_loop"
+TABGRASP_RECIPE = "paper+inflate+no_slide_under+clear_above+wide_crop"
 
 
 def strategy(name: str) -> Strategy:
@@ -93,11 +107,14 @@ def strategy(name: str) -> Strategy:
 
 
 def scene_planner_config(strategy_: Strategy, scene) -> PlannerConfig:
-    """The strategy's config with the scene's crop (so p_0 is inside it by construction)."""
+    """The strategy's config with the scene's crop (so p_0 is inside it by construction),
+    grown by the strategy's ``crop_growth`` (the extra y in front, the extra z above)."""
+    growth = np.asarray(strategy_.crop_growth, dtype=float)
+    offset = scene.crop_center - scene.pp + np.array([0.0, -growth[1], growth[2]]) / 2
     return replace(
         strategy_.config,
-        crop_size=tuple(scene.crop_size),
-        crop_offset=tuple(scene.crop_center - scene.pp),
+        crop_size=tuple(scene.crop_size + growth),
+        crop_offset=tuple(offset),
     )
 
 
@@ -113,16 +130,64 @@ def observe(scene, strategy_: Strategy) -> tuple[np.ndarray, np.ndarray, int]:
 
 def plan_once(scene, strategy_: Strategy, start: np.ndarray) -> tuple[Plan, int]:
     target_points, obstacle_points, target = observe(scene, strategy_)
-    plan = plan_pregrasp(
-        target_points,
-        obstacle_points,
-        start,
-        scene.pp,
-        scene.gripper_size,
-        scene_planner_config(strategy_, scene),
-        final_goal=scene.pf,
-    )
+    config = scene_planner_config(strategy_, scene)
+    plan = None
+    if strategy_.clear_above:
+        plan = plan_over_cables(target_points, obstacle_points, start, scene, config)
+    if plan is None:
+        plan = plan_pregrasp(target_points, obstacle_points, start, scene.pp,
+                             scene.gripper_size, config, final_goal=scene.pf)
     return plan, target
+
+
+def cables_above_goal(obstacle_points: np.ndarray, scene, config: PlannerConfig) -> np.ndarray:
+    """Obstacle points (K, 3) over the gripper's footprint and above its top face at p_p."""
+    width, length, height = scene.gripper_size
+    margin = config.point_inflation
+    goal = scene.pp
+    over = (
+        (np.abs(obstacle_points[:, 0] - goal[0]) <= width / 2 + margin)
+        & (obstacle_points[:, 1] >= goal[1] - length - margin)
+        & (obstacle_points[:, 1] <= goal[1] + margin)
+        & (obstacle_points[:, 2] > goal[2] + height / 2)
+    )
+    return obstacle_points[over]
+
+
+def plan_over_cables(target_points, obstacle_points, start, scene, config) -> Plan | None:
+    """Plan to the pose straight above p_p that clears the cables over the goal footprint,
+    then straight down to p_p (a push); None when nothing is over the footprint, the pose
+    is outside the crop or no plan reaches it.
+    """
+    above = cables_above_goal(obstacle_points, scene, config)
+    if len(above) == 0:
+        return None
+    clearance = config.point_inflation + scene.config.cable_radius + config.resolution
+    via = scene.pp.copy()
+    via[2] = above[:, 2].max() + scene.gripper_size[2] / 2 + clearance
+    crop_top = scene.pp[2] + config.crop_offset[2] + config.crop_size[2] / 2
+    if via[2] > crop_top:
+        return None
+    first = plan_pregrasp(target_points, obstacle_points, start, via, scene.gripper_size, config,
+                          final_goal=scene.pf)
+    if not first.found:
+        return None
+    steps = max(2, int(np.ceil((via[2] - scene.pp[2]) / config.trajectory_step)) + 1)
+    descent = np.linspace(via, scene.pp, steps)
+    final = np.linspace(scene.pp, scene.pf, max(2, len(first.final_segment)))
+    return Plan(
+        status="found",
+        message="via the pose above the goal",
+        waypoints=np.vstack([first.waypoints, scene.pp]),
+        trajectory=np.vstack([first.trajectory, descent[1:]]),
+        final_segment=final,
+        expansions=first.expansions,
+        cost=first.cost + float(via[2] - scene.pp[2]),
+        planning_time_s=first.planning_time_s,
+        smoothing_kept=first.smoothing_kept,
+        target_points_used=first.target_points_used,
+        obstacle_points_used=first.obstacle_points_used,
+    )
 
 
 def straight_plan(scene) -> Plan:
