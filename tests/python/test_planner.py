@@ -176,3 +176,15 @@ def test_sliding_sideways_under_an_obstacle_is_refused_on_request():
     # Pushing down through a cable is not sliding under it.
     inside = np.array([[tip[0], tip[1] - 0.01, tip[2] + 0.002]])
     assert tabgrasp.move_allowed(NONE, inside, tip + [0, 0, 0.004], tip, BOX, GOAL, strict)
+
+
+def test_avoid_contact_never_touches_a_cable():
+    cable = cable_along_x(GOAL[1] - 0.015, GOAL[2] + 0.005)
+    avoid = tabgrasp.PlannerConfig(avoid_contact=True)
+    plan = tabgrasp.plan_pregrasp(NONE, cable, START, GOAL, BOX, avoid)
+    assert plan.found
+    assert not any(box_contains(tip, cable).any() for tip in plan.waypoints)
+    # Pushing down through the cable, fine for the pushing planner, is refused here.
+    above, below = GOAL + [0, -0.01, 0.012], GOAL + [0, -0.01, 0.0]
+    assert tabgrasp.move_allowed(NONE, cable, above, below, BOX, GOAL)
+    assert not tabgrasp.move_allowed(NONE, cable, above, below, BOX, GOAL, avoid)
