@@ -11,6 +11,7 @@ include(CMakePackageConfigHelpers)
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(nanoflann REQUIRED)
+find_package(Threads REQUIRED)  # raycast.hpp splits its rays over std::thread
 
 # The library itself is header-only: an INTERFACE target that carries its include path,
 # the C++ standard and its two dependencies to whoever links it.
@@ -20,7 +21,7 @@ target_include_directories(tabgrasp INTERFACE
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_compile_features(tabgrasp INTERFACE cxx_std_17)
-target_link_libraries(tabgrasp INTERFACE Eigen3::Eigen nanoflann::nanoflann)
+target_link_libraries(tabgrasp INTERFACE Eigen3::Eigen nanoflann::nanoflann Threads::Threads)
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)

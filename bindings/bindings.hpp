@@ -21,5 +21,6 @@ void bind_triangulation(py::module_& module);
 void bind_kdtree(py::module_& module);
 void bind_spline(py::module_& module);
 void bind_planner(py::module_& module);
+void bind_raycast(py::module_& module);
 
 }  // namespace tabgrasp::bindings

@@ -9,4 +9,5 @@ PYBIND11_MODULE(_core, module) {
   bind_kdtree(module);
   bind_spline(module);
   bind_planner(module);
+  bind_raycast(module);
 }

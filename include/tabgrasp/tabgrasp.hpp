@@ -5,6 +5,7 @@
 #include "tabgrasp/camera.hpp"
 #include "tabgrasp/kdtree.hpp"
 #include "tabgrasp/planner.hpp"
+#include "tabgrasp/raycast.hpp"
 #include "tabgrasp/spline.hpp"
 #include "tabgrasp/triangulation.hpp"
 #include "tabgrasp/types.hpp"

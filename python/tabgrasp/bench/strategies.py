@@ -135,8 +135,15 @@ def plan_once(scene, strategy_: Strategy, start: np.ndarray) -> tuple[Plan, int]
     if strategy_.clear_above:
         plan = plan_over_cables(target_points, obstacle_points, start, scene, config)
     if plan is None:
-        plan = plan_pregrasp(target_points, obstacle_points, start, scene.pp,
-                             scene.gripper_size, config, final_goal=scene.pf)
+        plan = plan_pregrasp(
+            target_points,
+            obstacle_points,
+            start,
+            scene.pp,
+            scene.gripper_size,
+            config,
+            final_goal=scene.pf,
+        )
     return plan, target
 
 
@@ -168,8 +175,9 @@ def plan_over_cables(target_points, obstacle_points, start, scene, config) -> Pl
     crop_top = scene.pp[2] + config.crop_offset[2] + config.crop_size[2] / 2
     if via[2] > crop_top:
         return None
-    first = plan_pregrasp(target_points, obstacle_points, start, via, scene.gripper_size, config,
-                          final_goal=scene.pf)
+    first = plan_pregrasp(
+        target_points, obstacle_points, start, via, scene.gripper_size, config, final_goal=scene.pf
+    )
     if not first.found:
         return None
     steps = max(2, int(np.ceil((via[2] - scene.pp[2]) / config.trajectory_step)) + 1)
