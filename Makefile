@@ -21,7 +21,8 @@ deps:
 	if [ -n "$$missing" ]; then echo "installing Debian packages:$$missing"; \
 	  $(SUDO) apt-get update -q && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -q $$missing; fi
 
-$(VENV)/.installed: pyproject.toml CMakeLists.txt bindings/CMakeLists.txt | deps
+# The editable install does not rebuild on import: any header or binding change reinstalls.
+$(VENV)/.installed: pyproject.toml CMakeLists.txt $(wildcard bindings/* include/tabgrasp/*.hpp) | deps
 	$(PYTHON) -m venv $(VENV)
 	$(PIP) install -q --upgrade pip
 	$(PIP) install -q "scikit-build-core>=0.10" "pybind11>=2.12"

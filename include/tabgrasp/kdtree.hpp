@@ -51,6 +51,8 @@ class KDTree {
   /// The tree keeps a view of `points`: they must outlive the tree and stay unchanged.
   explicit KDTree(const Points3<Scalar>& points, int leaf_size = 10)
       : KDTree(points.data(), points.rows(), leaf_size) {}
+  /// A temporary would leave the tree viewing freed memory.
+  explicit KDTree(Points3<Scalar>&& points, int leaf_size = 10) = delete;
 
   /// View of `rows` contiguous xyz triples at `data` (e.g. a numpy buffer), not copied.
   KDTree(const Scalar* data, Eigen::Index rows, int leaf_size = 10)

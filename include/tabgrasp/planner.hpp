@@ -8,6 +8,7 @@
 // swept-box question answered in O(1) by a BoxCounter over the cropped points.
 #pragma once
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdint>
@@ -129,11 +130,12 @@ class PushingRules {
   }
 
   bool obstacleAheadAbove(const Vec3& tip) const {
-    const Scalar side = half_.x() + config_.rule2_side_margin;
+    const Scalar e = config_.point_inflation;
+    const Scalar side = half_.x() + config_.rule2_side_margin + e;
     const Scalar top = tip.z() + half_.z();
     return obstacles_->any(
-        Vec3(tip.x() - side, tip.y(), top),
-        Vec3(tip.x() + side, tip.y() + config_.rule2_ahead, top + config_.rule2_above));
+        Vec3(tip.x() - side, tip.y() - e, top - e),
+        Vec3(tip.x() + side, tip.y() + config_.rule2_ahead + e, top + config_.rule2_above + e));
   }
 
   /// True when obstacle points above the higher top face of a and b lie over the footprint at
@@ -156,10 +158,13 @@ class PushingRules {
 
   /// Obstacle points inside the gripper box swept from a to b (the cables it pushes).
   std::int64_t pushedObstacles(const Vec3& a, const Vec3& b) const {
-    const Vec3 low(std::min(a.x(), b.x()) - half_.x(), std::min(a.y(), b.y()) - length_,
-                   std::min(a.z(), b.z()) - half_.z());
-    const Vec3 high(std::max(a.x(), b.x()) + half_.x(), std::max(a.y(), b.y()),
-                    std::max(a.z(), b.z()) + half_.z());
+    const Vec3 margin = half_ + Vec3::Constant(config_.point_inflation);
+    const Vec3 low(std::min(a.x(), b.x()) - margin.x(),
+                   std::min(a.y(), b.y()) - length_ - config_.point_inflation,
+                   std::min(a.z(), b.z()) - margin.z());
+    const Vec3 high(std::max(a.x(), b.x()) + margin.x(),
+                    std::max(a.y(), b.y()) + config_.point_inflation,
+                    std::max(a.z(), b.z()) + margin.z());
     return obstacles_->count(low, high);
   }
 
@@ -184,9 +189,14 @@ void validatePlannerConfig(const PlannerConfig<Scalar>& config) {
   require(config.rule2_ahead >= 0 && config.rule2_above >= 0 && config.rule2_side_margin >= 0,
           "rule-2 region sizes must be non-negative");
   require(config.max_expansions > 0, "max_expansions must be positive");
-  require(config.index_cell > Scalar(0), "index_cell must be positive");
-  require(config.point_inflation >= 0 && config.contact_weight >= 0,
-          "point_inflation and contact_weight must be non-negative");
+  require(config.index_cell > Scalar(0) && std::isfinite(config.index_cell),
+          "index_cell must be positive and finite");
+  require(config.point_inflation >= 0 && config.contact_weight >= 0 &&
+              std::isfinite(config.point_inflation) && std::isfinite(config.contact_weight),
+          "point_inflation and contact_weight must be finite and non-negative");
+  require(std::isfinite(config.rule2_ahead) && std::isfinite(config.rule2_above) &&
+              std::isfinite(config.rule2_side_margin) && std::isfinite(config.trajectory_step),
+          "rule-2 sizes and trajectory_step must be finite");
   require(config.trajectory_step > Scalar(0), "trajectory_step must be positive");
   const Scalar nodes = (config.crop_size / config.resolution).array().floor().prod();
   require(nodes <= Scalar(2e7), "the lattice has over 20 million nodes: raise the resolution");
@@ -340,11 +350,41 @@ Plan<Scalar> planPregrasp(const Eigen::Ref<const Points3<Scalar>>& target_points
   const PushingRules<Scalar> rules(&all_points, &obstacles, gripper_size, config);
 
   const detail::Lattice<Scalar> lattice(goal, config.resolution, crop_lower, crop_upper);
-  const Eigen::Vector3i start_cell =
-      ((start - goal) / config.resolution).array().round().template cast<int>();
   const Eigen::Vector3i goal_cell = Eigen::Vector3i::Zero();
-  if (!lattice.contains(start_cell) || !lattice.contains(goal_cell)) {
-    return finish(PlanStatus::kInvalidInput, "start or goal is not on the cropped lattice");
+  if (!lattice.contains(goal_cell)) {
+    return finish(PlanStatus::kInvalidInput, "the goal is not on the cropped lattice");
+  }
+  // The start is off the lattice (which is anchored at the goal): enter it at the nearest
+  // corner of the start's lattice cell that the rules let the gripper reach.
+  Eigen::Vector3i start_cell;
+  bool entered = false, any_inside = false;
+  {
+    const Vec3 scaled = (start - goal) / config.resolution;
+    std::vector<std::pair<Scalar, Eigen::Vector3i>> corners;
+    for (int corner = 0; corner < 8; ++corner) {
+      Eigen::Vector3i cell;
+      for (int axis = 0; axis < 3; ++axis) {
+        cell(axis) = static_cast<int>((corner >> axis) & 1 ? std::ceil(scaled(axis))
+                                                           : std::floor(scaled(axis)));
+      }
+      corners.emplace_back((lattice.position(cell) - start).squaredNorm(), cell);
+    }
+    std::sort(corners.begin(), corners.end(),
+              [](const auto& a, const auto& b) { return a.first < b.first; });
+    for (const auto& [distance, cell] : corners) {
+      if (!lattice.contains(cell)) continue;
+      any_inside = true;
+      if (rules.allowed(start, lattice.position(cell))) {
+        start_cell = cell;
+        entered = true;
+        break;
+      }
+    }
+  }
+  if (!any_inside) return finish(PlanStatus::kInvalidInput, "start is not on the cropped lattice");
+  if (!entered) {
+    return finish(PlanStatus::kNoPath,
+                  "no lattice node next to the start is reachable by the rules");
   }
 
   const std::int64_t n_nodes = lattice.size();

@@ -7,6 +7,7 @@
 #include <array>
 #include <cmath>
 #include <limits>
+#include <string>
 #include <vector>
 
 #include "tabgrasp/types.hpp"
@@ -40,6 +41,13 @@ class CubicSpline3 {
     detail::require(static_cast<Eigen::Index>(knots_.size()) == control_.rows() + kDegree + 1,
                     "knot count must equal control points + 4");
     detail::require(std::is_sorted(knots_.begin(), knots_.end()), "knots must be non-decreasing");
+    for (Scalar knot : knots_) detail::require(std::isfinite(knot), "knots must be finite");
+    const std::size_t n = static_cast<std::size_t>(control_.rows());
+    // Evaluation indexes control points from the knot span, which is only valid for clamped
+    // knots (the first and last four equal) over a non-empty domain.
+    detail::require(knots_[0] == knots_[kDegree] && knots_[n] == knots_[n + kDegree],
+                    "knots must be clamped: the first four and the last four equal");
+    detail::require(knots_[kDegree] < knots_[n], "knots span an empty parameter domain");
     detail::requireFinite(control_, "control points");
   }
 
@@ -77,8 +85,11 @@ class CubicSpline3 {
     }
     if (options.smoothing > Scalar(0)) addSecondDifferencePenalty(options.smoothing, &normal);
     Eigen::LDLT<RowMatrix<Scalar>> solver(normal);
-    detail::require(solver.info() == Eigen::Success && solver.isPositive(),
-                    "spline fit is singular: too few distinct points for n_control");
+    // LDLT succeeds on semidefinite systems by zeroing pivots, so test the pivots themselves.
+    const auto pivots = solver.vectorD().cwiseAbs();
+    detail::require(
+        solver.info() == Eigen::Success && pivots.minCoeff() > Scalar(1e-12) * pivots.maxCoeff(),
+        "spline fit is singular: too few distinct points for n_control");
     Points3<Scalar> control = solver.solve(rhs);
     detail::require(control.allFinite(), "spline fit is singular: points are degenerate");
     if (parameters_out) *parameters_out = parameters;
@@ -171,6 +182,11 @@ class CubicSpline3 {
     }
     const Scalar total = parameters.back();
     detail::require(total > Scalar(0), "points are all identical");
+    for (Eigen::Index i = 1; i < points.rows(); ++i) {
+      detail::require(parameters[i] > parameters[i - 1],
+                      "consecutive points must be distinct (point " + std::to_string(i) +
+                          " repeats its predecessor)");
+    }
     for (Scalar& parameter : parameters) parameter /= total;
     return parameters;
   }

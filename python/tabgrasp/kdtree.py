@@ -12,6 +12,9 @@ from ._validation import as_array, as_points
 class KDTree:
     """k-d tree over points that stay shared with the caller (no copy for float64 C arrays).
 
+    The tree indexes the points as they are when it is built: do not modify the array
+    afterwards (build a new tree instead).
+
     Parameters
     ----------
     points : array_like, shape (N, 3)
@@ -22,7 +25,12 @@ class KDTree:
     def __init__(self, points: ArrayLike, leaf_size: int = 10) -> None:
         if int(leaf_size) != leaf_size or leaf_size < 1:
             raise ValueError("leaf_size must be a positive integer")
-        self._native = _core.KDTree(as_points(points), int(leaf_size))
+        points = as_points(points)
+        # The tree indexes this memory as it is now: hand it a read-only view, so that writing
+        # through it fails loudly instead of silently leaving the tree stale.
+        view = points.view()
+        view.flags.writeable = False
+        self._native = _core.KDTree(view, int(leaf_size))
 
     @property
     def points(self) -> np.ndarray:

@@ -5,7 +5,8 @@ add_executable(tabgrasp_tests
   test_triangulation.cpp
   test_kdtree.cpp
   test_spline.cpp
-  test_planner.cpp)
+  test_planner.cpp
+  test_raycast.cpp)
 target_link_libraries(tabgrasp_tests PRIVATE tabgrasp::tabgrasp GTest::gtest GTest::gtest_main)
 target_compile_options(tabgrasp_tests PRIVATE -Wall -Wextra)
 include(GoogleTest)

@@ -124,5 +124,7 @@ def test_clear_above_goes_over_a_cable_and_pushes_it_down():
     np.testing.assert_allclose(plan.trajectory[-1], pp)
     assert np.allclose(plan.trajectory[-5:, :2], pp[:2])
     assert len(descent) > 0
+    # The pose above the goal clears the cable: the gripper's bottom passes above it.
+    assert plan.trajectory[:, 2].max() - 0.003 > cable[0, 2] + 0.001
     assert cables_above_goal(cable + [0, 0, -0.02], scene, config).size == 0
     assert plan_over_cables(np.zeros((0, 3)), cable + [0, 0, -0.02], start, scene, config) is None

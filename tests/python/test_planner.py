@@ -27,7 +27,9 @@ def test_free_space_gives_a_straight_shortest_path():
     np.testing.assert_allclose(plan.waypoints[0], START)
     np.testing.assert_allclose(plan.waypoints[-1], GOAL)
     # With diagonals the lattice optimum between these nodes has a closed form.
-    steps = np.abs(np.round((GOAL - START) / 0.002)).astype(int)
+    entry = plan.waypoints[1]  # the lattice node the start steps onto (a corner of its cell)
+    assert np.all(np.abs(entry - START) <= 0.002)
+    steps = np.abs(np.round((GOAL - entry) / 0.002)).astype(int)
     s = np.sort(steps)
     expected = 0.002 * (s[0] * np.sqrt(3) + (s[1] - s[0]) * np.sqrt(2) + (s[2] - s[1]))
     assert plan.cost == pytest.approx(expected)
@@ -188,3 +190,13 @@ def test_avoid_contact_never_touches_a_cable():
     above, below = GOAL + [0, -0.01, 0.012], GOAL + [0, -0.01, 0.0]
     assert tabgrasp.move_allowed(NONE, cable, above, below, BOX, GOAL)
     assert not tabgrasp.move_allowed(NONE, cable, above, below, BOX, GOAL, avoid)
+
+
+def test_the_step_onto_the_lattice_obeys_the_rules():
+    # Regression: the move from the off-lattice start to its nearest node was never checked.
+    start = GOAL + [0.0, -0.0281, 0.014]  # nearest node is 0.1 mm ahead (+y)
+    blocker = np.array([start + [0.0, 0.00005, 0.0]])  # right in front of the face
+    plan = tabgrasp.plan_pregrasp(NONE, blocker, start, GOAL, BOX)
+    assert plan.found
+    assert plan.waypoints[1][1] <= start[1]  # it entered the lattice backwards, not through
+    assert tabgrasp.move_allowed(NONE, blocker, plan.waypoints[0], plan.waypoints[1], BOX, GOAL)

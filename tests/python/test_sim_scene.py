@@ -312,3 +312,13 @@ def test_bad_path_raises(scene, path):
     scene.reset()
     with pytest.raises(ValueError):
         scene.move_gripper(path)
+
+
+def test_reset_forgets_warnings_of_an_earlier_run(scene):
+    # Regression: mj_setState kept MuJoCo's warning counters, so one planner's bad-acceleration
+    # warning made every later planner on the same scene "unstable".
+    scene.reset()
+    scene.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number = 1
+    assert not scene.is_physically_sane()
+    scene.reset()
+    assert scene.evaluate().physically_sane

@@ -61,3 +61,15 @@ def test_smoothing_shortens_a_noisy_fit(rng):
 def test_bad_fits_raise(points, kwargs, message):
     with pytest.raises(ValueError, match=message):
         tabgrasp.CubicSpline3.fit(points, **kwargs)
+
+
+def test_unclamped_knots_and_repeated_points_raise():
+    # Regression: unclamped knots made evaluation read before the first control point.
+    with pytest.raises(ValueError, match="clamped"):
+        tabgrasp.CubicSpline3(np.arange(8.0), np.ones((4, 3)))
+    with pytest.raises(ValueError, match="empty"):
+        tabgrasp.CubicSpline3(np.zeros(8), np.ones((4, 3)))
+    # Regression: a repeated point gave a semidefinite system and a garbage control point.
+    points = [[0, 0, 0], [0, 0, 0], [0, 0, 0], [1, 0, 0], [2, 0, 1]]
+    with pytest.raises(ValueError, match="distinct"):
+        tabgrasp.CubicSpline3.fit(points, n_control=5)

@@ -79,7 +79,9 @@ def run_planning(
     Returns
     -------
     dict
-        ``{"planners": {name: {...}}, "n_scenes", "seed", "wall_time_s", ...}``.
+        ``{"run": {"n_scenes", "seed", "workers", "wall_time_s"}, "planners": {name: {...}}}``
+        with per planner ``success_rate``, ``wilson_95``, ``failures``, ``success_per_port``,
+        ``median_planning_time_s``, ``total_wall_time_s`` (core seconds) and more.
     """
     if isinstance(n_scenes, bool) or int(n_scenes) != n_scenes or n_scenes < 1:
         raise ValueError(f"n_scenes must be a positive integer, got {n_scenes!r}")
@@ -141,12 +143,18 @@ def summarize(records: list[dict], planners: Sequence[str], **run: object) -> di
             "median_planning_time_s": float(np.median([r["planning_time_s"] for r in rows])),
             "median_first_plan_time_s": float(np.median([r["first_plan_time_s"] for r in rows])),
             "median_sim_time_s": float(np.median([r.get("sim_time_s", 0.0) for r in rows])),
-            "target_chosen_right": float(np.mean([r["target_chosen_right"] for r in rows])),
+            "target_chosen_right": _mean_or_none(
+                [r["target_chosen_right"] for r in rows if r["target_chosen_right"] is not None]
+            ),
             "total_wall_time_s": float(
                 sum(r["wall_time_s"] + r["build_time_s"] / len(planners) for r in rows)
             ),
         }
     return result
+
+
+def _mean_or_none(values: list) -> float | None:
+    return float(np.mean(values)) if values else None
 
 
 def write_results(out: Path, records: list[dict], summary: dict) -> None:

@@ -175,8 +175,17 @@ def plan_over_cables(target_points, obstacle_points, start, scene, config) -> Pl
     crop_top = scene.pp[2] + config.crop_offset[2] + config.crop_size[2] / 2
     if via[2] > crop_top:
         return None
+    # The planner centres its crop on its goal: shift the offset so the crop stays at p_p.
+    via_offset = np.asarray(config.crop_offset) - (via - scene.pp)
+    via_config = replace(config, crop_offset=tuple(via_offset))
     first = plan_pregrasp(
-        target_points, obstacle_points, start, via, scene.gripper_size, config, final_goal=scene.pf
+        target_points,
+        obstacle_points,
+        start,
+        via,
+        scene.gripper_size,
+        via_config,
+        final_goal=scene.pf,
     )
     if not first.found:
         return None
@@ -236,10 +245,13 @@ def run_strategy(scene, strategy_: Strategy, keep_path: bool = False) -> dict:
     scene.reset()
     record = {"planner": strategy_.name, "replans": 0, "expansions": 0, "planning_time_s": 0.0}
     if strategy_.kind == "straight":
-        plan, chosen = straight_plan(scene), scene.target_cable
+        plan, chosen = straight_plan(scene), None  # it never chooses a cable
     else:
         plan, chosen = plan_once(scene, strategy_, scene.p0)
-    record.update(plan_status=plan.status, target_chosen_right=chosen == scene.target_cable)
+    record.update(
+        plan_status=plan.status,
+        target_chosen_right=None if chosen is None else chosen == scene.target_cable,
+    )
     record["expansions"] += plan.expansions
     record["planning_time_s"] += plan.planning_time_s
     record["first_plan_time_s"] = plan.planning_time_s

@@ -727,6 +727,10 @@ class Scene:
     def reset(self) -> None:
         """Restore the settled state and put the gripper (at rest) at p0."""
         mujoco.mj_setState(self.model, self.data, self._settled_state, self._STATE_SPEC)
+        # mj_setState keeps the warning counters; a warning of an earlier run must not make
+        # this one look unstable.
+        self.data.warning.number[:] = 0
+        self.data.warning.lastinfo[:] = 0
         self._teleport_gripper(self.p0)
         self._reset_statistics()
 
