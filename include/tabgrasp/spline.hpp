@@ -183,9 +183,10 @@ class CubicSpline3 {
     const Scalar total = parameters.back();
     detail::require(total > Scalar(0), "points are all identical");
     for (Eigen::Index i = 1; i < points.rows(); ++i) {
-      detail::require(parameters[i] > parameters[i - 1],
-                      "consecutive points must be distinct (point " + std::to_string(i) +
-                          " repeats its predecessor)");
+      if (!(parameters[i] > parameters[i - 1])) {  // message built only on failure
+        throw std::invalid_argument("consecutive points must be distinct (point " +
+                                    std::to_string(i) + " repeats its predecessor)");
+      }
     }
     for (Scalar& parameter : parameters) parameter /= total;
     return parameters;
