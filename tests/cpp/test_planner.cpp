@@ -1,6 +1,10 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
+
 #include "tabgrasp/planner.hpp"
+#include "test_helpers.hpp"
 
 using namespace tabgrasp;
 
@@ -42,7 +46,22 @@ TEST(Planner, CablesBelowTheGripperCanBePushedDown) {
   const Points3<double> none(0, 3);
   const auto cable = cableAlongX(kGoal.y() - 0.015, kGoal.z() + 0.005);
   const auto plan = planPregrasp<double>(none, cable, kStart, kGoal, kGoal, kBox);
-  EXPECT_EQ(plan.status, PlanStatus::kFound);
+  ASSERT_EQ(plan.status, PlanStatus::kFound);
+  // The cable lies between the start and goal heights: some downward move must take the
+  // gripper box through it (the push), since no forward move may cross it.
+  bool pushed = false;
+  for (Eigen::Index i = 0; i + 1 < plan.waypoints.rows(); ++i) {
+    const Vector3<double> a = plan.waypoints.row(i).transpose(),
+                          b = plan.waypoints.row(i + 1).transpose();
+    if (b.z() >= a.z()) continue;
+    const Vector3<double> low = b - Vector3<double>(kBox.x() / 2, kBox.y(), kBox.z() / 2);
+    const Vector3<double> high = b + Vector3<double>(kBox.x() / 2, 0.0, kBox.z() / 2);
+    for (Eigen::Index p = 0; p < cable.rows(); ++p) {
+      const Vector3<double> q = cable.row(p).transpose();
+      pushed = pushed || ((q.array() >= low.array()).all() && (q.array() <= high.array()).all());
+    }
+  }
+  EXPECT_TRUE(pushed);
 }
 
 TEST(Planner, RejectsBadInput) {
@@ -59,13 +78,32 @@ TEST(Planner, RejectsBadInput) {
 }
 
 TEST(BoxCounter, CountsMatchBruteForce) {
-  BoxCounter<double> counter(Vector3<double>(-1, -1, -1), Vector3<double>(1, 1, 1), 0.125);
-  Points3<double> points(4, 3);
-  points << 0.01, 0.01, 0.01, 0.5, 0.5, 0.5, -0.9, 0.2, 0.3, 2.0, 0.0, 0.0;  // last is outside
+  // The summed-volume table against a direct count of the points in the voxels a box touches.
+  const double cell = 0.01;
+  const Vector3<double> lower(-0.2, -0.1, -0.05), upper(0.2, 0.1, 0.05);
+  BoxCounter<double> counter(lower, upper, cell);
+  const Points3<double> points = fixtures::randomPoints(3000, 0.25, 21);  // some fall outside
   counter.insert(points);
   counter.build();
-  EXPECT_EQ(counter.count(Vector3<double>(-1, -1, -1), Vector3<double>(1, 1, 1)), 3);
-  EXPECT_EQ(counter.count(Vector3<double>(0, 0, 0), Vector3<double>(0.6, 0.6, 0.6)), 2);
-  EXPECT_EQ(counter.count(Vector3<double>(-0.95, 0.15, 0.26), Vector3<double>(-0.85, 0.2, 0.3)), 1);
-  EXPECT_EQ(counter.count(Vector3<double>(0.3, -1, -1), Vector3<double>(0.4, 1, 1)), 0);
+  auto voxel = [&](double value, int axis) { return std::floor((value - lower(axis)) / cell); };
+  const Points3<double> corners = fixtures::randomPoints(400, 0.25, 22);
+  for (int b = 0; b + 1 < corners.rows(); b += 2) {
+    const Vector3<double> low = corners.row(b).transpose().cwiseMin(corners.row(b + 1).transpose());
+    const Vector3<double> high =
+        corners.row(b).transpose().cwiseMax(corners.row(b + 1).transpose());
+    std::int64_t expected = 0;
+    for (int i = 0; i < points.rows(); ++i) {
+      bool inside = true;
+      for (int axis = 0; axis < 3; ++axis) {
+        const double v = voxel(points(i, axis), axis);
+        const double cells = std::ceil((upper(axis) - lower(axis)) / cell);
+        const double from = std::clamp(voxel(low(axis), axis), 0.0, cells - 1);
+        const double to = std::clamp(voxel(high(axis), axis), 0.0, cells - 1);
+        const bool disjoint = high(axis) < lower(axis) || low(axis) >= lower(axis) + cell * cells;
+        inside = inside && v >= 0 && v < cells && v >= from && v <= to && !disjoint;
+      }
+      expected += inside;
+    }
+    EXPECT_EQ(counter.count(low, high), expected) << "box " << b / 2;
+  }
 }
