@@ -26,6 +26,9 @@ def test_strategy_names():
     combined = strategy("paper+inflate+closed_loop")
     assert combined.closed_loop and combined.config.point_inflation > 0
     assert strategy("avoid").config.avoid_contact
+    ours = strategy("tabgrasp+recover")
+    assert ours.recoveries == 2 and ours.clear_above and ours.config.refuse_slide_under
+    assert strategy("tabgrasp").recoveries == 0
     with pytest.raises(ValueError, match="unknown planner"):
         strategy("magic")
     with pytest.raises(ValueError, match="unknown improvement"):

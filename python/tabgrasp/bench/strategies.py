@@ -41,6 +41,9 @@ class Strategy:
         Goal handling: when obstacle points lie above the gripper's footprint at the goal,
         first plan to the point straight above the goal that clears them, then descend to
         the goal, pushing them down (falls back to the direct plan when that fails).
+    recoveries : int
+        Closed-loop goal check: after reaching p_p, observe the cables again and, while one
+        lies over the gripper, go over it and push it down (at most this many times).
     """
 
     name: str
@@ -52,6 +55,7 @@ class Strategy:
     max_replans: int = 12
     crop_growth: tuple[float, float, float] = (0.0, 0.0, 0.0)
     clear_above: bool = False
+    recoveries: int = 0
 
 
 BASES = {
@@ -77,6 +81,8 @@ IMPROVEMENTS = {
     "wide_crop": lambda s: replace(s, crop_growth=(0.0, 0.03, 0.02)),
     # Go over cables that would end above the gripper and push them down onto the goal.
     "clear_above": lambda s: replace(s, clear_above=True),
+    # After arriving, look again and re-push a cable seen over the gripper (up to twice).
+    "recover": lambda s: replace(s, recoveries=2),
     # Prefer paths that push fewer cable points.
     "contact": lambda s: replace(s, config=replace(s.config, contact_weight=0.05)),
     # Replan from the simulator-updated cable clouds after every centimetre pushed.
@@ -94,8 +100,10 @@ def strategy(name: str) -> Strategy:
     ValueError
         For an unknown base or improvement.
     """
-    recipe = TABGRASP_RECIPE if name == "tabgrasp" else name
-    base, *extras = recipe.split("+")
+    base, *extras = name.split("+")
+    if base == "tabgrasp":  # ours, optionally with more improvements: tabgrasp+recover
+        base, *recipe = TABGRASP_RECIPE.split("+")
+        extras = recipe + extras
     if base not in BASES:
         raise ValueError(f"unknown planner {name!r}: bases are {sorted(BASES)} and 'tabgrasp'")
     result = BASES[base]
@@ -276,6 +284,18 @@ def run_strategy(scene, strategy_: Strategy, keep_path: bool = False) -> dict:
         trajectory = replanned.trajectory if replanned.found else trajectory[len(prefix) - 1 :]
     scene.move_gripper(trajectory)
     executed.append(trajectory[1:])
+    for _ in range(strategy_.recoveries):
+        # Look again: a cable seen over the gripper is gone over and pushed down once more.
+        target_points, obstacle_points, _ = observe(scene, strategy_)
+        config = scene_planner_config(strategy_, scene)
+        again = plan_over_cables(target_points, obstacle_points, scene.gripper_tip, scene, config)
+        if again is None:
+            break
+        record["recoveries"] = record.get("recoveries", 0) + 1
+        record["expansions"] += again.expansions
+        record["planning_time_s"] += again.planning_time_s
+        scene.move_gripper(again.trajectory)
+        executed.append(again.trajectory[1:])
     record.update(scene.evaluate().to_dict())
     path = np.vstack(executed)
     record["path_length_m"] = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
