@@ -197,8 +197,7 @@ def plan_over_cables(target_points, obstacle_points, start, scene, config) -> Pl
     )
     if not first.found:
         return None
-    steps = max(2, int(np.ceil((via[2] - scene.pp[2]) / config.trajectory_step)) + 1)
-    descent = np.linspace(via, scene.pp, steps)
+    descent = sampled_line(via, scene.pp, config.trajectory_step)
     final = np.linspace(scene.pp, scene.pf, max(2, len(first.final_segment)))
     return Plan(
         status="found",
@@ -215,13 +214,16 @@ def plan_over_cables(target_points, obstacle_points, start, scene, config) -> Pl
     )
 
 
+def sampled_line(start: np.ndarray, end: np.ndarray, step: float = 0.001) -> np.ndarray:
+    """Points (K, 3) from ``start`` to ``end`` at most ``step`` apart, both ends included."""
+    count = max(2, int(np.ceil(np.linalg.norm(end - start) / step)) + 1)
+    return np.linspace(start, end, count)
+
+
 def straight_plan(scene) -> Plan:
     started = time.perf_counter()
-    count = max(2, int(np.ceil(np.linalg.norm(scene.pp - scene.p0) / 0.001)) + 1)
-    line = np.linspace(scene.p0, scene.pp, count)
-    final = np.linspace(
-        scene.pp, scene.pf, max(2, int(np.ceil(np.linalg.norm(scene.pf - scene.pp) / 0.001)) + 1)
-    )
+    line = sampled_line(scene.p0, scene.pp)
+    final = sampled_line(scene.pp, scene.pf)
     return Plan(
         status="found",
         message="",
