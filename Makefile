@@ -9,7 +9,9 @@ VENV := .venv
 PY := $(VENV)/bin/python
 PIP := $(VENV)/bin/pip
 BUILD := build
-DEBIAN_PACKAGES := libeigen3-dev libnanoflann-dev libgtest-dev libbenchmark-dev cmake ninja-build g++
+# Mesa's EGL (llvmpipe) and OSMesa: MuJoCo's offscreen renders on a machine without a GPU.
+DEBIAN_PACKAGES := libeigen3-dev libnanoflann-dev libgtest-dev libbenchmark-dev cmake ninja-build g++ \
+  libegl1 libegl-mesa0 libgl1-mesa-dri libosmesa6
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 SCENES ?= 50
 WORKERS ?= 2

@@ -2,20 +2,7 @@ import numpy as np
 import pytest
 
 import tabgrasp
-
-
-def look_at(eye, target, up=(0.0, 0.0, 1.0)):
-    """T_world_camera of an OpenCV camera at ``eye`` looking at ``target`` (z forward, y down)."""
-    eye, target, up = (np.asarray(v, dtype=float) for v in (eye, target, up))
-    forward = target - eye
-    forward /= np.linalg.norm(forward)
-    right = np.cross(forward, up)
-    right /= np.linalg.norm(right)
-    down = np.cross(forward, right)
-    T = np.eye(4)
-    T[:3, :3] = np.column_stack([right, down, forward])
-    T[:3, 3] = eye
-    return T
+from tabgrasp.sim.render import look_at  # noqa: F401 (tests import it from here)
 
 
 @pytest.fixture

@@ -1,7 +1,7 @@
 """MuJoCo simulation of the paper's scenes: switch, transceivers, pull tabs, cables, gripper.
 
-Only numpy, scipy and mujoco are imported here (no compiled tabgrasp module), so the
-simulator works on its own.
+Only numpy, scipy and mujoco are imported here; the compiled tabgrasp module is loaded only
+when a render asks for its :class:`tabgrasp.Camera` objects.
 
 Example::
 
@@ -12,7 +12,26 @@ Example::
     print(outcome.to_dict())
 """
 
-from .config import SceneConfig
-from .scene import Outcome, Scene, make_scene, tab_keypoints
+import os
 
-__all__ = ["SceneConfig", "Scene", "Outcome", "make_scene", "tab_keypoints"]
+# Offscreen rendering on a machine without a display: Mesa's EGL (llvmpipe) unless the user
+# chose a backend. MuJoCo reads this when it is first imported.
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+from .config import SceneConfig  # noqa: E402
+from .render import Appearance, StereoRig, View, gantry_pose, look_at, random_appearance  # noqa: E402
+from .scene import Outcome, Scene, make_scene, tab_keypoints  # noqa: E402
+
+__all__ = [
+    "Appearance",
+    "Outcome",
+    "Scene",
+    "SceneConfig",
+    "StereoRig",
+    "View",
+    "gantry_pose",
+    "look_at",
+    "make_scene",
+    "random_appearance",
+    "tab_keypoints",
+]

@@ -93,8 +93,11 @@ from .geometry import (
     segments_above_box_top,
     segments_inside_box,
 )
+from .render import Appearance, StereoRig, View, mujoco_camera_quat
 
-__all__ = ["Scene", "Outcome", "make_scene"]
+__all__ = ["Scene", "Outcome", "make_scene", "RIG_CAMERA_NAMES"]
+
+RIG_CAMERA_NAMES = ("rig_left", "rig_right")
 
 # Collision bits: a pair collides when (contype1 & conaffinity2) or (contype2 & conaffinity1).
 _BIT_STATIC = 1
@@ -120,6 +123,8 @@ _CABLE_COLORS = (
     (0.55, 0.35, 0.20, 1.0),
     (0.95, 0.95, 0.50, 1.0),
 )
+_GRIPPER_GROUP = 3
+_OFFSCREEN_SIZE = (1280, 960)  # largest render (width, height) the model allows
 _TARGET_TAB_COLOR = (0.9, 0.05, 0.05, 1.0)
 _TAB_COLOR = (0.10, 0.25, 0.80, 1.0)
 
@@ -547,6 +552,7 @@ def _add_gripper(spec: mujoco.MjSpec, config: SceneConfig) -> None:
         name="gripper_box",
     )
     geom.mass = config.gripper_mass
+    geom.group = _GRIPPER_GROUP  # hidden in perception renders (the robot looks first)
     geom.friction = [config.cable_friction, 0.005, 0.0001]
     geom.condim = 3
     # The gripper's contact parameters win (priority) in its contacts: a stiffer contact
@@ -587,7 +593,21 @@ def _build_spec(layout: _Layout, config: SceneConfig) -> tuple[mujoco.MjSpec, li
         )
         builds.append(build)
     _add_gripper(spec, config)
+    _add_render_cameras(spec)
     return spec, builds
+
+
+def _add_render_cameras(spec: mujoco.MjSpec) -> None:
+    """The gantry's two cameras; render() moves them (model.cam_pos / cam_quat)."""
+    for name in RIG_CAMERA_NAMES:
+        camera = spec.worldbody.add_camera()
+        camera.name = name
+        camera.pos = _PARK_POSITION
+    spec.visual.global_.offwidth, spec.visual.global_.offheight = _OFFSCREEN_SIZE
+    # Depth is read back as float32 between znear and zfar (fractions of the model extent):
+    # a near plane of a few mm and a far plane of a few metres keep mm resolution at 0.2 m.
+    spec.visual.map.znear = 0.005
+    spec.visual.map.zfar = 5.0
 
 
 # ====================================================================== the scene
@@ -682,10 +702,13 @@ class Scene:
         self._cable_dofs = np.setdiff1d(np.arange(model.nv), self._gripper_qvel)
         # geom id -> cable index (-1 for geoms that are not part of a cable)
         self._geom_cable = np.full(model.ngeom, -1, dtype=int)
-        for index in range(len(builds)):
-            for geom_id in range(model.ngeom):
-                if model.geom(geom_id).name.startswith(f"cable{index}_"):
-                    self._geom_cable[geom_id] = index
+        # geom id -> transceiver index of a pull tab piece (-1 otherwise)
+        self._geom_tab = np.full(model.ngeom, -1, dtype=int)
+        for geom_id in range(model.ngeom):
+            name = model.geom(geom_id).name
+            for prefix, table in (("cable", self._geom_cable), ("tab", self._geom_tab)):
+                if name.startswith(prefix) and "_" in name:
+                    table[geom_id] = int(name[len(prefix) : name.index("_")])
 
     def _compute_goals(self) -> None:
         config = self.config
@@ -991,6 +1014,123 @@ class Scene:
             sim_steps=self._steps,
             sim_time_s=self._steps * float(self.model.opt.timestep),
         )
+
+    # ------------------------------------------------------------------ rendering
+    def render(
+        self,
+        pose: np.ndarray,
+        rig: StereoRig | None = None,
+        appearance: Appearance | None = None,
+        show_gripper: bool = False,
+    ) -> list[View]:
+        """Render both gantry cameras at a rig pose, offscreen on the CPU.
+
+        Parameters
+        ----------
+        pose : (4, 4) array
+            T_world_rig (see :func:`tabgrasp.sim.render.gantry_pose`).
+        rig : StereoRig, optional
+            Camera geometry and image size; defaults to ``StereoRig()``.
+        appearance : Appearance, optional
+            Colours and light for this render; None renders the protocol's colours.
+        show_gripper : bool
+            The gripper is hidden by default: the robot looks before it reaches in.
+
+        Returns
+        -------
+        list of View
+            Left and right camera: RGB, depth, geom / cable / tab ids and the Camera.
+        """
+        rig = StereoRig() if rig is None else rig
+        if not isinstance(rig, StereoRig):
+            raise ValueError("rig must be a StereoRig")
+        width, height = _OFFSCREEN_SIZE
+        if rig.width > width or rig.height > height:
+            raise ValueError(f"rig images must be at most {width} x {height} pixels")
+        cameras = rig.cameras(pose)  # validates the pose
+        self._apply_appearance(Appearance() if appearance is None else appearance)
+        renderer = self._renderer(rig.width, rig.height)
+        option = mujoco.MjvOption()
+        option.geomgroup[_GRIPPER_GROUP] = 1 if show_gripper else 0
+        views = []
+        for name, camera in zip(RIG_CAMERA_NAMES, cameras):
+            camera_id = self.model.camera(name).id
+            self.model.cam_pos[camera_id] = camera.center
+            self.model.cam_quat[camera_id] = mujoco_camera_quat(camera.T_world_camera[:3, :3])
+            self.model.cam_fovy[camera_id] = rig.fovy_deg
+            mujoco.mj_camlight(self.model, self.data)
+            views.append(self._render_view(renderer, camera_id, option, camera))
+        return views
+
+    def _renderer(self, width: int, height: int) -> mujoco.Renderer:
+        cached = getattr(self, "_cached_renderer", None)
+        if cached is not None and (cached.width, cached.height) == (width, height):
+            return cached
+        if cached is not None:
+            cached.close()
+        self._cached_renderer = mujoco.Renderer(self.model, height, width)
+        return self._cached_renderer
+
+    def _render_view(self, renderer, camera_id: int, option, camera) -> View:
+        renderer.update_scene(self.data, camera=camera_id, scene_option=option)
+        rgb = renderer.render().copy()
+        renderer.enable_depth_rendering()
+        depth = renderer.render().astype(np.float32)
+        renderer.disable_depth_rendering()
+        renderer.enable_segmentation_rendering()
+        segmentation = renderer.render()
+        renderer.disable_segmentation_rendering()
+        is_geom = segmentation[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM)
+        geom_ids = np.where(is_geom, segmentation[..., 0], -1).astype(np.int32)
+        depth[geom_ids < 0] = 0.0
+        lookup = np.append(self._geom_cable, -1).astype(np.int16)  # index -1 -> -1
+        tab_lookup = np.append(self._geom_tab, -1).astype(np.int16)
+        return View(
+            camera=camera,
+            rgb=rgb,
+            depth=depth,
+            geom_ids=geom_ids,
+            cable_ids=lookup[geom_ids],
+            tab_ids=tab_lookup[geom_ids],
+        )
+
+    def _apply_appearance(self, appearance: Appearance) -> None:
+        model = self.model
+        if not hasattr(self, "_default_rgba"):
+            self._default_rgba = model.geom_rgba.copy()
+            self._default_light = (
+                model.light_dir.copy(),
+                model.light_diffuse.copy(),
+                model.vis.headlight.ambient.copy(),
+            )
+        model.geom_rgba[:] = self._default_rgba
+        model.light_dir[:], model.light_diffuse[:], model.vis.headlight.ambient[:] = (
+            a.copy() for a in self._default_light
+        )
+        n = self.n_cables
+        for name, colours, ids in (
+            ("cable_rgb", appearance.cable_rgb, self._geom_cable),
+            ("tab_rgb", appearance.tab_rgb, self._geom_tab),
+        ):
+            if colours is None:
+                continue
+            colours = np.asarray(colours, dtype=float)
+            if colours.shape != (n, 3):
+                raise ValueError(f"appearance.{name} must have shape ({n}, 3)")
+            for geom_id in np.flatnonzero(ids >= 0):
+                if (
+                    name == "tab_rgb"
+                    and appearance.keep_target_red
+                    and (ids[geom_id] == self.target_cable)
+                ):
+                    continue
+                model.geom_rgba[geom_id, :3] = colours[ids[geom_id]]
+        if appearance.panel_rgb is not None:
+            model.geom_rgba[model.geom("panel").id, :3] = appearance.panel_rgb
+        if appearance.light_dir is not None:
+            model.light_dir[0] = appearance.light_dir
+            model.light_diffuse[0] = appearance.light_diffuse
+            model.vis.headlight.ambient[:] = appearance.ambient
 
     def _max_obstacle_displacement(self) -> float:
         largest = 0.0
