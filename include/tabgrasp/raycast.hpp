@@ -6,6 +6,8 @@
 #include <algorithm>
 #include <cstdint>
 #include <thread>
+#include <tuple>
+#include <utility>
 #include <vector>
 
 #include "tabgrasp/camera.hpp"
@@ -21,6 +23,16 @@ struct MaskView {
   bool at(int u, int v) const { return data[static_cast<std::size_t>(v) * width + u] != 0; }
 };
 
+/// An RGB image viewed, not copied: row-major, `width * height * 3` bytes.
+struct ColourView {
+  const std::uint8_t* data = nullptr;
+  int width = 0;
+  int height = 0;
+  const std::uint8_t* at(int u, int v) const {
+    return data + 3 * (static_cast<std::size_t>(v) * width + u);
+  }
+};
+
 template <typename Scalar>
 struct RaycastOptions {
   Scalar near = Scalar(0.05);  ///< depth range in the reference camera (camera z), metres
@@ -30,6 +42,12 @@ struct RaycastOptions {
   bool use_workspace = false;   ///< keep only samples inside [workspace_lower, workspace_upper]
   Vector3<Scalar> workspace_lower = Vector3<Scalar>::Zero();
   Vector3<Scalar> workspace_upper = Vector3<Scalar>::Zero();
+  /// Photo-consistency: with colour images, a sample also needs `min_colour_views` other views
+  /// whose pixel colour is within `colour_tolerance` (RGB distance, 0-441) of the reference
+  /// pixel. Crossing cables of different colours then stop creating phantom points where
+  /// their viewing rays meet; a vote rather than all views tolerates occlusions and shading.
+  Scalar colour_tolerance = Scalar(60);
+  int min_colour_views = 0;              ///< 0 = no colour test
   std::int64_t max_samples = 200000000;  ///< bound on ray samples tested in total
   int threads = 0;                       ///< 0 = one per hardware thread
 };
@@ -54,12 +72,63 @@ bool insideMask(const PinholeCamera<Scalar>& camera, const MaskView& mask,
   return u >= 0 && v >= 0 && u < mask.width && v < mask.height && mask.at(u, v);
 }
 
+inline bool similarColour(const std::uint8_t* a, const std::uint8_t* b, int tolerance_squared) {
+  int distance = 0;
+  for (int c = 0; c < 3; ++c) distance += (int(a[c]) - int(b[c])) * (int(a[c]) - int(b[c]));
+  return distance <= tolerance_squared;
+}
+
+template <typename Scalar>
+int colourVotes(const std::vector<PinholeCamera<Scalar>>& cameras,
+                const std::vector<ColourView>& colours, int reference, const std::uint8_t* seen,
+                const Vector3<Scalar>& point, int tolerance_squared) {
+  int votes = 0;
+  for (int v = 0; v < static_cast<int>(cameras.size()); ++v) {
+    if (v == reference) continue;
+    const Eigen::Matrix<Scalar, 2, 1> pixel = cameras[v].projectPoint(point);
+    if (!cameras[v].insideImage(pixel.x(), pixel.y())) continue;
+    const int u =
+        std::clamp<int>(static_cast<int>(std::lround(pixel.x())), 0, colours[v].width - 1);
+    const int w =
+        std::clamp<int>(static_cast<int>(std::lround(pixel.y())), 0, colours[v].height - 1);
+    if (similarColour(seen, colours[v].at(u, w), tolerance_squared)) ++votes;
+  }
+  return votes;
+}
+
+/// Depth interval [first, last] (in steps from `near`) of a ray inside the workspace box:
+/// the slab method, so samples outside the box are never generated. Empty: first > last.
+template <typename Scalar>
+std::pair<std::int64_t, std::int64_t> stepsInsideBox(const Vector3<Scalar>& origin,
+                                                     const Vector3<Scalar>& per_depth,
+                                                     const RaycastOptions<Scalar>& options,
+                                                     std::int64_t steps_per_ray) {
+  Scalar enter = options.near, leave = options.far;
+  for (int axis = 0; axis < 3; ++axis) {
+    const Scalar low = options.workspace_lower[axis], high = options.workspace_upper[axis];
+    if (per_depth[axis] == Scalar(0)) {
+      if (origin[axis] < low || origin[axis] > high) return {1, 0};
+      continue;
+    }
+    Scalar t0 = (low - origin[axis]) / per_depth[axis];
+    Scalar t1 = (high - origin[axis]) / per_depth[axis];
+    if (t0 > t1) std::swap(t0, t1);
+    enter = std::max(enter, t0);
+    leave = std::min(leave, t1);
+  }
+  if (enter > leave) return {1, 0};
+  const auto first = static_cast<std::int64_t>(std::ceil((enter - options.near) / options.step));
+  const auto last = static_cast<std::int64_t>(std::floor((leave - options.near) / options.step));
+  return {std::max<std::int64_t>(first, 0), std::min(last, steps_per_ray - 1)};
+}
+
 }  // namespace detail
 
 template <typename Scalar>
 RaycastResult<Scalar> reconstructLocal(const std::vector<PinholeCamera<Scalar>>& cameras,
                                        const std::vector<MaskView>& masks, int reference,
-                                       const RaycastOptions<Scalar>& options = {}) {
+                                       const RaycastOptions<Scalar>& options = {},
+                                       const std::vector<ColourView>& colours = {}) {
   const int n_views = static_cast<int>(cameras.size());
   detail::require(n_views >= 2, "ray casting needs at least two views");
   detail::require(static_cast<int>(masks.size()) == n_views, "one mask per camera is needed");
@@ -77,7 +146,24 @@ RaycastResult<Scalar> reconstructLocal(const std::vector<PinholeCamera<Scalar>>&
       options.min_views == -1 || (options.min_views >= 1 && options.min_views < n_views),
       "min_views must be -1 (all) or between 1 and the number of other views");
   detail::require(options.max_samples > 0, "max_samples must be positive");
+  detail::require(options.min_colour_views >= 0 && options.min_colour_views < n_views,
+                  "min_colour_views must be between 0 and the number of other views");
+  const bool use_colour = options.min_colour_views > 0;
+  if (use_colour) {
+    detail::require(static_cast<int>(colours.size()) == n_views,
+                    "the colour test needs one colour image per camera");
+    for (int v = 0; v < n_views; ++v) {
+      detail::require(colours[v].data != nullptr && colours[v].width == cameras[v].width() &&
+                          colours[v].height == cameras[v].height(),
+                      "colour image " + std::to_string(v) + " does not match its camera");
+    }
+    detail::require(options.colour_tolerance >= Scalar(0), "colour_tolerance must be >= 0");
+  }
+  const int tolerance_squared =
+      static_cast<int>(std::min<Scalar>(options.colour_tolerance, Scalar(442)) *
+                       std::min<Scalar>(options.colour_tolerance, Scalar(442)));
   const int required = options.min_views == -1 ? n_views - 1 : options.min_views;
+  const int may_refuse = n_views - 1 - required;
 
   const PinholeCamera<Scalar>& camera = cameras[reference];
   const MaskView& mask = masks[reference];
@@ -110,17 +196,34 @@ RaycastResult<Scalar> reconstructLocal(const std::vector<PinholeCamera<Scalar>>&
       const Eigen::Vector2i& pixel = mask_pixels[r];
       Eigen::Matrix<Scalar, 1, 2> uv(Scalar(pixel.x()), Scalar(pixel.y()));
       const Vector3<Scalar> direction = camera.rayDirections(uv).row(0).transpose();
-      const Scalar per_depth = Scalar(1) / direction.dot(axis);
-      for (std::int64_t k = 0; k < steps_per_ray; ++k) {
+      const Vector3<Scalar> per_depth = direction / direction.dot(axis);
+      std::int64_t first = 0, last = steps_per_ray - 1;
+      if (options.use_workspace) {
+        std::tie(first, last) =
+            detail::stepsInsideBox(camera.center(), per_depth, options, steps_per_ray);
+      }
+      const std::uint8_t* seen = use_colour ? colours[reference].at(pixel.x(), pixel.y()) : nullptr;
+      for (std::int64_t k = first; k <= last; ++k) {
         const Scalar depth = options.near + options.step * Scalar(k);
-        const Vector3<Scalar> point = camera.center() + depth * per_depth * direction;
+        const Vector3<Scalar> point = camera.center() + depth * per_depth;
         if (options.use_workspace && ((point.array() < options.workspace_lower.array()).any() ||
                                       (point.array() > options.workspace_upper.array()).any())) {
-          continue;
+          continue;  // rounding at the box faces
         }
-        int agreeing = 0;
-        for (int v = 0; v < n_views && agreeing < required; ++v) {
-          if (v != reference && detail::insideMask(cameras[v], masks[v], point)) ++agreeing;
+        // Stop as soon as the verdict is known: most samples fail in the first view tested.
+        int agreeing = 0, refusing = 0;
+        for (int v = 0; v < n_views && agreeing < required && refusing <= may_refuse; ++v) {
+          if (v == reference) continue;
+          if (detail::insideMask(cameras[v], masks[v], point)) {
+            ++agreeing;
+          } else {
+            ++refusing;
+          }
+        }
+        if (agreeing >= required && use_colour &&
+            detail::colourVotes(cameras, colours, reference, seen, point, tolerance_squared) <
+                options.min_colour_views) {
+          continue;
         }
         if (agreeing >= required) {
           kept[thread].push_back(point);

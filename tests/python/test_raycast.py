@@ -120,3 +120,25 @@ def test_mismatched_masks_raise(views):
         reconstruct_local(cams, masks[:2])
     with pytest.raises(ValueError, match="shape"):
         reconstruct_local(cams, [np.zeros((10, 10))] * 6)
+
+
+def test_workspace_clipping_keeps_exactly_the_samples_inside_the_box(views):
+    cams, masks = views
+    lower, upper = np.array([-0.02, -0.05, -0.004]), np.array([0.03, 0.05, 0.004])
+    everything = reconstruct_local(cams, masks, depth_range=(0.25, 0.35))
+    inside = np.all((everything.points >= lower) & (everything.points <= upper), axis=1)
+    boxed = reconstruct_local(cams, masks, depth_range=(0.25, 0.35), workspace=(lower, upper))
+    np.testing.assert_allclose(boxed.points, everything.points[inside], atol=1e-12)
+
+
+def test_colour_images_are_validated(views):
+    cams, masks = views
+    good = [np.zeros((480, 640, 3), np.uint8)] * 6
+    with pytest.raises(ValueError, match="colour images"):
+        reconstruct_local(cams, masks, colours=good[:5])
+    with pytest.raises(ValueError, match="uint8"):
+        reconstruct_local(cams, masks, colours=[np.zeros((480, 640, 3))] * 6)
+    with pytest.raises(ValueError, match="min_colour_views"):
+        reconstruct_local(cams, masks, colours=good, min_colour_views=6)
+    with pytest.raises(ValueError, match="needs colours"):
+        reconstruct_local(cams, masks, min_colour_views=2)

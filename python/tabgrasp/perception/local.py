@@ -45,6 +45,9 @@ def reconstruct_local(
     workspace: tuple[ArrayLike, ArrayLike] | None = None,
     max_samples: int = 200_000_000,
     threads: int = 0,
+    colours: Sequence[ArrayLike] | None = None,
+    colour_tolerance: float = 60.0,
+    min_colour_views: int | None = None,
 ) -> LocalReconstruction:
     """Cast every cable pixel of the reference view and keep what the other views confirm.
 
@@ -67,6 +70,16 @@ def reconstruct_local(
         Bound on the ray samples tested; reaching it sets ``budget_exhausted``.
     threads : int
         Worker threads (0: one per hardware thread). The result does not depend on it.
+    colours : sequence of array_like, each shape (H_v, W_v, 3) uint8, optional
+        The RGB images behind the masks. With them a sample must also look like the
+        reference pixel (RGB distance <= ``colour_tolerance``) in ``min_colour_views`` other
+        views: where the rays of two differently coloured cables meet, no phantom point is
+        made. A vote, not all views, because a cable hidden in one view by another cable
+        still lies inside that view's mask but shows the other cable's colour.
+    colour_tolerance : float
+        RGB distance on the 0-255 scale (60: shading and blended edge pixels pass).
+    min_colour_views : int, optional
+        Default with ``colours``: a majority of the other views, ``(V - 1) // 2 + 1``.
 
     Returns
     -------
@@ -113,6 +126,9 @@ def reconstruct_local(
         raise ValueError("max_samples must be a positive integer")
     if int(threads) != threads or threads < 0:
         raise ValueError("threads must be a non-negative integer")
+    colour_images, min_colour_views = _colour_inputs(
+        cameras, colours, colour_tolerance, min_colour_views
+    )
     points, pixels, tested, exhausted = _core.reconstruct_local(
         [camera._native for camera in cameras],
         arrays,
@@ -125,7 +141,43 @@ def reconstruct_local(
         upper,
         int(max_samples),
         int(threads),
+        colour_images,
+        float(colour_tolerance),
+        min_colour_views,
     )
     return LocalReconstruction(
         points=points, pixels=pixels, samples_tested=int(tested), budget_exhausted=bool(exhausted)
     )
+
+
+def _colour_inputs(
+    cameras: list[Camera],
+    colours: Sequence[ArrayLike] | None,
+    tolerance: float,
+    min_views: int | None,
+) -> tuple[list[np.ndarray], int]:
+    """Validated (H, W, 3) uint8 images and the vote count (0 = no colour test)."""
+    if colours is None:
+        if min_views is not None:
+            raise ValueError("min_colour_views needs colours")
+        return [], 0
+    colours = list(colours)
+    if len(colours) != len(cameras):
+        raise ValueError(f"got {len(colours)} colour images for {len(cameras)} cameras")
+    images = []
+    for index, (camera, image) in enumerate(zip(cameras, colours)):
+        array = np.asarray(image)
+        if array.shape != (camera.height, camera.width, 3) or array.dtype != np.uint8:
+            raise ValueError(
+                f"colours[{index}] must be uint8 of shape {(camera.height, camera.width, 3)}, "
+                f"got {array.dtype} {array.shape}"
+            )
+        images.append(np.ascontiguousarray(array))
+    if not (np.isfinite(tolerance) and tolerance >= 0):
+        raise ValueError(f"colour_tolerance must be >= 0, got {tolerance!r}")
+    others = len(cameras) - 1
+    if min_views is None:
+        min_views = others // 2 + 1
+    if isinstance(min_views, bool) or int(min_views) != min_views or not 1 <= min_views <= others:
+        raise ValueError(f"min_colour_views must be in [1, {others}], got {min_views!r}")
+    return images, int(min_views)
