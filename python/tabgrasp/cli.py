@@ -48,6 +48,7 @@ def bench_planning(args: argparse.Namespace) -> int:
         args.workers,
         out=args.out,
         progress=not args.quiet,
+        perception=args.perception,
     )
     for name, row in summary["planners"].items():
         low, high = row["wilson_95"]
@@ -57,6 +58,29 @@ def bench_planning(args: argparse.Namespace) -> int:
             f"  median plan {row['median_planning_time_s'] * 1e3:.1f} ms"
         )
     print(f"wall time {summary['run']['wall_time_s']:.0f} s; results in {args.out}")
+    return 0
+
+
+def bench_perception(args: argparse.Namespace) -> int:
+    from .bench.perception import PerceptionConfig, run_perception
+
+    configs = [
+        PerceptionConfig(scan=scan, masks=masks)
+        for scan in args.scan or ["local"]
+        for masks in args.masks or ["truth"]
+    ]
+    summary = run_perception(args.scenes, args.seed, configs, out=args.out, progress=not args.quiet)
+    for name, row in summary["pipelines"].items():
+        timings = row["median_timings_s"]
+        print(
+            f"{name:>16}: Chamfer {row['median_chamfer_mm']:.2f} mm, completeness "
+            f"{100 * row['median_completeness']:.1f} % (near target "
+            f"{100 * (row['median_completeness_near'] or 0):.1f} %), purity "
+            f"{100 * (row['mean_purity'] or 0):.1f} %, mask IoU {row['mean_mask_iou']:.3f}, "
+            f"reconstruct {1e3 * timings['reconstruct']:.0f} ms, trace "
+            f"{1e3 * timings['trace']:.0f} ms"
+        )
+    print(f"results in {args.out}")
     return 0
 
 
@@ -98,7 +122,21 @@ def main(argv: list[str] | None = None) -> int:
     planning.add_argument("--workers", type=int, default=2)
     planning.add_argument("--out", type=Path, default=Path("results/planning"))
     planning.add_argument("--quiet", action="store_true", help="no progress bar")
+    planning.add_argument(
+        "--perception",
+        choices=["local", "global", "local-learned", "global-learned"],
+        help="plan on perceived (traced) cables instead of the simulator's clouds",
+    )
     planning.set_defaults(run=bench_planning)
+
+    perception = bench.add_parser("perception", help="cable perception against the truth")
+    perception.add_argument("--scenes", type=int, default=10)
+    perception.add_argument("--seed", type=int, default=0)
+    perception.add_argument("--scan", action="append", choices=["local", "global"])
+    perception.add_argument("--masks", action="append", choices=["truth", "learned"])
+    perception.add_argument("--out", type=Path, default=Path("results/perception"))
+    perception.add_argument("--quiet", action="store_true", help="no progress bar")
+    perception.set_defaults(run=bench_perception)
 
     show_parser = commands.add_parser("show", help="plot one scene with the executed path")
     show_parser.add_argument("--seed", type=int, required=True, help="scene seed")

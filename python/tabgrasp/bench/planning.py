@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from ..sim import SceneConfig, make_scene
+from .perception import make_observer
 from .stats import wilson_interval
 from .strategies import run_strategy, strategy
 
@@ -26,15 +27,29 @@ def scene_seed(seed: int, index: int) -> int:
     return int(np.random.SeedSequence([seed, index]).generate_state(1)[0] >> 1)
 
 
-def run_scene(seed: int, planners: Sequence[str], config: SceneConfig | None = None) -> list[dict]:
-    """Every planner on the scene built from ``seed``; one record per planner."""
+def run_scene(
+    seed: int,
+    planners: Sequence[str],
+    config: SceneConfig | None = None,
+    perception: str | None = None,
+) -> list[dict]:
+    """Every planner on the scene built from ``seed``; one record per planner.
+
+    ``perception`` (``local``, ``global``, ``local-learned``, ...) feeds the planners traced
+    cables instead of the simulator's clouds (see :mod:`tabgrasp.bench.perception`).
+    """
     started = time.perf_counter()
     scene = make_scene(seed, config)
     build_time = time.perf_counter() - started
     records = []
+    observer = make_observer(perception)
     for name in planners:
         started = time.perf_counter()
-        record = run_strategy(scene, strategy(name))
+        record = run_strategy(scene, strategy(name), observer=observer)
+        last = getattr(observer, "last", None)
+        if last is not None:
+            record["perception"] = perception
+            record["perception_time_s"] = last.timings_s
         record.update(
             seed=seed,
             target_port=scene.target_port,
@@ -57,6 +72,7 @@ def run_planning(
     config: SceneConfig | None = None,
     out: str | Path | None = None,
     progress: bool = True,
+    perception: str | None = None,
 ) -> dict:
     """Run the benchmark and return its summary.
 
@@ -75,6 +91,9 @@ def run_planning(
         Folder for ``scenes.jsonl``, ``summary.json`` and ``summary.png``.
     progress : bool
         Show a progress bar.
+    perception : str, optional
+        Plan on perceived cables: ``local``, ``global``, ``local-learned``, ``global-learned``
+        (None: the simulator's cable clouds).
 
     Returns
     -------
@@ -92,7 +111,8 @@ def run_planning(
         raise ValueError("planners is empty")
     for name in planners:
         strategy(name)  # fail before any scene is built
-    jobs = [(scene_seed(seed, i), planners, config) for i in range(int(n_scenes))]
+    make_observer(perception)  # fail on a bad name before any scene is built
+    jobs = [(scene_seed(seed, i), planners, config, perception) for i in range(int(n_scenes))]
     started = time.perf_counter()
     records: list[dict] = []
     bar = _progress_bar(len(jobs), progress)
@@ -114,6 +134,7 @@ def run_planning(
         n_scenes=int(n_scenes),
         seed=int(seed),
         workers=int(workers),
+        perception=perception,
     )
     if out is not None:
         write_results(Path(out), records, summary)

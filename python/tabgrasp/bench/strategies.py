@@ -126,18 +126,44 @@ def scene_planner_config(strategy_: Strategy, scene) -> PlannerConfig:
     )
 
 
-def observe(scene, strategy_: Strategy) -> tuple[np.ndarray, np.ndarray, int]:
+class SimulatorObserver:
+    """The planner's eyes in ground-truth mode: the simulated cables' joint points.
+
+    An observer is called with the scene and returns ``(clouds, extra)``: one (M_i, 3)
+    cloud per cable and (K, 3) points of unidentified obstacles; ``true_cable(scene, index)``
+    names the simulated cable behind cloud ``index`` (for the record only).
+    """
+
+    def __call__(self, scene) -> tuple[list[np.ndarray], np.ndarray]:
+        return scene.cable_points(), np.zeros((0, 3))
+
+    def true_cable(self, scene, index: int) -> int:
+        return index
+
+
+SIMULATOR = SimulatorObserver()
+
+
+class NothingObserved(RuntimeError):
+    """Perception found no cable at all: there is nothing to plan with."""
+
+
+def observe(scene, strategy_: Strategy, observer=SIMULATOR) -> tuple[np.ndarray, np.ndarray, int]:
     """Target and obstacle points from the cable clouds, the target chosen as in the paper."""
-    clouds = scene.cable_points()
+    clouds, extra = observer(scene)
+    if not clouds:
+        raise NothingObserved("no cable was observed")
     target = select_target_cable(clouds, scene.keypoints[scene.target_cable, 4])
     if strategy_.densify:
         clouds = [densify_polyline(cloud, strategy_.densify) for cloud in clouds]
-    obstacles = [cloud for index, cloud in enumerate(clouds) if index != target]
-    return clouds[target], np.vstack(obstacles) if obstacles else np.zeros((0, 3)), target
+    obstacles = [cloud for index, cloud in enumerate(clouds) if index != target] + [extra]
+    return clouds[target], np.vstack(obstacles), target
 
 
-def plan_once(scene, strategy_: Strategy, start: np.ndarray) -> tuple[Plan, int]:
-    target_points, obstacle_points, target = observe(scene, strategy_)
+def plan_once(
+    scene, strategy_: Strategy, start: np.ndarray, observer=SIMULATOR
+) -> tuple[Plan, int]:
+    target_points, obstacle_points, target = observe(scene, strategy_, observer)
     config = scene_planner_config(strategy_, scene)
     plan = None
     if strategy_.clear_above:
@@ -245,7 +271,7 @@ def path_prefix(path: np.ndarray, length: float) -> tuple[np.ndarray, bool]:
     return path[: cut + 1], False
 
 
-def run_strategy(scene, strategy_: Strategy, keep_path: bool = False) -> dict:
+def run_strategy(scene, strategy_: Strategy, keep_path: bool = False, observer=SIMULATOR) -> dict:
     """Plan and execute one strategy on a (reset) scene; returns the record of the run.
 
     The record holds the outcome (``Outcome.to_dict()``), the planning status, summed
@@ -257,10 +283,17 @@ def run_strategy(scene, strategy_: Strategy, keep_path: bool = False) -> dict:
     if strategy_.kind == "straight":
         plan, chosen = straight_plan(scene), None  # it never chooses a cable
     else:
-        plan, chosen = plan_once(scene, strategy_, scene.p0)
+        try:
+            plan, chosen = plan_once(scene, strategy_, scene.p0, observer)
+        except NothingObserved:
+            record.update(success=False, reason="nothing_observed", sim_time_s=0.0)
+            record.update(plan_status="nothing_observed", target_chosen_right=False)
+            record["first_plan_time_s"] = 0.0
+            return record
+    chosen_cable = None if chosen is None else observer.true_cable(scene, chosen)
     record.update(
         plan_status=plan.status,
-        target_chosen_right=None if chosen is None else chosen == scene.target_cable,
+        target_chosen_right=None if chosen is None else chosen_cable == scene.target_cable,
     )
     record["expansions"] += plan.expansions
     record["planning_time_s"] += plan.planning_time_s
@@ -278,7 +311,7 @@ def run_strategy(scene, strategy_: Strategy, keep_path: bool = False) -> dict:
         scene.move_gripper(prefix)
         executed.append(prefix[1:])
         replans_left -= 1
-        replanned, _ = plan_once(scene, strategy_, scene.gripper_tip)
+        replanned, _ = plan_once(scene, strategy_, scene.gripper_tip, observer)
         record["replans"] += 1
         record["expansions"] += replanned.expansions
         record["planning_time_s"] += replanned.planning_time_s
@@ -288,7 +321,7 @@ def run_strategy(scene, strategy_: Strategy, keep_path: bool = False) -> dict:
     executed.append(trajectory[1:])
     for _ in range(strategy_.recoveries):
         # Look again: a cable seen over the gripper is gone over and pushed down once more.
-        target_points, obstacle_points, _ = observe(scene, strategy_)
+        target_points, obstacle_points, _ = observe(scene, strategy_, observer)
         config = scene_planner_config(strategy_, scene)
         again = plan_over_cables(target_points, obstacle_points, scene.gripper_tip, scene, config)
         if again is None:

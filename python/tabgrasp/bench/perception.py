@@ -1,0 +1,480 @@
+"""The cable perception benchmark: render, segment, reconstruct, trace; errors in mm.
+
+Every stage is run as the robot would (calibrated RGB views in, cable points out); only the
+metrics read the simulator's truth (the cable centre lines, the segmentation render).
+
+Scans
+-----
+* ``local``: three gantry poses 0.2 m in front of the target tab tip k5, at heights 0 and
+  +-5 cm (6 views). The stereo baseline is horizontal, parallel to most cables; the height
+  steps give the vertical parallax that fixes their depth. The reference view is the left
+  camera of the middle pose.
+* ``global``: a grid of 10 columns (x from -0.2 to 0.2 m) by 5 heights (-6 to +6 cm), 50
+  poses, 100 views of the whole switch front. Every pose's left camera is a reference once,
+  confirmed by the four cameras of the two poses 6 cm above / below it (3 cm at the top and
+  bottom rows), so each ray is cast as in the local scan; the union is reduced on a 1 mm voxel
+  grid, and a voxel is kept when several references found it (phantom points, which depend
+  on the viewpoint, rarely repeat; see ``global_min_references``). This is CPU multi-view ray
+  casting instead of the paper's 2D Gaussian Splatting on a GPU (not part of this project).
+
+Masks come from the segmentation render (``truth``) or from the learned segmenter
+(``learned``, :class:`tabgrasp.models.CableSegmenter`).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from ..perception import reconstruct_local
+from ..sim import StereoRig, gantry_pose, make_scene, random_appearance
+from ..sim.geometry import resample_polyline
+
+SCAN_MODES = ("local", "global")
+MASK_SOURCES = ("truth", "learned")
+
+
+@dataclass(frozen=True)
+class PerceptionConfig:
+    """One perception pipeline.
+
+    Attributes
+    ----------
+    scan : str
+        ``local`` or ``global`` (module docstring).
+    masks : str
+        ``truth`` or ``learned``.
+    rig : StereoRig
+    distance : float
+        Gantry working distance to the tab tip plane, m.
+    local_heights : tuple of float
+        Rig heights (m, relative to k5) of the local scan; the first is the reference pose.
+    global_columns : int
+    global_heights : tuple of float
+    colour_tolerance : float
+        RGB distance of the photo-consistency vote (see :func:`reconstruct_local`).
+    global_min_references : int
+        Global scan: a voxel is kept when this many reference poses found it. A point of the
+        switch is seen by about 25 of the 50 references; phantom points move with the
+        viewpoint. Measured on one scene (seed 11): 1 -> 2.3 mm Chamfer, 2 -> 1.9, 4 -> 1.5,
+        6 -> 1.25 with completeness still 99.4 %.
+    voxel : float
+        Grid (m) the reconstruction is reduced on before tracing.
+    trace_radius, trace_ratio : float
+        Local PCA radius and the tube threshold lambda1 / lambda2 (paper: 15 mm, 2.5).
+    randomize_appearance : bool
+        Cable, tab and panel colours and the light drawn from the scene seed.
+    """
+
+    scan: str = "local"
+    masks: str = "truth"
+    rig: StereoRig = field(default_factory=StereoRig)
+    distance: float = 0.2
+    local_heights: tuple[float, ...] = (0.0, 0.05, -0.05)
+    global_columns: int = 10
+    global_heights: tuple[float, ...] = (-0.06, -0.03, 0.0, 0.03, 0.06)
+    colour_tolerance: float = 60.0
+    global_min_references: int = 6
+    voxel: float = 0.001
+    trace_radius: float = 0.015
+    trace_ratio: float = 2.5
+    randomize_appearance: bool = True
+
+    def __post_init__(self) -> None:
+        if self.scan not in SCAN_MODES:
+            raise ValueError(f"scan must be one of {SCAN_MODES}, got {self.scan!r}")
+        if self.masks not in MASK_SOURCES:
+            raise ValueError(f"masks must be one of {MASK_SOURCES}, got {self.masks!r}")
+        if len(self.local_heights) < 2 or self.global_columns < 2 or len(self.global_heights) < 3:
+            raise ValueError("a scan needs at least two local poses and a 2 x 3 global grid")
+        if not (self.voxel > 0 and self.distance > 0):
+            raise ValueError("voxel and distance must be positive")
+
+    @property
+    def name(self) -> str:
+        return f"{self.scan}-{self.masks}"
+
+
+@dataclass
+class Perceived:
+    """What perception hands to the planner, with its timings.
+
+    Attributes
+    ----------
+    points : (N, 3) array
+        Reconstructed cable points after the voxel reduction.
+    tracing : tabgrasp.Tracing
+        Traced cables (ordered points + spline each) and the non-tube obstacle points.
+    masks : list of (H, W) bool arrays
+        The masks used (one per view).
+    views : list of View
+    timings_s : dict
+        ``render``, ``segment``, ``reconstruct``, ``trace`` (seconds, this machine).
+    workspace : ((3,), (3,)) arrays
+    """
+
+    points: np.ndarray
+    tracing: object
+    masks: list
+    views: list
+    timings_s: dict
+    workspace: tuple
+
+    def cable_clouds(self) -> tuple[list[np.ndarray], np.ndarray]:
+        """Planner input: one (M_i, 3) cloud per traced cable, plus the other points (K, 3)."""
+        clouds = [cable.points for cable in self.tracing.cables]
+        return clouds, self.tracing.obstacles
+
+
+# ---------------------------------------------------------------------------- scanning
+def local_workspace(k5: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Box in front of the panel around the target (m): 16 x 12 x 9 cm."""
+    lower = k5 + np.array([-0.08, -0.12, -0.05])
+    upper = k5 + np.array([0.08, 0.0, 0.04])
+    upper[1] = -0.0005  # the panel plane y = 0 is not a cable
+    return lower, upper
+
+
+def global_workspace(scene) -> tuple[np.ndarray, np.ndarray]:
+    """The whole switch front up to the bundles (m)."""
+    half_x = scene.config.bundle_x + 0.03
+    z = scene.config.top_row_z
+    return np.array([-half_x, -0.15, z - 0.06]), np.array([half_x, -0.0005, z + 0.06])
+
+
+def scan_poses(scene, config: PerceptionConfig) -> list[np.ndarray]:
+    """Rig poses (4, 4) of the scan, in the order their views are returned."""
+    k5 = scene.keypoints[scene.target_cable][4]
+    if config.scan == "local":
+        return [gantry_pose(k5, config.distance, (0.0, dz)) for dz in config.local_heights]
+    centre = np.array([0.0, k5[1], scene.config.top_row_z])
+    half_x = scene.config.bundle_x + 0.01
+    return [
+        gantry_pose(centre, config.distance, (x, dz))
+        for x in np.linspace(-half_x, half_x, config.global_columns)
+        for dz in config.global_heights
+    ]
+
+
+def render_scan(scene, config: PerceptionConfig) -> list:
+    appearance = None
+    if config.randomize_appearance:
+        appearance = random_appearance(scene.seed, scene.n_cables)
+    return [
+        view
+        for pose in scan_poses(scene, config)
+        for view in scene.render(pose, config.rig, appearance)
+    ]
+
+
+def segment_views(views: list, config: PerceptionConfig, segmenter=None) -> list[np.ndarray]:
+    if config.masks == "truth":
+        return [view.cable_mask for view in views]
+    if segmenter is None:
+        from ..models import CableSegmenter
+
+        segmenter = CableSegmenter.load()
+    return [segmenter.predict(view.rgb) for view in views]
+
+
+def reconstruct_scan(views, masks, config: PerceptionConfig, workspace) -> np.ndarray:
+    """Cable points (N, 3) of a scan, reduced on the voxel grid."""
+    cameras = [view.camera for view in views]
+    colours = [view.rgb for view in views]
+    if config.scan == "local":
+        result = reconstruct_local(
+            cameras,
+            masks,
+            ref=0,
+            depth_range=(0.05, 0.6),
+            workspace=workspace,
+            colours=colours,
+            colour_tolerance=config.colour_tolerance,
+        )
+        return voxel_reduce(result.points, config.voxel)
+    groups = global_view_groups(config.global_heights, config.global_columns)
+    pieces = []
+    for group in groups:
+        result = reconstruct_local(
+            [cameras[i] for i in group],
+            [masks[i] for i in group],
+            ref=0,
+            depth_range=(0.05, 0.6),
+            workspace=workspace,
+            colours=[colours[i] for i in group],
+            colour_tolerance=config.colour_tolerance,
+        )
+        pieces.append(voxel_reduce(result.points, config.voxel))
+    return voxel_reduce(np.vstack(pieces), config.voxel, min_count=config.global_min_references)
+
+
+def global_view_groups(heights: Sequence[float], n_columns: int, reach: float = 0.06) -> list:
+    """View indices per reference pose, reference camera first.
+
+    A pose is confirmed by the two cameras of two other poses in its column: the farthest
+    height within ``reach`` (most vertical parallax), then the farthest on the other side
+    of the reference if there is one (so both occlusion directions are seen), else the next
+    farthest.
+    """
+    heights = np.asarray(heights, dtype=float)
+    groups = []
+    for column in range(n_columns):
+        for level, height in enumerate(heights):
+            offset = heights - height
+            candidates = [i for i in np.argsort(-np.abs(offset), kind="stable") if i != level]
+            candidates = [i for i in candidates if abs(offset[i]) <= reach + 1e-12]
+            if not candidates:
+                raise ValueError("global scan: no other height within reach of a pose")
+            first = candidates[0]
+            opposite = [i for i in candidates[1:] if np.sign(offset[i]) != np.sign(offset[first])]
+            rest = opposite or candidates[1:]
+            poses = [level, first] + rest[:1]
+            indices = [column * len(heights) + int(p) for p in poses]
+            groups.append([view for pose in indices for view in (2 * pose, 2 * pose + 1)])
+    return groups
+
+
+def voxel_reduce(points: np.ndarray, voxel: float, min_count: int = 1) -> np.ndarray:
+    """Mean point (K, 3) of every voxel holding at least ``min_count`` points, voxel order."""
+    if len(points) == 0:
+        return np.zeros((0, 3))
+    keys = np.floor(points / voxel).astype(np.int64)
+    unique, inverse, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
+    sums = np.zeros((len(unique), 3))
+    np.add.at(sums, inverse.ravel(), points)
+    means = sums / counts[:, None]
+    return means[counts >= min_count]
+
+
+def perceive(scene, config: PerceptionConfig | None = None, segmenter=None) -> Perceived:
+    """Run the whole cable perception pipeline on a scene's current state."""
+    from ..tracing import trace_cables
+
+    config = PerceptionConfig() if config is None else config
+    k5 = scene.keypoints[scene.target_cable][4]
+    workspace = local_workspace(k5) if config.scan == "local" else global_workspace(scene)
+    timings = {}
+    started = time.perf_counter()
+    views = render_scan(scene, config)
+    timings["render"] = time.perf_counter() - started
+    started = time.perf_counter()
+    masks = segment_views(views, config, segmenter)
+    timings["segment"] = time.perf_counter() - started
+    started = time.perf_counter()
+    points = reconstruct_scan(views, masks, config, workspace)
+    timings["reconstruct"] = time.perf_counter() - started
+    started = time.perf_counter()
+    if len(points) >= 10:
+        tracing = trace_cables(points, radius=config.trace_radius, ratio=config.trace_ratio)
+    else:
+        tracing = None
+    timings["trace"] = time.perf_counter() - started
+    return Perceived(points, tracing, masks, views, timings, workspace)
+
+
+# ---------------------------------------------------------------------------- metrics
+def true_centre_lines(scene, workspace, step: float = 0.0005) -> list[np.ndarray]:
+    """Per cable, its centre line (K_i, 3) resampled at ``step`` and cut to the workspace."""
+    lower, upper = workspace
+    lines = []
+    for points in scene.cable_points():
+        line = resample_polyline(points, step)
+        lines.append(line[np.all((line >= lower) & (line <= upper), axis=1)])
+    return lines
+
+
+def mask_iou(predicted: np.ndarray, truth: np.ndarray) -> float:
+    union = np.logical_or(predicted, truth).sum()
+    return float(np.logical_and(predicted, truth).sum() / union) if union else 1.0
+
+
+def reconstruction_metrics(points: np.ndarray, lines: list[np.ndarray], near: np.ndarray) -> dict:
+    """Chamfer (mm), accuracy and completeness (share of true length within 2 mm).
+
+    ``near`` is a (K,) bool over the concatenated truth: the target's neighbourhood (the
+    planner's crop).
+    """
+    truth = np.vstack([line for line in lines if len(line)])
+    if len(points) == 0:
+        return {"chamfer_mm": float("inf"), "completeness": 0.0, "completeness_near": 0.0}
+    to_truth = cKDTree(truth).query(points)[0]
+    to_points = cKDTree(points).query(truth)[0]
+    return {
+        "points": len(points),
+        "chamfer_mm": 1e3 * 0.5 * (to_truth.mean() + to_points.mean()),
+        "accuracy_median_mm": 1e3 * float(np.median(to_truth)),
+        "accuracy_p95_mm": 1e3 * float(np.percentile(to_truth, 95)),
+        "completeness": float(np.mean(to_points < 0.002)),
+        "completeness_near": float(np.mean(to_points[near] < 0.002)) if near.any() else None,
+    }
+
+
+def tracing_metrics(tracing, lines: list[np.ndarray], min_length: float = 0.02) -> dict:
+    """Purity (share of a traced cable's points nearest to its majority true cable, pooled
+    over cables) and count error against the true cables with >= ``min_length`` in view."""
+    present = sum(len(line) * 0.0005 >= min_length for line in lines)
+    if tracing is None or not tracing.cables:
+        return {"purity": None, "traced": 0, "true_cables": int(present), "count_error": -present}
+    stacked = np.vstack([line for line in lines if len(line)])
+    owner = np.concatenate([np.full(len(line), i) for i, line in enumerate(lines) if len(line)])
+    tree = cKDTree(stacked)
+    pure = total = 0
+    for cable in tracing.cables:
+        nearest = owner[tree.query(cable.points)[1]]
+        pure += np.bincount(nearest).max()
+        total += len(nearest)
+    traced = len(tracing.cables)
+    return {
+        "purity": pure / total,
+        "traced": traced,
+        "true_cables": int(present),
+        "count_error": traced - int(present),
+        "obstacle_points": len(tracing.obstacles),
+    }
+
+
+def evaluate_scene(seed: int, configs: Sequence[PerceptionConfig], segmenter=None) -> list[dict]:
+    scene = make_scene(seed)
+    records = []
+    for config in configs:
+        perceived = perceive(scene, config, segmenter)
+        lines = true_centre_lines(scene, perceived.workspace)
+        crop = [
+            np.all(np.abs(line - scene.crop_center) <= scene.crop_size / 2, 1) for line in lines
+        ]
+        record = {"seed": seed, "pipeline": config.name, "timings_s": perceived.timings_s}
+        record.update(reconstruction_metrics(perceived.points, lines, np.concatenate(crop)))
+        record.update(tracing_metrics(perceived.tracing, lines))
+        truth_masks = [view.cable_mask for view in perceived.views]
+        record["mask_iou"] = float(
+            np.mean([mask_iou(m, t) for m, t in zip(perceived.masks, truth_masks)])
+        )
+        records.append(record)
+    return records
+
+
+def run_perception(
+    n_scenes: int = 10,
+    seed: int = 0,
+    configs: Sequence[PerceptionConfig] = (PerceptionConfig(),),
+    out: str | Path | None = None,
+    progress: bool = True,
+) -> dict:
+    """Run the perception benchmark and return its summary (medians per pipeline).
+
+    Scene i is :func:`scene_seed` (seed + 1000, i): never a planning-benchmark scene of the
+    same seed, nor a training scene of the segmenter (its seeds are drawn separately).
+    """
+    if isinstance(n_scenes, bool) or int(n_scenes) != n_scenes or n_scenes < 1:
+        raise ValueError(f"n_scenes must be a positive integer, got {n_scenes!r}")
+    from tqdm import tqdm
+
+    from .planning import scene_seed  # planning imports this module for its observers
+
+    segmenter = None
+    if any(config.masks == "learned" for config in configs):
+        from ..models import CableSegmenter
+
+        segmenter = CableSegmenter.load()
+    records = []
+    for index in tqdm(range(int(n_scenes)), unit="scene", disable=not progress):
+        records.extend(evaluate_scene(scene_seed(seed + 1000, index), configs, segmenter))
+    summary = summarize_perception(records, configs, n_scenes=int(n_scenes), seed=int(seed))
+    if out is not None:
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        with (out / "scenes.jsonl").open("w") as stream:
+            for record in records:
+                stream.write(json.dumps(record, default=float) + "\n")
+        (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
+    return summary
+
+
+def summarize_perception(records: list[dict], configs, **run) -> dict:
+    result = {"run": run, "pipelines": {}}
+    for config in configs:
+        rows = [r for r in records if r["pipeline"] == config.name]
+        row = {"scenes": len(rows), "config": _config_dict(config)}
+        for key in ("chamfer_mm", "accuracy_median_mm", "completeness", "completeness_near"):
+            row[f"median_{key}"] = _median([r.get(key) for r in rows])
+        row["median_purity"] = _median([r["purity"] for r in rows])
+        row["mean_purity"] = _mean([r["purity"] for r in rows])
+        row["mean_abs_count_error"] = _mean([abs(r["count_error"]) for r in rows])
+        row["mean_mask_iou"] = _mean([r["mask_iou"] for r in rows])
+        row["median_timings_s"] = {
+            stage: _median([r["timings_s"][stage] for r in rows])
+            for stage in ("render", "segment", "reconstruct", "trace")
+        }
+        result["pipelines"][config.name] = row
+    return result
+
+
+def _config_dict(config: PerceptionConfig) -> dict:
+    values = asdict(config)
+    values["rig"] = asdict(config.rig)
+    return values
+
+
+def _median(values) -> float | None:
+    values = [v for v in values if v is not None]
+    return float(np.median(values)) if values else None
+
+
+def _mean(values) -> float | None:
+    values = [v for v in values if v is not None]
+    return float(np.mean(values)) if values else None
+
+
+# ---------------------------------------------------------------------------- planning
+class PerceptionObserver:
+    """The planner's eyes in perception mode: traced cables from rendered views.
+
+    The same simulated state is perceived once (planners that start from the same reset
+    scene share it); a state the gripper has changed is perceived again. The gripper is
+    hidden in the renders (the robot looks before it reaches in).
+    """
+
+    def __init__(self, config: PerceptionConfig, segmenter=None) -> None:
+        self.config = config
+        self.segmenter = segmenter
+        self._cache: dict[bytes, Perceived] = {}
+        self.last: Perceived | None = None
+
+    def perceived(self, scene) -> Perceived:
+        key = scene.data.qpos.tobytes()
+        if key not in self._cache:
+            if len(self._cache) > 8:  # bounded: closed-loop runs perceive many states
+                self._cache.clear()
+            self._cache[key] = perceive(scene, self.config, self.segmenter)
+        self.last = self._cache[key]
+        return self.last
+
+    def __call__(self, scene) -> tuple[list[np.ndarray], np.ndarray]:
+        perceived = self.perceived(scene)
+        if perceived.tracing is None:
+            return [], np.zeros((0, 3))
+        return perceived.cable_clouds()
+
+    def true_cable(self, scene, index: int) -> int:
+        """The simulated cable most of traced cable ``index``'s points lie on (metrics only)."""
+        points = self.perceived(scene).tracing.cables[index].points
+        lines = scene.cable_points()
+        owner = np.concatenate([np.full(len(line), i) for i, line in enumerate(lines)])
+        nearest = cKDTree(np.vstack(lines)).query(points)[1]
+        return int(np.bincount(owner[nearest]).argmax())
+
+
+def make_observer(perception: str | None, segmenter=None):
+    """``None`` -> ground truth; ``local``, ``global``, ``local-learned``, ``global-learned``."""
+    from .strategies import SIMULATOR
+
+    if perception is None or perception == "truth":
+        return SIMULATOR
+    scan, _, masks = perception.partition("-")
+    return PerceptionObserver(PerceptionConfig(scan=scan, masks=masks or "truth"), segmenter)
