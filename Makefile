@@ -13,6 +13,9 @@ BUILD := build
 DEBIAN_PACKAGES := libeigen3-dev libnanoflann-dev libgtest-dev libbenchmark-dev cmake ninja-build g++ \
   libegl1 libegl-mesa0 libgl1-mesa-dri libosmesa6
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
+# The learned models (segmenters, key points) need torch; these releases lie on this machine
+# kind's disk (pyproject keeps a plain range for users elsewhere, who get CPU builds).
+TORCH ?= torch==2.14.1 torchvision==0.29.1
 SCENES ?= 50
 WORKERS ?= 2
 
@@ -30,6 +33,7 @@ $(VENV)/.installed: pyproject.toml CMakeLists.txt $(wildcard bindings/* include/
 	$(PIP) install -q --upgrade pip
 	$(PIP) install -q "scikit-build-core>=0.10" "pybind11>=2.12"
 	$(PIP) install -q --no-build-isolation -e ".[sim,vision,test]"
+	$(PIP) install -q $(TORCH) segment-anything
 	touch $@
 
 venv: $(VENV)/.installed
