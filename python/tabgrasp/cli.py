@@ -98,6 +98,22 @@ def show(args: argparse.Namespace) -> int:
     return 0
 
 
+def data_pulltabs(args: argparse.Namespace) -> int:
+    from .data import PullTabDataConfig, generate_pulltab_dataset
+
+    config = PullTabDataConfig(poses_per_scene=args.poses_per_scene, crop_size=args.crop)
+    summary = generate_pulltab_dataset(
+        args.n, args.seed, args.out, config, progress=not args.quiet, overwrite=args.overwrite
+    )
+    counts = summary["counts"]
+    print(
+        f"{counts['samples']} samples ({counts['loop']} loop, {counts['solid']} solid) from "
+        f"{counts['scenes']} scenes, {counts['views']} views in {summary['wall_time_s']:.0f} s "
+        f"({summary['samples_per_second']:.1f} samples/s); data set in {args.out}"
+    )
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="tabgrasp", description=__doc__)
     commands = parser.add_subparsers(dest="command", required=True)
@@ -137,6 +153,19 @@ def main(argv: list[str] | None = None) -> int:
     perception.add_argument("--out", type=Path, default=Path("results/perception"))
     perception.add_argument("--quiet", action="store_true", help="no progress bar")
     perception.set_defaults(run=bench_perception)
+
+    data = commands.add_parser("data", help="synthetic data sets").add_subparsers(
+        dest="data", required=True
+    )
+    pulltabs = data.add_parser("pulltabs", help="pull tab crops, key points, masks, prompts")
+    pulltabs.add_argument("--n", type=int, default=10000, help="number of samples")
+    pulltabs.add_argument("--seed", type=int, default=0)
+    pulltabs.add_argument("--out", type=Path, required=True, help="output directory")
+    pulltabs.add_argument("--poses-per-scene", type=int, default=4)
+    pulltabs.add_argument("--crop", type=int, default=160, help="crop side, pixels")
+    pulltabs.add_argument("--overwrite", action="store_true", help="replace a data set in --out")
+    pulltabs.add_argument("--quiet", action="store_true", help="no progress bar")
+    pulltabs.set_defaults(run=data_pulltabs)
 
     show_parser = commands.add_parser("show", help="plot one scene with the executed path")
     show_parser.add_argument("--seed", type=int, required=True, help="scene seed")

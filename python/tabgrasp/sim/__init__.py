@@ -19,12 +19,19 @@ import os
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 from .config import SceneConfig  # noqa: E402
+from .pulltab import (  # noqa: E402
+    PullTabParams,
+    pulltab_keypoints,
+    pulltab_mesh,
+    sample_pulltab_params,
+)
 from .render import Appearance, StereoRig, View, gantry_pose, look_at, random_appearance  # noqa: E402
 from .scene import Outcome, Scene, make_scene, tab_keypoints  # noqa: E402
 
 __all__ = [
     "Appearance",
     "Outcome",
+    "PullTabParams",
     "Scene",
     "SceneConfig",
     "StereoRig",
@@ -32,6 +39,9 @@ __all__ = [
     "gantry_pose",
     "look_at",
     "make_scene",
+    "pulltab_keypoints",
+    "pulltab_mesh",
     "random_appearance",
+    "sample_pulltab_params",
     "tab_keypoints",
 ]

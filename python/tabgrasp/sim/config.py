@@ -55,6 +55,14 @@ class SceneConfig:
         Downward tilt of the tab, uniform in [1, 4] degrees per tab (choice: "slightly
         bent"; above about 4.5 degrees the tip of a 35 mm tab would cut into its own cable,
         whose top is 1 mm above the module centre).
+    tab_model : str
+        'boxes' (default): every tab is the four-box loop above (tab_length ... tab_tip_width),
+        the model the published planning benchmark numbers were measured with.
+        'parametric': every tab is drawn from the scene seed (its own stream, so ports,
+        droops and cables stay those of the same seed with boxes) by
+        :func:`tabgrasp.sim.pulltab.sample_pulltab_params` - loop or solid, 30-45 mm long,
+        bent and twisted, in the tab palette - and drawn as a visual mesh with a chain of
+        boxes for contacts (see scene.py); tab_length ... tab_tip_width are then unused.
     cable_segment_length, cable_radius : float
         Capsule length 1 cm (joint to joint) and radius 1 mm (paper).
     cable_boot_length : float
@@ -166,6 +174,7 @@ class SceneConfig:
     tab_tip_length: float = 0.003
     tab_tip_width: float = 0.006
     tab_droop_deg_range: tuple[float, float] = (1.0, 4.0)
+    tab_model: str = "boxes"
     # cable (paper, table)
     cable_segment_length: float = 0.01
     cable_radius: float = 0.001
@@ -231,6 +240,10 @@ class SceneConfig:
         if self.solver not in ("newton", "cg", "pgs"):
             raise ValueError(
                 f"SceneConfig.solver must be 'newton', 'cg' or 'pgs', got {self.solver!r}"
+            )
+        if self.tab_model not in ("boxes", "parametric"):
+            raise ValueError(
+                f"SceneConfig.tab_model must be 'boxes' or 'parametric', got {self.tab_model!r}"
             )
         for name in ("cable_cable_contacts", "cable_static_contacts"):
             if not isinstance(getattr(self, name), bool):

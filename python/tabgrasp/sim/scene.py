@@ -8,6 +8,19 @@ Model
 * Modules: static boxes for the occupied top-row ports, 15 mm out of the panel.
 * Pull tabs: static loops of four boxes (two side strips, a cross bar, a tapered tip)
   hinged at the module's top front edge and tilted down by 1-4 degrees; the target's is red.
+  With ``SceneConfig(tab_model="parametric")`` each tab is instead drawn from the seed
+  (:mod:`tabgrasp.sim.pulltab`: loop or solid, size, bend, twist, palette colour, the target
+  included - no red) and hinged and tilted the same way. Its closed mesh is visual only
+  (contype = conaffinity = 0): MuJoCo collides meshes through their convex hull, which
+  would fill the loop's opening and the hollow under a bent tab. Contacts use a chain of
+  six full-width boxes along the bent, twisted centre line (hidden, geom group 4), which
+  follow the real shape to about 0.05 mm and block the opening (no cable starts inside a
+  loop, so none can thread through it). The four protocol boxes are not reused: a tab
+  30-45 mm long and bent by up to 30 degrees is not where they are. A downward bend that
+  would bring the tab within 0.25 mm of its own cable's boot line is turned up in 2 degree
+  steps until it clears (a real tab rests on its connector; here the cable would be
+  squeezed at build). Over 900 tabs (100 seeds) that changed 43 % of the bends: downward
+  bends end at most 8.4 degrees, upward ones keep their full range (18 % beyond -20).
 * Cables: a rigid 2 cm connector boot (two fixed 1 cm capsules) along -y from the module
   front centre, then a chain of 1 cm / 1 mm-radius capsules, each a body nested in the
   previous one with a ball joint at its start, spring k = EI / L towards the spline shape it
@@ -79,6 +92,7 @@ creep by a median 0.06 mm (max 0.4 mm) over the next 0.5 s.
 
 from __future__ import annotations
 
+import dataclasses
 import numbers
 from dataclasses import dataclass, field
 
@@ -92,6 +106,17 @@ from .geometry import (
     resample_polyline,
     segments_above_box_top,
     segments_inside_box,
+)
+from .pulltab import (
+    BEND_DEG_RANGE,
+    PullTabParams,
+    deform_sheet_points,
+    hinge_pose,
+    pulltab_collision_boxes,
+    pulltab_keypoints,
+    pulltab_mesh,
+    sample_pulltab_params,
+    transform_points,
 )
 from .render import Appearance, StereoRig, View, mujoco_camera_quat
 
@@ -127,6 +152,12 @@ _GRIPPER_GROUP = 3
 _OFFSCREEN_SIZE = (1280, 960)  # largest render (width, height) the model allows
 _TARGET_TAB_COLOR = (0.9, 0.05, 0.05, 1.0)
 _TAB_COLOR = (0.10, 0.25, 0.80, 1.0)
+# Parametric tabs (tab_model="parametric"):
+_TAB_STREAM = 0x70746162  # "ptab": keys the tabs' own random stream, apart from the layout's
+_TAB_COLLISION_BOXES = 6  # chord sag under 0.06 mm for a 30 degree bend
+_TAB_COLLISION_GROUP = 4  # MjvOption draws groups 0-2 only: contact boxes stay unseen
+_TAB_CABLE_CLEARANCE = 0.00025  # lower surface at least this far above the boot's top
+_TAB_BEND_STEP_DEG = 2.0
 
 
 # ====================================================================== results
@@ -197,6 +228,7 @@ class _Layout:
     bundle_centers: np.ndarray  # (2, 3) left, right
     cable_ends: np.ndarray  # (n_cables, 3)
     cable_side: np.ndarray  # (n_cables,) -1 left bundle, +1 right bundle
+    tab_params: tuple[PullTabParams, ...] | None = None  # parametric tabs only
 
 
 def _check_seed(seed: object) -> int:
@@ -248,7 +280,43 @@ def _sample_layout(seed: int, config: SceneConfig) -> _Layout:
         center = centers[0 if side < 0 else 1]
         same_bundle = [e for e, s in zip(ends, sides) if s == side]
         ends.append(_sample_bundle_point(rng, center, config, same_bundle))
-    return _Layout(target, occupied, droop, centers, np.array(ends), sides)
+    tabs = _sample_tab_params(seed, droop, config) if config.tab_model == "parametric" else None
+    return _Layout(target, occupied, droop, centers, np.array(ends), sides, tabs)
+
+
+def _sample_tab_params(
+    seed: int, droops: np.ndarray, config: SceneConfig
+) -> tuple[PullTabParams, ...]:
+    """One random tab per transceiver, from a stream of its own (the layout's is untouched)."""
+    rng = np.random.default_rng([seed, _TAB_STREAM])
+    return tuple(_clear_own_cable(sample_pulltab_params(rng), d, config) for d in droops)
+
+
+def _lowest_over_cable(params: PullTabParams, droop: float, config: SceneConfig) -> float:
+    """Lowest z (relative to the hinge) of the tab's lower surface in the band over its cable.
+
+    The band is the centre strip |x| <= cable radius + 0.5 mm of the flat tab, sampled
+    every 0.75 mm along a 45 mm tab; the contact boxes cover the opening, so the band is
+    checked over the full length.
+    """
+    half = min(config.cable_radius + 0.0005, 0.5 * params.width)
+    across, along = np.meshgrid(np.linspace(-half, half, 5), np.linspace(0.0, params.length, 61))
+    sheet = np.column_stack([across.ravel(), along.ravel(), np.zeros(across.size)])
+    points = transform_points(hinge_pose(np.zeros(3), droop), deform_sheet_points(params, sheet))
+    return float(points[:, 2].min())
+
+
+def _clear_own_cable(params: PullTabParams, droop: float, config: SceneConfig) -> PullTabParams:
+    """Turn the bend up in small steps until the tab clears its cable's boot line."""
+    floor = config.cable_radius + _TAB_CABLE_CLEARANCE - 0.5 * config.module_height
+    lowest_bend = BEND_DEG_RANGE[0]
+    max_steps = int(np.ceil((params.bend_deg - lowest_bend) / _TAB_BEND_STEP_DEG)) + 1
+    for _ in range(max(max_steps, 1)):  # bounded: ends at the most upward bend sampled
+        if _lowest_over_cable(params, droop, config) >= floor or params.bend_deg <= lowest_bend:
+            break
+        bend = max(params.bend_deg - _TAB_BEND_STEP_DEG, lowest_bend)
+        params = dataclasses.replace(params, bend_deg=bend)
+    return params
 
 
 # ====================================================================== geometry of parts
@@ -287,6 +355,12 @@ def _tab_frame(
     along = np.array([0.0, -np.cos(droop), -np.sin(droop)])
     normal = np.array([0.0, -np.sin(droop), np.cos(droop)])
     return pivot, along, normal
+
+
+def _parametric_tab_pose(column_x: float, config: SceneConfig, droop: float) -> np.ndarray:
+    """T_world_tab (4, 4) of a parametric tab (see :func:`tabgrasp.sim.pulltab.hinge_pose`)."""
+    pivot, _, _ = _tab_frame(column_x, config, droop)
+    return hinge_pose(pivot, droop)
 
 
 def _frames_along(points: np.ndarray, first_direction: np.ndarray) -> list[np.ndarray]:
@@ -388,7 +462,13 @@ def _add_panel(spec: mujoco.MjSpec, config: SceneConfig) -> None:
 
 
 def _add_transceiver(
-    spec: mujoco.MjSpec, index: int, column: int, droop: float, is_target: bool, config: SceneConfig
+    spec: mujoco.MjSpec,
+    index: int,
+    column: int,
+    droop: float,
+    is_target: bool,
+    config: SceneConfig,
+    tab: PullTabParams | None = None,
 ) -> None:
     world = spec.worldbody
     x = config.column_x(column)
@@ -400,6 +480,9 @@ def _add_transceiver(
         contype=_BIT_STATIC,
         name=f"module{index}",
     )
+    if tab is not None:
+        _add_parametric_tab(spec, index, _parametric_tab_pose(x, config, droop), tab)
+        return
     pivot, along, normal = _tab_frame(x, config, droop)
     quat = [np.cos(0.5 * droop), np.sin(0.5 * droop), 0.0, 0.0]  # rotation about +x
     rgba = _TARGET_TAB_COLOR if is_target else _TAB_COLOR
@@ -442,6 +525,40 @@ def _add_transceiver(
             contype=_BIT_STATIC,
             name=f"tab{index}_{name}",
         )
+
+
+def _add_parametric_tab(
+    spec: mujoco.MjSpec, index: int, pose: np.ndarray, tab: PullTabParams
+) -> None:
+    """Visual mesh + hidden contact boxes of one parametric tab, all named ``tab{index}_*``."""
+    vertices, faces = pulltab_mesh(tab)
+    mesh = spec.add_mesh()
+    mesh.name = f"tab{index}_mesh"
+    mesh.uservert = vertices.ravel()
+    mesh.userface = faces.ravel()
+    rgba = [*tab.rgb, 1.0]
+    geom = spec.worldbody.add_geom()
+    geom.name = f"tab{index}_mesh"
+    geom.type = mujoco.mjtGeom.mjGEOM_MESH
+    geom.meshname = mesh.name
+    geom.pos = pose[:3, 3]
+    geom.quat = _quat(pose[:3, :3])
+    geom.rgba = rgba
+    geom.contype = 0  # visual only: MuJoCo would collide with the convex hull
+    geom.conaffinity = 0
+    for k, (centre, rotation, half) in enumerate(
+        pulltab_collision_boxes(tab, _TAB_COLLISION_BOXES)
+    ):
+        box = _add_box(
+            spec.worldbody,
+            transform_points(pose, centre[None])[0],
+            half,
+            rgba,
+            quat=_quat(pose[:3, :3] @ rotation),
+            contype=_BIT_STATIC,
+            name=f"tab{index}_contact{k}",
+        )
+        box.group = _TAB_COLLISION_GROUP
 
 
 def _cable_geom(
@@ -587,7 +704,8 @@ def _build_spec(layout: _Layout, config: SceneConfig) -> tuple[mujoco.MjSpec, li
     builds = []
     for index, column in enumerate(layout.occupied_ports):
         is_target = column == layout.target_port
-        _add_transceiver(spec, index, column, layout.tab_droop[index], is_target, config)
+        tab = None if layout.tab_params is None else layout.tab_params[index]
+        _add_transceiver(spec, index, column, layout.tab_droop[index], is_target, config, tab)
         build, _ = _add_cable(
             spec, index, column, layout.cable_ends[index], int(layout.cable_side[index]), config
         )
@@ -629,7 +747,13 @@ class Scene:
     target_cable : int
         Index of the target's cable.
     keypoints : (n_cables, 5, 3) array
-        k1..k5 of every pull tab (see :func:`tab_keypoints`).
+        k1..k5 of every pull tab: :func:`tab_keypoints` for the box tabs (lower surface),
+        :func:`tabgrasp.sim.pulltab.pulltab_keypoints` placed by the hinge pose for
+        parametric tabs (mid-surface).
+    tab_params : tuple of PullTabParams or None
+        The parametric tabs, indexed like the cables; None for the box tabs.
+    tab_poses : (n_cables, 4, 4) array or None
+        T_world_tab of each parametric tab (its hinge frame); None for the box tabs.
     pp, pf, p0 : (3,) arrays
         Pre-grasp goal k5 - (0, 0, pregrasp_drop); final grasp (midpoint of k1, k2 in x, y,
         with z = pp.z); start. p0 = (pp.x, y0, pp.z + start_height), where y0 is the
@@ -675,12 +799,28 @@ class Scene:
         self.bundle_centers = layout.bundle_centers.copy()
         self.cable_ends = layout.cable_ends.copy()
         self.gripper_size = np.array(config.gripper_size, dtype=float)
-        self.keypoints = np.array(
-            [
-                tab_keypoints(config.column_x(c), config, d)
-                for c, d in zip(self.occupied_ports, layout.tab_droop)
-            ]
-        )
+        self.tab_params = layout.tab_params
+        if layout.tab_params is None:
+            self.tab_poses = None
+            self.keypoints = np.array(
+                [
+                    tab_keypoints(config.column_x(c), config, d)
+                    for c, d in zip(self.occupied_ports, layout.tab_droop)
+                ]
+            )
+        else:
+            self.tab_poses = np.array(
+                [
+                    _parametric_tab_pose(config.column_x(c), config, d)
+                    for c, d in zip(self.occupied_ports, layout.tab_droop)
+                ]
+            )
+            self.keypoints = np.array(
+                [
+                    transform_points(pose, pulltab_keypoints(tab))
+                    for pose, tab in zip(self.tab_poses, layout.tab_params)
+                ]
+            )
         self._index_model(builds)
         self._compute_goals()
         self.settle_steps = self._settle()

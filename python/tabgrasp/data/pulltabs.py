@@ -1,0 +1,574 @@
+"""Synthetic pull tab data set: parametric tabs rendered in their switch, cut out around the port.
+
+Generation (:func:`generate_pulltab_dataset`, ``tabgrasp data pulltabs``) imports the
+simulator; reading (:func:`read_manifest`, :func:`read_shard`, and the torch
+:class:`tabgrasp.data.PullTabDataset`) needs only numpy (and torch for the Dataset).
+
+What is rendered
+----------------
+Scenes are ``make_scene(scene_seed, SceneConfig(tab_model="parametric"))``: nine
+transceivers whose tabs are drawn by :func:`tabgrasp.sim.pulltab.sample_pulltab_params`
+(loop or solid, 30-45 mm, bent and twisted, black / blue / beige / purple), with their
+cables, the neighbour tabs and the panel as distractors. Per scene, ``poses_per_scene`` rig
+poses, each in front of one tab chosen at random: ``gantry_pose(k5, distance, (dx, dz))``
+with distance ~ U[0.15, 0.3] m, dx ~ U[-1, 1] cm, dz ~ U[-1, 5] cm (the rig looks straight
+into the switch from slightly above or below). Each pose gets its own
+:func:`tabgrasp.sim.random_appearance` (cable colours, panel grey, light), with each tab
+keeping its own parametric colour (no red target). Both cameras are used, and every tab of
+the view that passes the crop rule below becomes a sample, so one render gives up to 18.
+
+Scene seeds are ``training_scene_seed(seed, i)``: 63-bit draws from
+``numpy.random.SeedSequence([PULLTAB_TAG, TRAIN_SPLIT, seed, i])``. The benchmarks draw
+theirs from two-word keys ``SeedSequence([seed, i])`` (``tabgrasp.bench.scene_seed``), so a
+training scene is a benchmark scene with probability about n^2 / 2^63; the manifest lists
+every scene seed, so a benchmark can check that its scenes were never trained on.
+
+The crop rule (the first prompt)
+--------------------------------
+For each tab, the port's expected tab region (:func:`tabgrasp.data.prompts.first_prompt`:
+a world box in front of the port's hinge, known from the switch model) is projected into
+the image; its bounding rectangle is the prompt box. The crop is the ``crop_size`` square
+centred on the box centre (rounded to whole pixels), shifted to lie inside the image. A
+tab becomes a sample only if its prompt box lies inside the image and fits in the crop,
+its five key points project inside the crop and at least ``min_mask_pixels`` of its pixels
+are seen (not hidden by cables or neighbours). Crops are cut without resampling, so crop
+pixel = image pixel - crop offset, exactly.
+
+Format (version 1)
+------------------
+A directory with ``manifest.json`` and shards ``shard_00000.npz``, ... (``numpy.savez_compressed``,
+up to ``shard_size`` samples each, in generation order). Arrays in a shard, N samples, crop
+size S:
+
+==================  ================  ===================================================
+name                shape, dtype      meaning
+==================  ================  ===================================================
+image               (N,S,S,3) uint8   RGB crop
+mask                (N,S,S) bool      pixels of this tab (the segmentation target)
+keypoints           (N,5,2) float32   k1..k5 projected, crop pixels (u, v)
+visible             (N,5) bool        key point not hidden by another object (depth test
+                                      at its pixel, 1.5 mm tolerance)
+keypoints_world     (N,5,3) float64   k1..k5 in the world (m)
+prompt_box          (N,4) float32     first prompt box, crop pixels (u0, v0, u1, v1)
+prompt_points       (N,1,2) float32   first prompt point, crop pixels
+prompt_labels       (N,1) int8        its label: 0 (background)
+crop_offset         (N,2) int32       (u0, v0) of the crop in the image
+K                   (N,3,3) float64   intrinsics of the full image (crop: cx - u0, cy - v0)
+T_world_camera      (N,4,4) float64   camera pose (OpenCV convention)
+hinge               (N,3) float64     the port's hinge (module top front edge centre)
+params              (N,12) float64    the tab's parameters, columns ``param_columns``
+droop_deg           (N,) float64      hinge tilt of the tab (degrees, down positive)
+scene_seed          (N,) int64        the scene
+tab_index           (N,) int16        transceiver index in the scene
+port                (N,) int16        top-row column of the port
+camera_index        (N,) int8         0 left, 1 right camera of the rig
+pose_index          (N,) int32        rig pose, counted over the whole data set
+centred             (N,) bool         the pose was taken in front of this tab
+==================  ================  ===================================================
+
+``manifest.json``: ``format`` ("tabgrasp-pulltabs"), ``version``, ``n_samples``, ``seed``,
+``crop_size``, ``image_size`` [width, height], ``rig``, ``generator`` (the
+:class:`PullTabDataConfig`), ``keypoint_names``, ``param_columns``, ``fields``, ``shards``
+(file and sample count each), ``scene_seeds``, ``counts`` (scenes, poses, views, samples,
+loop / solid, centred, rejected candidates). The same ``n``, ``seed`` and config give the
+same files (renders are deterministic on one machine); timings are returned by
+:func:`generate_pulltab_dataset` and never written.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import numbers
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .prompts import first_prompt
+
+__all__ = [
+    "DATASET_FORMAT",
+    "DATASET_VERSION",
+    "FIELDS",
+    "MANIFEST_NAME",
+    "PULLTAB_TAG",
+    "PullTabDataConfig",
+    "generate_pulltab_dataset",
+    "read_manifest",
+    "read_shard",
+    "training_scene_seed",
+]
+
+DATASET_FORMAT = "tabgrasp-pulltabs"
+DATASET_VERSION = 1
+MANIFEST_NAME = "manifest.json"
+PULLTAB_TAG = 0x70746273  # "ptbs": keys every seed sequence of this data set
+TRAIN_SPLIT = 1
+_OCCLUSION_TOLERANCE = 0.0015  # m: a surface this much nearer than a key point hides it
+
+# name: (per-sample shape with S for the crop size, dtype, description)
+FIELDS: dict[str, tuple[tuple, str, str]] = {
+    "image": (("S", "S", 3), "uint8", "RGB crop"),
+    "mask": (("S", "S"), "bool", "pixels of this tab"),
+    "keypoints": ((5, 2), "float32", "k1..k5, crop pixels (u, v)"),
+    "visible": ((5,), "bool", "key point not hidden by another object"),
+    "keypoints_world": ((5, 3), "float64", "k1..k5 in the world, m"),
+    "prompt_box": ((4,), "float32", "first prompt box, crop pixels (u0, v0, u1, v1)"),
+    "prompt_points": ((1, 2), "float32", "first prompt points, crop pixels"),
+    "prompt_labels": ((1,), "int8", "prompt point labels (0 background, 1 foreground)"),
+    "crop_offset": ((2,), "int32", "(u0, v0) of the crop in the image"),
+    "K": ((3, 3), "float64", "intrinsics of the full image"),
+    "T_world_camera": ((4, 4), "float64", "camera pose"),
+    "hinge": ((3,), "float64", "the port's hinge in the world, m"),
+    "params": ((12,), "float64", "tab parameters, columns param_columns"),
+    "droop_deg": ((), "float64", "hinge tilt, degrees (down positive)"),
+    "scene_seed": ((), "int64", "scene seed"),
+    "tab_index": ((), "int16", "transceiver index in the scene"),
+    "port": ((), "int16", "top-row column"),
+    "camera_index": ((), "int8", "0 left, 1 right"),
+    "pose_index": ((), "int32", "rig pose over the data set"),
+    "centred": ((), "bool", "the pose was taken in front of this tab"),
+}
+
+
+@dataclass(frozen=True)
+class PullTabDataConfig:
+    """How the data set is rendered and cut (see the module docstring).
+
+    Attributes
+    ----------
+    poses_per_scene : int
+        Rig poses per scene (each gives two views).
+    crop_size : int
+        Side of the square crops, pixels (32..the image's smaller side).
+    distance_range : (float, float)
+        Working distance of the rig, m.
+    offset_x_range, offset_z_range : (float, float)
+        Sideways / vertical rig offset (``gantry_pose`` offset), m.
+    min_mask_pixels : int
+        Fewest visible tab pixels for a sample.
+    shard_size : int
+        Samples per shard file.
+    image_width, image_height : int
+        Render size (the rig's default 640 x 480).
+    fovy_deg : float
+        Vertical field of view of the rig cameras.
+    """
+
+    poses_per_scene: int = 4
+    crop_size: int = 160
+    distance_range: tuple[float, float] = (0.15, 0.3)
+    offset_x_range: tuple[float, float] = (-0.01, 0.01)
+    offset_z_range: tuple[float, float] = (-0.01, 0.05)
+    min_mask_pixels: int = 40
+    shard_size: int = 500
+    image_width: int = 640
+    image_height: int = 480
+    fovy_deg: float = 45.0
+
+    def __post_init__(self) -> None:
+        for name in ("poses_per_scene", "crop_size", "min_mask_pixels", "shard_size"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
+                raise ValueError(f"PullTabDataConfig.{name} must be a positive int, got {value!r}")
+        for name in ("image_width", "image_height"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+                raise ValueError(f"PullTabDataConfig.{name} must be an int, got {value!r}")
+        if not 32 <= self.crop_size <= min(self.image_width, self.image_height):
+            raise ValueError("PullTabDataConfig.crop_size must be in [32, smaller image side]")
+        for name in ("distance_range", "offset_x_range", "offset_z_range"):
+            low, high = _pair(getattr(self, name), f"PullTabDataConfig.{name}")
+            object.__setattr__(self, name, (low, high))
+        if self.distance_range[0] <= 0.05:
+            raise ValueError("PullTabDataConfig.distance_range must stay beyond 5 cm")
+        if not (math.isfinite(self.fovy_deg) and 1.0 < self.fovy_deg < 170.0):
+            raise ValueError("PullTabDataConfig.fovy_deg must be in (1, 170)")
+
+    def rig(self):
+        """The :class:`tabgrasp.sim.StereoRig` these settings describe."""
+        from ..sim import StereoRig
+
+        return StereoRig(width=self.image_width, height=self.image_height, fovy_deg=self.fovy_deg)
+
+
+def _pair(value: object, name: str) -> tuple[float, float]:
+    try:
+        low, high = (float(v) for v in value)  # type: ignore[union-attr]
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be two numbers (low, high)") from None
+    if not (math.isfinite(low) and math.isfinite(high) and low <= high):
+        raise ValueError(f"{name} must be finite with low <= high, got {value!r}")
+    return low, high
+
+
+def _check_int(value: object, name: str, minimum: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < minimum:
+        raise ValueError(f"{name} must be an int >= {minimum}, got {value!r}")
+    return int(value)
+
+
+def training_scene_seed(seed: int, index: int) -> int:
+    """Scene seed of the ``index``-th scene of the data set with ``seed`` (63 bits)."""
+    state = np.random.SeedSequence([PULLTAB_TAG, TRAIN_SPLIT, int(seed), int(index)])
+    return int(state.generate_state(1, np.uint64)[0] >> np.uint64(1))
+
+
+# ====================================================================== one view
+def _keypoint_visibility(view, pixels: np.ndarray, depths: np.ndarray, tab: int) -> np.ndarray:
+    """(5,) bool: key point pixel shows this tab, or nothing nearer than the point."""
+    height, width = view.tab_ids.shape
+    uv = np.rint(pixels).astype(int)
+    inside = (uv[:, 0] >= 0) & (uv[:, 0] < width) & (uv[:, 1] >= 0) & (uv[:, 1] < height)
+    u, v = np.clip(uv[:, 0], 0, width - 1), np.clip(uv[:, 1], 0, height - 1)
+    own = view.tab_ids[v, u] == tab
+    surface = view.depth[v, u]
+    nearer = (surface > 0.0) & (surface < depths - _OCCLUSION_TOLERANCE)
+    return inside & (own | ~nearer)
+
+
+def _crop_origin(box: np.ndarray, crop: int, width: int, height: int) -> np.ndarray | None:
+    """(u0, v0) of the crop centred on the box, or None if the box breaks the crop rule."""
+    if box[0] < 0 or box[1] < 0 or box[2] > width - 1 or box[3] > height - 1:
+        return None
+    if box[2] - box[0] > crop - 1 or box[3] - box[1] > crop - 1:
+        return None
+    centre = 0.5 * (box[:2] + box[2:])
+    origin = np.rint(centre - 0.5 * (crop - 1)).astype(int)
+    return np.clip(origin, 0, [width - crop, height - crop]).astype(np.int32)
+
+
+def view_sample(
+    view, keypoints_world: np.ndarray, hinge: np.ndarray, tab: int, config: PullTabDataConfig
+) -> dict | None:
+    """Cut one tab out of one rendered view by the crop rule; None if it fails the rule.
+
+    Parameters
+    ----------
+    view : tabgrasp.sim.View
+    keypoints_world : (5, 3) array
+    hinge : (3,) array
+        The port's hinge (the only thing the prompt may know).
+    tab : int
+        Transceiver index (``view.tab_ids`` value).
+    config : PullTabDataConfig
+
+    Returns
+    -------
+    dict or None
+        The per-sample arrays ``image``, ``mask``, ``keypoints``, ``visible``,
+        ``prompt_box``, ``prompt_points``, ``prompt_labels``, ``crop_offset``, ``K``,
+        ``T_world_camera`` (see :data:`FIELDS`).
+    """
+    camera, crop = view.camera, config.crop_size
+    try:
+        prompt = first_prompt(camera, hinge)
+    except ValueError:  # the region is behind the camera
+        return None
+    origin = _crop_origin(prompt.box, crop, camera.width, camera.height)
+    if origin is None:
+        return None
+    pixels = camera.project(keypoints_world)
+    local = pixels - origin
+    if not (np.isfinite(local).all() and (local >= 0).all() and (local <= crop - 1).all()):
+        return None
+    u0, v0 = int(origin[0]), int(origin[1])
+    mask = view.tab_ids[v0 : v0 + crop, u0 : u0 + crop] == tab
+    if int(mask.sum()) < config.min_mask_pixels:
+        return None
+    shift = np.tile(origin, 2)
+    return {
+        "image": view.rgb[v0 : v0 + crop, u0 : u0 + crop].copy(),
+        "mask": mask,
+        "keypoints": local.astype(np.float32),
+        "visible": _keypoint_visibility(view, pixels, camera.depth(keypoints_world), tab),
+        "keypoints_world": np.asarray(keypoints_world, dtype=np.float64),
+        "prompt_box": (prompt.box - shift).astype(np.float32),
+        "prompt_points": (prompt.points - origin).astype(np.float32),
+        "prompt_labels": prompt.labels.astype(np.int8),
+        "crop_offset": origin,
+        "K": camera.K.copy(),
+        "T_world_camera": camera.T_world_camera.copy(),
+    }
+
+
+# ====================================================================== one scene
+def _hinge(scene, column: int) -> np.ndarray:
+    """What the switch model says: the centre of the module's top front edge of a port."""
+    config = scene.config
+    top = config.top_row_z + 0.5 * config.module_height
+    return np.array([config.column_x(column), -config.module_standout, top])
+
+
+def _droop_deg(tab_pose: np.ndarray) -> np.float64:
+    """Hinge tilt of a tab from its pose: local +y is (0, -cos d, -sin d) in the world."""
+    return np.float64(np.degrees(np.arctan2(-tab_pose[2, 1], -tab_pose[1, 1])))
+
+
+def scene_samples(
+    scene_seed: int, rng: np.random.Generator, config: PullTabDataConfig, first_pose: int = 0
+) -> tuple[list[dict], dict]:
+    """Render one parametric scene from ``config.poses_per_scene`` poses and cut its samples.
+
+    Parameters
+    ----------
+    scene_seed : int
+    rng : numpy.random.Generator
+        Draws the poses and appearances (all drawn before each render).
+    config : PullTabDataConfig
+    first_pose : int
+        ``pose_index`` of this scene's first pose.
+
+    Returns
+    -------
+    samples : list of dict
+        Per-sample arrays (every field of :data:`FIELDS`).
+    counts : dict
+        ``views`` rendered and ``rejected`` candidate (tab, view) pairs.
+    """
+    from ..sim import SceneConfig, gantry_pose, make_scene, random_appearance
+
+    scene = make_scene(scene_seed, SceneConfig(tab_model="parametric"))
+    rig = config.rig()
+    n_tabs = scene.n_cables
+    tab_rgb = np.array([tab.rgb for tab in scene.tab_params])
+    hinges = [_hinge(scene, column) for column in scene.occupied_ports]
+    samples: list[dict] = []
+    counts = {"views": 0, "rejected": 0}
+    for pose_offset in range(config.poses_per_scene):
+        centre_tab = int(rng.integers(n_tabs))
+        distance = rng.uniform(*config.distance_range)
+        offset = (rng.uniform(*config.offset_x_range), rng.uniform(*config.offset_z_range))
+        appearance_seed = int(rng.integers(2**31))
+        pose = gantry_pose(scene.keypoints[centre_tab, 4], distance, offset)
+        appearance = dataclasses.replace(
+            random_appearance(appearance_seed, n_tabs, keep_target_red=False), tab_rgb=tab_rgb
+        )
+        views = scene.render(pose, rig, appearance)
+        for camera_index, view in enumerate(views):
+            counts["views"] += 1
+            for tab in range(n_tabs):
+                sample = view_sample(view, scene.keypoints[tab], hinges[tab], tab, config)
+                if sample is None:
+                    counts["rejected"] += 1
+                    continue
+                sample.update(
+                    hinge=hinges[tab],
+                    params=scene.tab_params[tab].to_vector(),
+                    droop_deg=_droop_deg(scene.tab_poses[tab]),
+                    scene_seed=np.int64(scene_seed),
+                    tab_index=np.int16(tab),
+                    port=np.int16(scene.occupied_ports[tab]),
+                    camera_index=np.int8(camera_index),
+                    pose_index=np.int32(first_pose + pose_offset),
+                    centred=np.bool_(tab == centre_tab),
+                )
+                samples.append(sample)
+    return samples, counts
+
+
+# ====================================================================== writing
+class _ShardWriter:
+    """Collects samples and writes them as numbered .npz shards of ``shard_size``."""
+
+    def __init__(self, out: Path, shard_size: int) -> None:
+        self.out = out
+        self.shard_size = shard_size
+        self.pending: list[dict] = []
+        self.shards: list[dict] = []
+        self.count = 0
+        self.tallies = {"loop": 0, "solid": 0, "centred": 0}
+
+    def add(self, sample: dict) -> None:
+        self.pending.append(sample)
+        self.count += 1
+        self.tallies["loop" if sample["params"][0] == 0 else "solid"] += 1
+        self.tallies["centred"] += int(sample["centred"])
+        if len(self.pending) == self.shard_size:
+            self.flush()
+
+    def flush(self) -> None:
+        if not self.pending:
+            return
+        name = f"shard_{len(self.shards):05d}.npz"
+        arrays = {
+            field: np.stack([np.asarray(s[field], dtype=dtype) for s in self.pending])
+            for field, (_, dtype, _) in FIELDS.items()
+        }
+        np.savez_compressed(self.out / name, **arrays)
+        self.shards.append({"file": name, "n_samples": len(self.pending)})
+        self.pending = []
+
+
+def _prepare_output(out: object, overwrite: bool) -> Path:
+    try:
+        out = Path(out)  # type: ignore[arg-type]
+    except TypeError:
+        raise ValueError(f"out must be a path, got {out!r}") from None
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"out exists and is not a directory: {out}")
+    out.mkdir(parents=True, exist_ok=True)
+    old = [out / MANIFEST_NAME, *sorted(out.glob("shard_*.npz"))]
+    old = [path for path in old if path.exists()]
+    if old and not overwrite:
+        raise ValueError(f"{out} already holds a data set (pass overwrite=True to replace it)")
+    for path in old:  # only our own files: the manifest and the shards
+        path.unlink()
+    return out
+
+
+def generate_pulltab_dataset(
+    n: int,
+    seed: int,
+    out: str | Path,
+    config: PullTabDataConfig | None = None,
+    progress: bool = True,
+    overwrite: bool = False,
+) -> dict:
+    """Render ``n`` pull tab samples into ``out`` (format in the module docstring).
+
+    Scenes ``training_scene_seed(seed, 0), (seed, 1), ...`` are rendered in order until
+    ``n`` samples are collected (the last scene's extra samples are dropped); each scene's
+    poses come from its own stream ``default_rng([PULLTAB_TAG, seed, i])``, so a sample
+    depends on its scene index only.
+
+    Parameters
+    ----------
+    n : int
+        Samples to write (>= 1).
+    seed : int
+        Data set seed (>= 0).
+    out : str or Path
+        Directory; created if missing. One that already holds a data set is refused
+        unless ``overwrite``, which deletes its manifest and shards (nothing else).
+    config : PullTabDataConfig, optional
+    progress : bool
+        Show a tqdm progress bar.
+    overwrite : bool
+
+    Returns
+    -------
+    dict
+        The manifest, plus ``wall_time_s`` and ``samples_per_second`` (not written).
+    """
+    n = _check_int(n, "n", 1)
+    seed = _check_int(seed, "seed", 0)
+    config = PullTabDataConfig() if config is None else config
+    if not isinstance(config, PullTabDataConfig):
+        raise ValueError("config must be a PullTabDataConfig")
+    out = _prepare_output(out, overwrite)
+    from tqdm import tqdm
+
+    writer = _ShardWriter(out, config.shard_size)
+    scene_seeds: list[int] = []
+    counts = {"scenes": 0, "poses": 0, "views": 0, "rejected": 0}
+    start = time.perf_counter()
+    max_scenes = n + 10  # bound: a scene that yields no sample at all is already odd
+    with tqdm(total=n, desc="pull tabs", unit="sample", disable=not progress) as bar:
+        for scene_index in range(max_scenes):
+            if writer.count >= n:
+                break
+            scene_seed = training_scene_seed(seed, scene_index)
+            rng = np.random.default_rng([PULLTAB_TAG, seed, scene_index])
+            samples, scene_counts = scene_samples(scene_seed, rng, config, counts["poses"])
+            scene_seeds.append(scene_seed)
+            counts["scenes"] += 1
+            counts["poses"] += config.poses_per_scene
+            counts["views"] += scene_counts["views"]
+            counts["rejected"] += scene_counts["rejected"]
+            for sample in samples[: n - writer.count]:
+                writer.add(sample)
+            bar.update(min(len(samples), n - bar.n))
+        else:
+            raise ValueError(
+                f"only {writer.count} of {n} samples after {max_scenes} scenes: "
+                "the crop rule rejects (nearly) every tab; check the config"
+            )
+    writer.flush()
+    elapsed = time.perf_counter() - start
+    counts.update(samples=n, **writer.tallies)
+    manifest = _manifest(n, seed, config, writer.shards, scene_seeds, counts)
+    (out / MANIFEST_NAME).write_text(json.dumps(manifest, indent=1) + "\n")
+    return {**manifest, "wall_time_s": elapsed, "samples_per_second": n / elapsed}
+
+
+def _manifest(
+    n: int,
+    seed: int,
+    config: PullTabDataConfig,
+    shards: list[dict],
+    scene_seeds: list[int],
+    counts: dict,
+) -> dict:
+    from ..sim.pulltab import KEYPOINT_NAMES, PARAM_COLUMNS
+
+    return {
+        "format": DATASET_FORMAT,
+        "version": DATASET_VERSION,
+        "n_samples": n,
+        "seed": seed,
+        "crop_size": config.crop_size,
+        "image_size": [config.image_width, config.image_height],
+        "rig": dataclasses.asdict(config.rig()),
+        "generator": dataclasses.asdict(config),
+        "keypoint_names": list(KEYPOINT_NAMES),
+        "param_columns": list(PARAM_COLUMNS),
+        "fields": {
+            name: {"shape": ["N", *shape], "dtype": dtype, "meaning": meaning}
+            for name, (shape, dtype, meaning) in FIELDS.items()
+        },
+        "shards": shards,
+        "scene_seeds": scene_seeds,
+        "counts": counts,
+    }
+
+
+# ====================================================================== reading
+def read_manifest(root: str | Path) -> dict:
+    """The manifest of a data set directory, checked for format, version and shards.
+
+    Raises
+    ------
+    ValueError
+        Missing or unreadable manifest, another format or version, missing shards, or
+        shard counts that do not add up.
+    """
+    root = Path(root)
+    path = root / MANIFEST_NAME
+    if not path.is_file():
+        raise ValueError(f"no pull tab data set in {root} ({MANIFEST_NAME} missing)")
+    try:
+        manifest = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as error:
+        raise ValueError(f"unreadable {path}: {error}") from None
+    if manifest.get("format") != DATASET_FORMAT:
+        raise ValueError(f"{path} is not a {DATASET_FORMAT} manifest")
+    if manifest.get("version") != DATASET_VERSION:
+        raise ValueError(
+            f"{path} has version {manifest.get('version')!r}; this code reads {DATASET_VERSION}"
+        )
+    shards = manifest.get("shards", [])
+    if sum(int(s["n_samples"]) for s in shards) != manifest.get("n_samples"):
+        raise ValueError(f"{path}: shard sample counts do not add up to n_samples")
+    for shard in shards:
+        if not (root / shard["file"]).is_file():
+            raise ValueError(f"{root}: shard {shard['file']} is missing")
+    return manifest
+
+
+def read_shard(root: str | Path, name: str, fields: Sequence[str] | None = None) -> dict:
+    """Arrays of one shard (all of :data:`FIELDS`, or those named), loaded into memory."""
+    path = Path(root) / name
+    wanted = list(FIELDS) if fields is None else list(fields)
+    unknown = set(wanted) - set(FIELDS)
+    if unknown:
+        raise ValueError(f"unknown fields {sorted(unknown)}")
+    try:
+        with np.load(path, allow_pickle=False) as archive:
+            return {field: archive[field] for field in wanted}
+    except (OSError, KeyError, ValueError) as error:
+        raise ValueError(f"unreadable shard {path}: {error}") from None
