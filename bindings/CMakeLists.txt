@@ -8,6 +8,7 @@ pybind11_add_module(_core MODULE
   bind_kdtree.cpp
   bind_spline.cpp
   bind_planner.cpp
-  bind_raycast.cpp)
+  bind_raycast.cpp
+  bind_tracing.cpp)
 target_link_libraries(_core PRIVATE tabgrasp::tabgrasp)
 install(TARGETS _core LIBRARY DESTINATION tabgrasp)

@@ -22,5 +22,6 @@ void bind_kdtree(py::module_& module);
 void bind_spline(py::module_& module);
 void bind_planner(py::module_& module);
 void bind_raycast(py::module_& module);
+void bind_tracing(py::module_& module);
 
 }  // namespace tabgrasp::bindings

@@ -10,4 +10,5 @@ PYBIND11_MODULE(_core, module) {
   bind_spline(module);
   bind_planner(module);
   bind_raycast(module);
+  bind_tracing(module);
 }

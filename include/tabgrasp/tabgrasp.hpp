@@ -7,5 +7,6 @@
 #include "tabgrasp/planner.hpp"
 #include "tabgrasp/raycast.hpp"
 #include "tabgrasp/spline.hpp"
+#include "tabgrasp/tracing.hpp"
 #include "tabgrasp/triangulation.hpp"
 #include "tabgrasp/types.hpp"

@@ -16,6 +16,7 @@ from .planning import (
     select_target_cable,
 )
 from .spline import CubicSpline3
+from .tracing import TracedCable, Tracing, trace_cables
 from .triangulation import STATUS_NAMES, Triangulation, triangulate
 
 __version__ = "0.1.0"
@@ -28,11 +29,14 @@ __all__ = [
     "Plan",
     "PlannerConfig",
     "STATUS_NAMES",
+    "TracedCable",
+    "Tracing",
     "Triangulation",
     "__version__",
     "densify_polyline",
     "move_allowed",
     "plan_pregrasp",
     "select_target_cable",
+    "trace_cables",
     "triangulate",
 ]
