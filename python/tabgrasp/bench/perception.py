@@ -65,7 +65,10 @@ class PerceptionConfig:
         viewpoint. Measured on one scene (seed 11): 1 -> 2.3 mm Chamfer, 2 -> 1.9, 4 -> 1.5,
         6 -> 1.25 with completeness still 99.4 %.
     voxel : float
-        Grid (m) the reconstruction is reduced on before tracing.
+        Grid (m) the reconstruction is reduced on (the points the metrics and the planner see).
+    trace_voxel : float
+        Coarser grid for the tracing input: a 2 mm cable is then about one point per mm of
+        length, plenty for a 15 mm PCA ball, and the neighbour lists shrink about 8-fold.
     trace_radius, trace_ratio : float
         Local PCA radius and the tube threshold lambda1 / lambda2 (paper: 15 mm, 2.5).
     randomize_appearance : bool
@@ -82,6 +85,7 @@ class PerceptionConfig:
     colour_tolerance: float = 60.0
     global_min_references: int = 6
     voxel: float = 0.001
+    trace_voxel: float = 0.002
     trace_radius: float = 0.015
     trace_ratio: float = 2.5
     randomize_appearance: bool = True
@@ -115,7 +119,8 @@ class Perceived:
         The masks used (one per view).
     views : list of View
     timings_s : dict
-        ``render``, ``segment``, ``reconstruct``, ``trace`` (seconds, this machine).
+        ``render``, ``segment``, ``ray_casting`` (the C++ casting alone), ``reconstruct``
+        (casting plus the voxel reductions), ``trace`` (seconds, this machine).
     workspace : ((3,), (3,)) arrays
     """
 
@@ -183,24 +188,17 @@ def segment_views(views: list, config: PerceptionConfig, segmenter=None) -> list
     return [segmenter.predict(view.rgb) for view in views]
 
 
-def reconstruct_scan(views, masks, config: PerceptionConfig, workspace) -> np.ndarray:
-    """Cable points (N, 3) of a scan, reduced on the voxel grid."""
+def reconstruct_scan(views, masks, config: PerceptionConfig, workspace) -> tuple[np.ndarray, float]:
+    """Cable points (N, 3) of a scan reduced on the voxel grid, and the ray casting time (s)."""
     cameras = [view.camera for view in views]
     colours = [view.rgb for view in views]
     if config.scan == "local":
-        result = reconstruct_local(
-            cameras,
-            masks,
-            ref=0,
-            depth_range=(0.05, 0.6),
-            workspace=workspace,
-            colours=colours,
-            colour_tolerance=config.colour_tolerance,
-        )
-        return voxel_reduce(result.points, config.voxel)
-    groups = global_view_groups(config.global_heights, config.global_columns)
-    pieces = []
+        groups = [list(range(len(views)))]
+    else:
+        groups = global_view_groups(config.global_heights, config.global_columns)
+    pieces, casting = [], 0.0
     for group in groups:
+        started = time.perf_counter()
         result = reconstruct_local(
             [cameras[i] for i in group],
             [masks[i] for i in group],
@@ -210,8 +208,12 @@ def reconstruct_scan(views, masks, config: PerceptionConfig, workspace) -> np.nd
             colours=[colours[i] for i in group],
             colour_tolerance=config.colour_tolerance,
         )
+        casting += time.perf_counter() - started
         pieces.append(voxel_reduce(result.points, config.voxel))
-    return voxel_reduce(np.vstack(pieces), config.voxel, min_count=config.global_min_references)
+    if config.scan == "local":
+        return pieces[0], casting
+    merged = voxel_reduce(np.vstack(pieces), config.voxel, min_count=config.global_min_references)
+    return merged, casting
 
 
 def global_view_groups(heights: Sequence[float], n_columns: int, reach: float = 0.06) -> list:
@@ -267,11 +269,12 @@ def perceive(scene, config: PerceptionConfig | None = None, segmenter=None) -> P
     masks = segment_views(views, config, segmenter)
     timings["segment"] = time.perf_counter() - started
     started = time.perf_counter()
-    points = reconstruct_scan(views, masks, config, workspace)
+    points, timings["ray_casting"] = reconstruct_scan(views, masks, config, workspace)
     timings["reconstruct"] = time.perf_counter() - started
     started = time.perf_counter()
-    if len(points) >= 10:
-        tracing = trace_cables(points, radius=config.trace_radius, ratio=config.trace_ratio)
+    coarse = voxel_reduce(points, config.trace_voxel)
+    if len(coarse) >= 10:
+        tracing = trace_cables(coarse, radius=config.trace_radius, ratio=config.trace_ratio)
     else:
         tracing = None
     timings["trace"] = time.perf_counter() - started
@@ -409,7 +412,7 @@ def summarize_perception(records: list[dict], configs, **run) -> dict:
         row["mean_mask_iou"] = _mean([r["mask_iou"] for r in rows])
         row["median_timings_s"] = {
             stage: _median([r["timings_s"][stage] for r in rows])
-            for stage in ("render", "segment", "reconstruct", "trace")
+            for stage in ("render", "segment", "ray_casting", "reconstruct", "trace")
         }
         result["pipelines"][config.name] = row
     return result
