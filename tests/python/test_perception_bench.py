@@ -78,3 +78,14 @@ def test_mask_iou_and_configuration_checks():
         PerceptionConfig(masks="guessed")
     with pytest.raises(ValueError):
         make_observer("local-guessed")
+
+
+def test_thin_mask_keeps_every_second_pixel_of_the_mask(rng):
+    from tabgrasp.bench.perception import thin_mask
+
+    mask = rng.random((7, 9)) > 0.3
+    thinned = thin_mask(mask, 2)
+    rows, cols = np.nonzero(thinned)
+    assert (rows % 2 == 0).all() and (cols % 2 == 0).all()
+    np.testing.assert_array_equal(thinned[::2, ::2], mask[::2, ::2])
+    assert thin_mask(mask, 1) is mask

@@ -7,8 +7,9 @@ Scans
 -----
 * ``local``: three gantry poses 0.2 m in front of the target tab tip k5, at heights 0 and
   +-5 cm (6 views). The stereo baseline is horizontal, parallel to most cables; the height
-  steps give the vertical parallax that fixes their depth. The reference view is the left
-  camera of the middle pose.
+  steps give the vertical parallax that fixes their depth. Four views are cast in turn as the
+  reference, each confirmed by the five others, and a 1 mm voxel found by two of them is
+  kept (see ``local_min_references``).
 * ``global``: a grid of 10 columns (x from -0.2 to 0.2 m) by 5 heights (-6 to +6 cm), 50
   poses, 100 views of the whole switch front. Every pose's left camera is a reference once,
   confirmed by the four cameras of the two poses 6 cm above / below it (3 cm at the top and
@@ -59,6 +60,17 @@ class PerceptionConfig:
     global_heights : tuple of float
     colour_tolerance : float
         RGB distance of the photo-consistency vote (see :func:`reconstruct_local`).
+    local_references : tuple of int
+        Views cast as references in the local scan (each confirmed by all the others): both
+        cameras of the middle pose and the left camera above and below.
+    local_min_references : int
+        A voxel is kept when this many references found it. Phantom points move with the
+        viewpoint; measured on 8 scenes (ground-truth masks): one reference 1.57 mm median
+        Chamfer, four references with >= 2 agreeing 1.44 mm, completeness near the target
+        99.1 -> 99.2 %.
+    reference_stride : int
+        Cast every n-th pixel of a reference mask in both directions (2: a quarter of the
+        rays, so four references cost what one did).
     global_min_references : int
         Global scan: a voxel is kept when this many reference poses found it. A point of the
         switch is seen by about 25 of the 50 references; phantom points move with the
@@ -83,6 +95,9 @@ class PerceptionConfig:
     global_columns: int = 10
     global_heights: tuple[float, ...] = (-0.06, -0.03, 0.0, 0.03, 0.06)
     colour_tolerance: float = 60.0
+    local_references: tuple[int, ...] = (0, 1, 2, 4)
+    local_min_references: int = 2
+    reference_stride: int = 2
     global_min_references: int = 6
     voxel: float = 0.001
     trace_voxel: float = 0.002
@@ -193,15 +208,19 @@ def reconstruct_scan(views, masks, config: PerceptionConfig, workspace) -> tuple
     cameras = [view.camera for view in views]
     colours = [view.rgb for view in views]
     if config.scan == "local":
-        groups = [list(range(len(views)))]
+        others = range(len(views))
+        groups = [[ref] + [i for i in others if i != ref] for ref in config.local_references]
+        min_references = config.local_min_references
     else:
         groups = global_view_groups(config.global_heights, config.global_columns)
+        min_references = config.global_min_references
     pieces, casting = [], 0.0
     for group in groups:
+        reference_mask = thin_mask(masks[group[0]], config.reference_stride)
         started = time.perf_counter()
         result = reconstruct_local(
             [cameras[i] for i in group],
-            [masks[i] for i in group],
+            [reference_mask] + [masks[i] for i in group[1:]],
             ref=0,
             depth_range=(0.05, 0.6),
             workspace=workspace,
@@ -210,10 +229,18 @@ def reconstruct_scan(views, masks, config: PerceptionConfig, workspace) -> tuple
         )
         casting += time.perf_counter() - started
         pieces.append(voxel_reduce(result.points, config.voxel))
-    if config.scan == "local":
-        return pieces[0], casting
-    merged = voxel_reduce(np.vstack(pieces), config.voxel, min_count=config.global_min_references)
+    merged = voxel_reduce(np.vstack(pieces), config.voxel, min_count=min_references)
     return merged, casting
+
+
+def thin_mask(mask: np.ndarray, stride: int) -> np.ndarray:
+    """Keep every ``stride``-th pixel in both directions: rays that close together (0.35 mm
+    at 0.2 m) land in the same 1 mm voxel anyway."""
+    if stride == 1:
+        return mask
+    grid = np.zeros(mask.shape, dtype=bool)
+    grid[::stride, ::stride] = True
+    return np.logical_and(mask, grid)
 
 
 def global_view_groups(heights: Sequence[float], n_columns: int, reach: float = 0.06) -> list:
