@@ -69,8 +69,11 @@ class PerceptionConfig:
         Chamfer, four references with >= 2 agreeing 1.44 mm, completeness near the target
         99.1 -> 99.2 %.
     reference_stride : int
-        Cast every n-th pixel of a reference mask in both directions (2: a quarter of the
-        rays, so four references cost what one did).
+        Cast every n-th pixel of a reference mask in both directions: at 0.2 m a pixel is
+        0.35 mm, so every third pixel still puts about one ray through each 1 mm voxel. Ten
+        scenes (first 10 of the benchmark's seed 0, ground-truth masks, one run on the shared
+        2-core machine): stride 2 -> 1.32 mm median Chamfer, 99.6 % completeness near the
+        target, 74 ms casting; stride 3 -> 1.28 mm, 98.4 %, 39 ms.
     global_min_references : int
         Global scan: a voxel is kept when this many reference poses found it. A point of the
         switch is seen by about 25 of the 50 references; phantom points move with the
@@ -97,7 +100,7 @@ class PerceptionConfig:
     colour_tolerance: float = 60.0
     local_references: tuple[int, ...] = (0, 1, 2, 4)
     local_min_references: int = 2
-    reference_stride: int = 2
+    reference_stride: int = 3
     global_min_references: int = 6
     voxel: float = 0.001
     trace_voxel: float = 0.002
@@ -273,10 +276,18 @@ def voxel_reduce(points: np.ndarray, voxel: float, min_count: int = 1) -> np.nda
     """Mean point (K, 3) of every voxel holding at least ``min_count`` points, voxel order."""
     if len(points) == 0:
         return np.zeros((0, 3))
-    keys = np.floor(points / voxel).astype(np.int64)
-    unique, inverse, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
-    sums = np.zeros((len(unique), 3))
-    np.add.at(sums, inverse.ravel(), points)
+    cells = np.floor(points / voxel).astype(np.int64)
+    cells -= cells.min(axis=0)
+    extent = cells.max(axis=0) + 1
+    if np.prod(extent.astype(float)) >= 2.0**62:
+        raise ValueError("voxel_reduce: the points span too many voxels for one integer key")
+    # One integer per voxel (row-major over the cell grid): a 1-D unique is ~10x faster
+    # than np.unique(axis=0) and gives the same lexicographic voxel order.
+    keys = (cells[:, 0] * extent[1] + cells[:, 1]) * extent[2] + cells[:, 2]
+    _, inverse, counts = np.unique(keys, return_inverse=True, return_counts=True)
+    sums = np.zeros((len(counts), 3))
+    for axis in range(3):
+        sums[:, axis] = np.bincount(inverse, weights=points[:, axis], minlength=len(counts))
     means = sums / counts[:, None]
     return means[counts >= min_count]
 
