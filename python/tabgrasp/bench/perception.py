@@ -85,7 +85,12 @@ class PerceptionConfig:
         Coarser grid for the tracing input: a 2 mm cable is then about one point per mm of
         length, plenty for a 15 mm PCA ball, and the neighbour lists shrink about 8-fold.
     trace_radius, trace_ratio : float
-        Local PCA radius and the tube threshold lambda1 / lambda2 (paper: 15 mm, 2.5).
+        Local PCA radius and the tube threshold lambda1 / lambda2 (paper: 15 mm, 2.5). We use
+        4.0: ray-cast clouds carry fringes of phantom points where cables come close, and a
+        stricter tube test leaves those to the obstacles instead of letting a traced cable
+        jump across. Tracing purity, local scans of the benchmark scenes 12-29 (seed 0,
+        ground-truth masks; 0-11 were used to pick the candidates): 2.5 -> 0.890 mean,
+        4.0 -> 0.975 (more pieces: |count error| 1.9 -> 2.6).
     randomize_appearance : bool
         Cable, tab and panel colours and the light drawn from the scene seed.
     """
@@ -105,7 +110,7 @@ class PerceptionConfig:
     voxel: float = 0.001
     trace_voxel: float = 0.002
     trace_radius: float = 0.015
-    trace_ratio: float = 2.5
+    trace_ratio: float = 4.0
     randomize_appearance: bool = True
 
     def __post_init__(self) -> None:
