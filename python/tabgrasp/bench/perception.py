@@ -385,12 +385,21 @@ def tracing_metrics(tracing, lines: list[np.ndarray], min_length: float = 0.02) 
     }
 
 
-def evaluate_scene(seed: int, configs: Sequence[PerceptionConfig], segmenter=None) -> list[dict]:
+def evaluate_scene(
+    seed: int, configs: Sequence[PerceptionConfig], segmenter=None, picture_dir: Path | None = None
+) -> list[dict]:
+    """Every pipeline on the scene built from ``seed``; with ``picture_dir`` also one PNG per
+    pipeline (:func:`tabgrasp.bench.plots.plot_reconstruction`)."""
     scene = make_scene(seed)
     records = []
     for config in configs:
         perceived = perceive(scene, config, segmenter)
         lines = true_centre_lines(scene, perceived.workspace)
+        if picture_dir is not None:
+            from .plots import plot_reconstruction
+
+            title = f"{config.name}, scene seed {seed}"
+            plot_reconstruction(lines, perceived, title, picture_dir / f"{config.name}.png")
         crop = [
             np.all(np.abs(line - scene.crop_center) <= scene.crop_size / 2, 1) for line in lines
         ]
@@ -429,12 +438,14 @@ def run_perception(
 
         segmenter = CableSegmenter.load()
     records = []
-    for index in tqdm(range(int(n_scenes)), unit="scene", disable=not progress):
-        records.extend(evaluate_scene(scene_seed(seed + 1000, index), configs, segmenter))
-    summary = summarize_perception(records, configs, n_scenes=int(n_scenes), seed=int(seed))
     if out is not None:
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
+    for index in tqdm(range(int(n_scenes)), unit="scene", disable=not progress):
+        pictures = out if (out is not None and index == 0) else None
+        records.extend(evaluate_scene(scene_seed(seed + 1000, index), configs, segmenter, pictures))
+    summary = summarize_perception(records, configs, n_scenes=int(n_scenes), seed=int(seed))
+    if out is not None:
         with (out / "scenes.jsonl").open("w") as stream:
             for record in records:
                 stream.write(json.dumps(record, default=float) + "\n")

@@ -111,3 +111,40 @@ def plot_scene(
     figure.tight_layout()
     figure.savefig(path, dpi=120)
     plt.close(figure)
+
+
+def plot_reconstruction(lines, perceived, title: str, path: Path) -> None:
+    """Reconstructed points and traced cables over the true centre lines, seen from the
+    front (x-z) and from above (x-y), plus one camera image with its mask outline.
+
+    Parameters
+    ----------
+    lines : list of (K_i, 3) arrays
+        True centre lines (world, m).
+    perceived : tabgrasp.bench.perception.Perceived
+    """
+    figure, axes = plt.subplots(1, 3, figsize=(17, 4.8), gridspec_kw={"width_ratios": [3, 3, 2]})
+    points = 1e3 * perceived.points
+    for axis, (a, b), label in ((axes[0], (0, 2), "z (mm)"), (axes[1], (0, 1), "y (mm)")):
+        axis.scatter(points[:, a], points[:, b], s=0.3, color="0.6", label="reconstructed")
+        for line in lines:
+            if len(line):
+                axis.plot(1e3 * line[:, a], 1e3 * line[:, b], color="black", lw=0.8)
+        if perceived.tracing is not None:
+            for index, cable in enumerate(perceived.tracing.cables):
+                curve = 1e3 * cable.points
+                axis.plot(curve[:, a], curve[:, b], lw=2, alpha=0.8, color=f"C{index % 10}")
+        axis.set_xlabel("x (mm)")
+        axis.set_ylabel(label)
+        axis.set_aspect("equal")
+    axes[0].set_title("front: truth (black), points (grey), traced cables (colour)")
+    axes[1].set_title("from above")
+    view = perceived.views[0]
+    axes[2].imshow(view.rgb)
+    axes[2].contour(perceived.masks[0], levels=[0.5], colors="lime", linewidths=0.5)
+    axes[2].set_title("reference view and its cable mask")
+    axes[2].axis("off")
+    figure.suptitle(title)
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
