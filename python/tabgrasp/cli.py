@@ -1,9 +1,10 @@
-"""The ``tabgrasp`` command: benchmarks, a look at one scene, and a first demo."""
+"""The ``tabgrasp`` command: benchmarks, training, a look at one scene, and a first demo."""
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -114,6 +115,32 @@ def data_pulltabs(args: argparse.Namespace) -> int:
     return 0
 
 
+def train_cable_seg(args: argparse.Namespace) -> int:
+    """Render our synthetic data, train the cable segmenter, write weights + a JSON record."""
+    # Before torch starts its OpenMP pool: idle threads sleep instead of spinning, which on
+    # a machine shared with other jobs keeps two threads from being slower than one.
+    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+    from .models.train import TrainConfig, train_cable_segmenter, with_overrides
+
+    config = with_overrides(
+        TrainConfig(),
+        n_scenes=args.scenes,
+        steps=args.steps,
+        architecture=args.architecture,
+        n_heldout_scenes=args.heldout_scenes,
+    )
+    record = train_cable_segmenter(
+        args.seed, config, args.out, cache_dir=args.cache, progress=not args.quiet
+    )
+    heldout = record["heldout"]
+    print(
+        f"held-out IoU mean {heldout['mean_iou']:.3f}, median {heldout['median_iou']:.3f} "
+        f"({heldout['images']} images of {len(heldout['scene_seeds'])} scenes); "
+        f"{record['seconds']['total'] / 60:.1f} min; weights {args.out}"
+    )
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="tabgrasp", description=__doc__)
     commands = parser.add_subparsers(dest="command", required=True)
@@ -172,6 +199,20 @@ def main(argv: list[str] | None = None) -> int:
     show_parser.add_argument("--planner", default="tabgrasp")
     show_parser.add_argument("--out", type=Path, default=Path("scene.png"))
     show_parser.set_defaults(run=show)
+
+    train = commands.add_parser("train", help="train the learned models").add_subparsers(
+        dest="train", required=True
+    )
+    cable_seg = train.add_parser("cable-seg", help="the cable segmenter, on our own renders")
+    cable_seg.add_argument("--seed", type=int, default=0)
+    cable_seg.add_argument("--scenes", type=int, help="training scenes (default: as shipped)")
+    cable_seg.add_argument("--steps", type=int, help="optimiser steps (default: as shipped)")
+    cable_seg.add_argument("--heldout-scenes", type=int, help="held-out evaluation scenes")
+    cable_seg.add_argument("--architecture", help="unet_mnv3s (shipped) or lraspp_mnv3l")
+    cable_seg.add_argument("--out", type=Path, default=Path("results/cable_seg/cable_seg.pt"))
+    cable_seg.add_argument("--cache", type=Path, help="render cache (~/.cache/tabgrasp/...)")
+    cable_seg.add_argument("--quiet", action="store_true", help="no progress bars")
+    cable_seg.set_defaults(run=train_cable_seg)
 
     args = parser.parse_args(argv)
     try:

@@ -1,0 +1,334 @@
+"""Learned cable segmentation: a small network that turns an RGB render into a cable mask.
+
+Candidates of the same size class (DESIGN.md section 6, issue 4):
+
+* ``"unet_mnv3s"`` (:class:`CableUNet`, shipped): torchvision's MobileNetV3-small feature
+  extractor (randomly initialised: no pretrained weights can be downloaded here) as the
+  encoder, a U-Net decoder of depthwise-separable blocks with skip connections down to
+  stride 2, and a sub-pixel head (each stride-2 cell predicts its 2 x 2 full-resolution
+  pixels), so that cables 4-6 px wide keep their edges. 0.90 M parameters, 3.8 MB file.
+* ``"lraspp_mnv3l"`` (:class:`LRASPPWrapper`): torchvision's ``lraspp_mobilenet_v3_large``
+  with one class. Its finest branch is at stride 8 and its output is upsampled bilinearly
+  from there: downsampling a ground-truth mask by 8 and upsampling it back already caps the
+  IoU at about 0.71 at 0.2 m and 0.62 at 0.3 m working distance (by 2: 0.99 / 0.97).
+  3.2 M parameters, 12.9 MB.
+
+Measured comparison (``tabgrasp train cable-seg --seed 0 --scenes 40 --steps 800
+--architecture A``: the same 320 training images, 800 AdamW steps of 8 crops of 192 px;
+IoU on the 80 held-out images of 10 held-out scenes, see :mod:`tabgrasp.models.data`):
+
+=================================  ========  ==========  ===================================
+network                            mean IoU  median IoU  training compute per step
+=================================  ========  ==========  ===================================
+``unet_mnv3s`` (sub-pixel head)    0.720     0.729       0.21 CPU s (1 thread, fwd + bwd)
+U-Net, full-resolution stem+head   0.743     0.747       0.56 CPU s
+``lraspp_mnv3l``                   0.627     0.629       about 0.4 CPU s
+=================================  ========  ==========  ===================================
+
+The U-Net beats LR-ASPP by 0.09 (sub-pixel head) to 0.12 (full-resolution head) IoU at the
+same steps. The full-resolution head is 0.02 better per step but 2.7 times dearer; for the
+same compute the sub-pixel head gets 2.7 times the steps, which pay more (not a controlled
+comparison: the shipped run, on 100 scenes, was at 0.80 on the first 16 held-out images
+after 2000 steps, where the full-resolution head's 800-step run scored 0.74; the shipped
+run's curve there is 0.76 / 0.80 / 0.82 / 0.84 / 0.85 at steps 1000 ... 5000), so the
+sub-pixel head is shipped.
+
+Shipped weights (``weights/cable_seg.pt``; record with curve and per-image IoU in
+``weights/cable_seg.json``): ``tabgrasp train cable-seg --seed 0 --out
+python/tabgrasp/models/weights/cable_seg.pt`` (100 scenes x 4 poses x 2 cameras = 800
+training images, 5000 steps). Held-out IoU at 640 x 480 with random appearance, 80 images
+of 10 scenes never used in training: mean 0.826, median 0.830 (target 0.85: missed);
+0.853 if the pixels of dark cables (max RGB < 50) are left out of both masks: 69 % of the
+missed cable pixels are black or dark cables on the dark panel or the black background.
+Inference of one 640 x 480 image on this 2-core machine: about 0.06-0.07 s with one torch
+thread; with two threads on a busy machine only with ``OMP_WAIT_POLICY=PASSIVE``
+(otherwise OpenMP's spinning threads make it 1-2 s).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import torch
+import torchvision
+from torch import nn
+from torch.nn import functional as F
+
+from .weights import load_weights, save_weights
+
+__all__ = [
+    "ARCHITECTURES",
+    "CableSegmenter",
+    "CableUNet",
+    "LRASPPWrapper",
+    "SHIPPED_WEIGHTS",
+    "build_network",
+    "normalize",
+    "parameter_count",
+]
+
+# The encoder's strides 2, 4, 8, 16, 32 end after these layers of mobilenet_v3_small.features
+# (0: stride 2, 1: stride 4, 2-3: stride 8, 4-8: stride 16, 9-11: stride 32). Layer 12 (the
+# 576-channel 1x1 conv) is dropped: it holds parameters, not resolution.
+_MNV3S_STAGE_ENDS = (1, 2, 4, 9, 12)
+_MNV3S_STAGE_CHANNELS = (16, 16, 24, 48, 96)
+
+
+def _separable(in_channels: int, out_channels: int) -> nn.Sequential:
+    """Depthwise 3x3 then pointwise 1x1, BN + ReLU: a 3x3 receptive field at 1/9 the cost."""
+    return nn.Sequential(
+        nn.Conv2d(in_channels, in_channels, 3, padding=1, groups=in_channels, bias=False),
+        nn.BatchNorm2d(in_channels),
+        nn.Conv2d(in_channels, out_channels, 1, bias=False),
+        nn.BatchNorm2d(out_channels),
+        nn.ReLU(inplace=True),
+    )
+
+
+class _UpBlock(nn.Module):
+    """Upsample x2, concatenate the skip, two separable convolutions."""
+
+    def __init__(self, in_channels: int, skip_channels: int, out_channels: int) -> None:
+        super().__init__()
+        self.fuse = nn.Sequential(
+            _separable(in_channels + skip_channels, out_channels),
+            _separable(out_channels, out_channels),
+        )
+
+    def forward(self, x: torch.Tensor, skip: torch.Tensor) -> torch.Tensor:
+        x = F.interpolate(x, size=skip.shape[-2:], mode="bilinear", align_corners=False)
+        return self.fuse(torch.cat([x, skip], dim=1))
+
+
+class CableUNet(nn.Module):
+    """MobileNetV3-small encoder, separable U-Net decoder to stride 2, sub-pixel head.
+
+    The head predicts, at stride 2, the four logits of each 2 x 2 block of full-resolution
+    pixels (``pixel_shuffle``): full-resolution edges for 6 px wide cables without any
+    full-resolution convolution (a full-resolution stem + separable head scored 0.02 IoU
+    more per step but cost 2.7 times the training compute, see the module docstring).
+
+    Input ``(B, 3, H, W)`` float (normalised RGB, see :func:`normalize`), H and W multiples
+    of 32; output ``(B, 1, H, W)`` logits.
+    """
+
+    decoder_channels = (64, 48, 32, 24)
+
+    def __init__(self) -> None:
+        super().__init__()
+        features = torchvision.models.mobilenet_v3_small(weights=None).features
+        starts = (0, *_MNV3S_STAGE_ENDS[:-1])
+        self.stages = nn.ModuleList(
+            nn.Sequential(*features[start:end]) for start, end in zip(starts, _MNV3S_STAGE_ENDS)
+        )
+        skips = _MNV3S_STAGE_CHANNELS[:-1][::-1]  # stride 16, 8, 4, 2
+        ins = (_MNV3S_STAGE_CHANNELS[-1], *self.decoder_channels[:-1])
+        self.up_blocks = nn.ModuleList(
+            _UpBlock(i, s, o) for i, s, o in zip(ins, skips, self.decoder_channels)
+        )
+        self.head = nn.Conv2d(self.decoder_channels[-1], 4, 1)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        skips = []
+        y = x
+        for stage in self.stages:
+            y = stage(y)
+            skips.append(y)
+        y = skips.pop()
+        for block in self.up_blocks:
+            y = block(y, skips.pop())
+        return F.pixel_shuffle(self.head(y), 2)
+
+
+class LRASPPWrapper(nn.Module):
+    """torchvision's LR-ASPP MobileNetV3-large, returning the logit tensor only."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.net = torchvision.models.segmentation.lraspp_mobilenet_v3_large(
+            weights=None, weights_backbone=None, num_classes=1
+        )
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.net(x)["out"]
+
+
+ARCHITECTURES = {"unet_mnv3s": CableUNet, "lraspp_mnv3l": LRASPPWrapper}
+
+
+def build_network(architecture: str) -> nn.Module:
+    """A freshly initialised network by name (one of :data:`ARCHITECTURES`)."""
+    if architecture not in ARCHITECTURES:
+        raise ValueError(
+            f"unknown architecture {architecture!r}; choose one of {sorted(ARCHITECTURES)}"
+        )
+    return ARCHITECTURES[architecture]()
+
+
+def parameter_count(network: nn.Module) -> int:
+    return sum(p.numel() for p in network.parameters())
+
+
+def normalize(rgb: torch.Tensor) -> torch.Tensor:
+    """``(B, H, W, 3)`` uint8 -> ``(B, 3, H, W)`` float32 roughly in [-2, 2]."""
+    return (rgb.permute(0, 3, 1, 2).float() / 255.0 - 0.5) / 0.25
+
+
+# ---------------------------------------------------------------------------- inference
+TASK = "cable_seg"
+DEFAULT_ARCHITECTURE = "unet_mnv3s"
+SIZE_MULTIPLE = 32  # the encoder's total stride: inputs are padded up to a multiple of it
+INPUT_SPEC = {
+    "size_multiple": SIZE_MULTIPLE,
+    "nominal_size": [480, 640],
+    "channels": "RGB",
+    "dtype": "uint8",
+}
+SHIPPED_WEIGHTS = Path(__file__).resolve().parent / "weights" / "cable_seg.pt"
+_MAX_SIDE = 4096
+_CHUNK = 4  # images per forward pass in predict_batch: bounds the activation memory
+
+
+def _check_threshold(threshold: float) -> float:
+    value = float(threshold)
+    if not 0.0 < value < 1.0:
+        raise ValueError(f"threshold must be in (0, 1), got {threshold!r}")
+    return value
+
+
+def _check_images(images: object, name: str, ndim: int) -> np.ndarray:
+    if not isinstance(images, np.ndarray):
+        raise ValueError(f"{name} must be a numpy array, got {type(images).__name__}")
+    shape = "(H, W, 3)" if ndim == 3 else "(B, H, W, 3)"
+    if images.ndim != ndim or images.shape[-1] != 3:
+        raise ValueError(f"{name} must have shape {shape}, got {images.shape}")
+    if images.dtype != np.uint8:
+        raise ValueError(f"{name} must be uint8 RGB (0..255), got dtype {images.dtype}")
+    height, width = images.shape[-3:-1]
+    if not (SIZE_MULTIPLE <= height <= _MAX_SIDE and SIZE_MULTIPLE <= width <= _MAX_SIDE):
+        raise ValueError(
+            f"{name}: height and width must be in [{SIZE_MULTIPLE}, {_MAX_SIDE}] pixels, "
+            f"got {height} x {width}"
+        )
+    if ndim == 4 and images.shape[0] == 0:
+        raise ValueError(f"{name} is empty")
+    return images
+
+
+class CableSegmenter:
+    """A trained cable segmentation network: RGB image in, binary cable mask out.
+
+    The shipped weights (``tabgrasp/models/weights/cable_seg.pt``) are a
+    ``"unet_mnv3s"`` trained by ``tabgrasp train cable-seg`` on our own renders; their
+    training record (command, curve, held-out IoU) is ``weights/cable_seg.json``.
+
+    Parameters
+    ----------
+    network : torch.nn.Module
+        One of :data:`ARCHITECTURES`, producing ``(B, 1, H, W)`` logits.
+    architecture : str
+        Its name.
+    threshold : float
+        Probability above which a pixel is a cable, in (0, 1).
+    header : dict, optional
+        The weights file header it was loaded from.
+
+    Notes
+    -----
+    Inference runs on the CPU with torch's current thread count (``torch.set_num_threads``).
+    """
+
+    def __init__(
+        self,
+        network: nn.Module,
+        architecture: str,
+        threshold: float = 0.5,
+        header: dict | None = None,
+    ) -> None:
+        self.network = network.eval().to(memory_format=torch.channels_last)
+        self.architecture = architecture
+        self.threshold = _check_threshold(threshold)
+        self.header = header or {}
+
+    @classmethod
+    def load(cls, path: str | Path | None = None, threshold: float = 0.5) -> CableSegmenter:
+        """Load weights written by :meth:`save` (None: the weights shipped with tabgrasp).
+
+        Raises
+        ------
+        ValueError
+            The file is not a cable segmentation weights file, is truncated or corrupted,
+            or its tensors do not fit its architecture.
+        """
+        path = SHIPPED_WEIGHTS if path is None else Path(path)
+        state_dict, header = load_weights(path, task=TASK, architectures=tuple(ARCHITECTURES))
+        network = build_network(header["architecture"])
+        try:
+            network.load_state_dict(state_dict, strict=True)
+        except RuntimeError as error:
+            first_line = str(error).splitlines()[0]
+            raise ValueError(
+                f"weights file {str(path)!r}: its tensors do not fit architecture "
+                f"{header['architecture']!r} ({first_line} ...)"
+            ) from None
+        return cls(network, header["architecture"], threshold, header)
+
+    def save(self, path: str | Path, metadata: dict | None = None) -> dict:
+        """Write the network to a weights file (:mod:`tabgrasp.models.weights`)."""
+        return save_weights(
+            path,
+            self.network.state_dict(),
+            task=TASK,
+            architecture=self.architecture,
+            input_spec=INPUT_SPEC,
+            metadata=metadata,
+        )
+
+    def probabilities_batch(self, images: np.ndarray) -> np.ndarray:
+        """Cable probability per pixel.
+
+        Parameters
+        ----------
+        images : (B, H, W, 3) uint8 array
+            RGB images of one size, H and W in [32, 4096].
+
+        Returns
+        -------
+        (B, H, W) float32 array in [0, 1]
+        """
+        images = _check_images(images, "images", 4)
+        height, width = images.shape[1:3]
+        pad_h, pad_w = -height % SIZE_MULTIPLE, -width % SIZE_MULTIPLE
+        out = np.empty(images.shape[:3], dtype=np.float32)
+        self.network.eval()
+        with torch.inference_mode():
+            for start in range(0, len(images), _CHUNK):
+                x = normalize(torch.from_numpy(images[start : start + _CHUNK]))
+                if pad_h or pad_w:  # replicate: a black border would look like background
+                    x = F.pad(x, (0, pad_w, 0, pad_h), mode="replicate")
+                logits = self.network(x.contiguous(memory_format=torch.channels_last))
+                out[start : start + _CHUNK] = torch.sigmoid(logits[:, 0, :height, :width]).numpy()
+        return out
+
+    def probabilities(self, rgb: np.ndarray) -> np.ndarray:
+        """(H, W) float32 cable probability of one (H, W, 3) uint8 RGB image."""
+        return self.probabilities_batch(_check_images(rgb, "rgb", 3)[None])[0]
+
+    def predict_batch(self, images: np.ndarray, threshold: float | None = None) -> np.ndarray:
+        """(B, H, W) bool cable masks of (B, H, W, 3) uint8 RGB images."""
+        limit = self.threshold if threshold is None else _check_threshold(threshold)
+        return self.probabilities_batch(images) > limit
+
+    def predict(self, rgb: np.ndarray, threshold: float | None = None) -> np.ndarray:
+        """(H, W) bool cable mask of one (H, W, 3) uint8 RGB image.
+
+        Parameters
+        ----------
+        rgb : (H, W, 3) uint8 array
+            H and W in [32, 4096]; any size works (padded internally to a multiple of 32).
+        threshold : float, optional
+            Overrides the segmenter's threshold for this call.
+        """
+        limit = self.threshold if threshold is None else _check_threshold(threshold)
+        return self.probabilities(rgb) > limit

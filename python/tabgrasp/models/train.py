@@ -1,0 +1,360 @@
+"""Training of the cable segmenter on our own synthetic renders (``tabgrasp train cable-seg``).
+
+:func:`train_cable_segmenter` renders (or loads from the cache) the training and held-out
+scenes (:mod:`tabgrasp.models.data`), trains with :func:`fit` and scores the held-out renders
+at full resolution (:func:`evaluate_iou`). :func:`fit` and :func:`evaluate_iou` take data
+sets, not scenes.
+
+Determinism: one seed fixes the scene seeds, the network initialisation
+(``torch.manual_seed``) and every crop and augmentation (one ``numpy.random.Generator``);
+training runs single-process with ``torch.use_deterministic_algorithms(True)`` and a fixed
+thread count, so the same seed on the same machine and torch build reproduces the run.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import platform
+import time
+from contextlib import contextmanager
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch.nn import functional as F
+
+from .augment import CropSampler
+from .cable_seg import ARCHITECTURES, CableSegmenter, build_network, normalize, parameter_count
+from .data import SegmentationData, render_dataset, scene_seeds
+
+__all__ = [
+    "TrainConfig",
+    "bce_dice_loss",
+    "default_cache_dir",
+    "evaluate_iou",
+    "fit",
+    "mask_iou",
+    "train_cable_segmenter",
+]
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Settings of one training run; the defaults produced the shipped weights.
+
+    Attributes
+    ----------
+    architecture : str
+        A name in :data:`tabgrasp.models.cable_seg.ARCHITECTURES`.
+    n_scenes, poses_per_scene : int
+        Training scenes and random rig poses per scene (2 images per pose).
+    n_heldout_scenes, heldout_random_poses : int
+        Held-out scenes; each is seen from the perception benchmark's 3 poses plus this many
+        random ones.
+    steps, batch_size, crop_size : int
+        Optimiser steps, crops per step, square crop side (pixels, a multiple of 32).
+    learning_rate, weight_decay : float
+        AdamW; the rate warms up linearly for ``warmup_steps`` and then follows a cosine to
+        1 % of its peak.
+    log_every : int
+        Steps per point of the training curve (the mean loss over those steps).
+    eval_every : int
+        Steps between held-out IoU checks on the first ``eval_images`` held-out images.
+    threads : int
+        torch CPU threads (2: the whole machine this was made for). On a machine shared with
+        other jobs two threads only help with ``OMP_WAIT_POLICY=PASSIVE`` (the CLI sets it),
+        otherwise OpenMP's spinning makes them slower than one.
+    """
+
+    architecture: str = "unet_mnv3s"
+    n_scenes: int = 100
+    poses_per_scene: int = 4
+    n_heldout_scenes: int = 10
+    heldout_random_poses: int = 1
+    steps: int = 5000
+    batch_size: int = 8
+    crop_size: int = 192
+    learning_rate: float = 2e-3
+    weight_decay: float = 1e-4
+    warmup_steps: int = 100
+    log_every: int = 50
+    eval_every: int = 1000
+    eval_images: int = 16
+    threads: int = 2
+
+    def __post_init__(self) -> None:
+        if self.architecture not in ARCHITECTURES:
+            raise ValueError(f"architecture must be one of {sorted(ARCHITECTURES)}")
+        for name in ("n_scenes", "poses_per_scene", "steps", "batch_size", "log_every"):
+            if int(getattr(self, name)) < 1:
+                raise ValueError(f"TrainConfig.{name} must be >= 1")
+        if self.crop_size < 32 or self.crop_size % 32:
+            raise ValueError("TrainConfig.crop_size must be a positive multiple of 32")
+        if not (self.learning_rate > 0 and self.weight_decay >= 0 and self.threads >= 1):
+            raise ValueError("TrainConfig: learning_rate > 0, weight_decay >= 0, threads >= 1")
+
+
+def default_cache_dir() -> Path:
+    """``$XDG_CACHE_HOME/tabgrasp/cable-seg`` (``~/.cache/tabgrasp/cable-seg``)."""
+    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(base) / "tabgrasp" / "cable-seg"
+
+
+def bce_dice_loss(logits: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """Binary cross-entropy plus (1 - soft Dice) over the batch.
+
+    BCE alone is dominated by the ~90 % non-cable pixels of a crop; Dice measures the
+    overlap of the thin foreground directly, which is what IoU scores.
+
+    Parameters
+    ----------
+    logits, target : (B, 1, H, W) tensors
+        Raw network output and the 0/1 cable mask.
+    """
+    bce = F.binary_cross_entropy_with_logits(logits, target)
+    probability = torch.sigmoid(logits)
+    overlap = (probability * target).sum()
+    dice = (2.0 * overlap + 1.0) / (probability.sum() + target.sum() + 1.0)
+    return bce + (1.0 - dice)
+
+
+def mask_iou(predicted: np.ndarray, truth: np.ndarray) -> np.ndarray:
+    """Per-image intersection over union of ``(N, H, W)`` bool masks; 1 where both are empty."""
+    predicted, truth = np.asarray(predicted, bool), np.asarray(truth, bool)
+    if predicted.shape != truth.shape or predicted.ndim != 3:
+        raise ValueError("predicted and truth must be (N, H, W) masks of one shape")
+    intersection = (predicted & truth).sum(axis=(1, 2))
+    union = (predicted | truth).sum(axis=(1, 2))
+    return np.where(union > 0, intersection / np.maximum(union, 1), 1.0)
+
+
+def evaluate_iou(segmenter: CableSegmenter, data: SegmentationData) -> np.ndarray:
+    """(N,) IoU of the segmenter's full-resolution masks against ``data``'s cable masks."""
+    predicted = np.concatenate(
+        [segmenter.predict_batch(data.images[i : i + 4]) for i in range(0, len(data), 4)]
+    )
+    return mask_iou(predicted, data.cable_masks)
+
+
+@contextmanager
+def _deterministic_torch(threads: int):
+    """Fixed thread count and deterministic kernels for the duration of a run."""
+    previous_threads = torch.get_num_threads()
+    previous_deterministic = torch.are_deterministic_algorithms_enabled()
+    torch.set_num_threads(threads)
+    torch.use_deterministic_algorithms(True, warn_only=True)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(previous_threads)
+        torch.use_deterministic_algorithms(previous_deterministic)
+
+
+def _schedule(config: TrainConfig):
+    def factor(step: int) -> float:
+        if step < config.warmup_steps:
+            return (step + 1) / config.warmup_steps
+        progress = (step - config.warmup_steps) / max(1, config.steps - config.warmup_steps)
+        return 0.01 + 0.99 * 0.5 * (1.0 + math.cos(math.pi * min(1.0, progress)))
+
+    return factor
+
+
+def _to_tensors(images: np.ndarray, masks: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
+    x = normalize(torch.from_numpy(images)).contiguous(memory_format=torch.channels_last)
+    y = torch.from_numpy(masks).float()[:, None]
+    return x, y
+
+
+def fit(
+    network: torch.nn.Module,
+    train: SegmentationData,
+    config: TrainConfig,
+    seed: int,
+    heldout: SegmentationData | None = None,
+    progress: bool = False,
+) -> dict:
+    """Train ``network`` in place on augmented crops of ``train``.
+
+    Parameters
+    ----------
+    network : torch.nn.Module
+        ``(B, 3, H, W)`` -> ``(B, 1, H, W)`` logits.
+    train : SegmentationData
+    config : TrainConfig
+        ``steps``, ``batch_size``, ``crop_size``, optimiser and logging settings.
+    seed : int
+        Seeds the crops and augmentations.
+    heldout : SegmentationData, optional
+        Its first ``config.eval_images`` images are scored every ``config.eval_every`` steps.
+    progress : bool
+        Show a tqdm bar.
+
+    Returns
+    -------
+    dict
+        ``{"losses": [per step], "curve": [{"step", "loss", "lr"}], "heldout_curve":
+        [{"step", "mean_iou"}], "seconds": float}``.
+    """
+    from tqdm import tqdm
+
+    sampler = CropSampler(train, config.crop_size)
+    rng = np.random.default_rng([int(seed), 0x61756720])  # "aug ": crops and augmentation
+    optimizer = torch.optim.AdamW(
+        network.parameters(), lr=config.learning_rate, weight_decay=config.weight_decay
+    )
+    scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, _schedule(config))
+    network.to(memory_format=torch.channels_last)
+    losses: list[float] = []
+    curve: list[dict] = []
+    heldout_curve: list[dict] = []
+    eval_data = None
+    if heldout is not None and config.eval_every > 0:
+        count = min(config.eval_images, len(heldout))
+        eval_data = SegmentationData(
+            heldout.images[:count], heldout.labels[:count], heldout.scene_seeds[:count]
+        )
+    start = time.perf_counter()
+    bar = tqdm(range(config.steps), desc="training", disable=not progress, unit="step")
+    for step in bar:
+        network.train()
+        x, y = _to_tensors(*sampler.sample(rng, config.batch_size))
+        loss = bce_dice_loss(network(x), y)
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        # A few crops are almost all cable or all background: clipping keeps their rare
+        # large gradients from undoing the warm-up.
+        torch.nn.utils.clip_grad_norm_(network.parameters(), 5.0)
+        optimizer.step()
+        scheduler.step()
+        losses.append(float(loss.detach()))
+        if (step + 1) % config.log_every == 0:
+            mean = float(np.mean(losses[-config.log_every :]))
+            curve.append({"step": step + 1, "loss": mean, "lr": scheduler.get_last_lr()[0]})
+            bar.set_postfix(loss=f"{mean:.3f}")
+        if eval_data is not None and ((step + 1) % config.eval_every == 0):
+            segmenter = CableSegmenter(network, config.architecture)
+            iou = float(evaluate_iou(segmenter, eval_data).mean())
+            heldout_curve.append({"step": step + 1, "mean_iou": iou})
+            bar.write(f"step {step + 1}: held-out IoU {iou:.3f} ({len(eval_data)} images)")
+    network.eval()
+    return {
+        "losses": losses,
+        "curve": curve,
+        "heldout_curve": heldout_curve,
+        "seconds": time.perf_counter() - start,
+    }
+
+
+def train_cable_segmenter(
+    seed: int = 0,
+    config: TrainConfig | None = None,
+    out: str | Path = "results/cable_seg/cable_seg.pt",
+    cache_dir: str | Path | None = None,
+    progress: bool = True,
+) -> dict:
+    """Render data, train, score on held-out scenes, write weights and a JSON record.
+
+    Parameters
+    ----------
+    seed : int
+        Training seed (scenes, initialisation, augmentation).
+    config : TrainConfig, optional
+    out : path
+        Weights file; the record goes to the same path with suffix ``.json``.
+    cache_dir : path, optional
+        Render cache (default :func:`default_cache_dir`).
+    progress : bool
+        tqdm bars.
+
+    Returns
+    -------
+    dict
+        The JSON record: settings, timings, training curve, held-out IoU per image and
+        summary (mean, median, percentiles).
+    """
+    config = TrainConfig() if config is None else config
+    if isinstance(seed, bool) or int(seed) != seed or seed < 0:
+        raise ValueError(f"seed must be a non-negative int, got {seed!r}")
+    cache_dir = default_cache_dir() if cache_dir is None else Path(cache_dir)
+    out = Path(out)
+    started = time.perf_counter()
+    with _deterministic_torch(config.threads):
+        train = render_dataset(
+            scene_seeds("train", seed, config.n_scenes),
+            config.poses_per_scene,
+            cache_dir,
+            progress=progress,
+            description="training scenes",
+        )
+        heldout_seeds = scene_seeds("heldout", seed, config.n_heldout_scenes)
+        heldout = render_dataset(
+            heldout_seeds,
+            config.heldout_random_poses,
+            cache_dir,
+            benchmark_poses=True,
+            progress=progress,
+            description="held-out scenes",
+        )
+        data_seconds = time.perf_counter() - started
+        torch.manual_seed(int(seed))
+        network = build_network(config.architecture)
+        history = fit(network, train, config, seed, heldout, progress)
+        segmenter = CableSegmenter(network, config.architecture)
+        evaluation_start = time.perf_counter()
+        iou = evaluate_iou(segmenter, heldout)
+        evaluation_seconds = time.perf_counter() - evaluation_start
+    record = {
+        "command": f"tabgrasp train cable-seg --seed {seed} --scenes {config.n_scenes} "
+        f"--steps {config.steps} --architecture {config.architecture} --out {out}",
+        "seed": int(seed),
+        "config": asdict(config),
+        "parameters": parameter_count(network),
+        "train_images": len(train),
+        "heldout": {
+            "scene_seeds": [int(s) for s in heldout_seeds],
+            "images": len(heldout),
+            "iou_per_image": [round(float(v), 5) for v in iou],
+            "mean_iou": float(iou.mean()),
+            "median_iou": float(np.median(iou)),
+            "p10_iou": float(np.percentile(iou, 10)),
+            "min_iou": float(iou.min()),
+            "benchmark_poses_mean_iou": float(_benchmark_pose_iou(iou, config).mean()),
+        },
+        "seconds": {
+            "data": data_seconds,
+            "training": history["seconds"],
+            "evaluation": evaluation_seconds,
+            "inference_per_image": evaluation_seconds / len(heldout),
+            "total": time.perf_counter() - started,
+        },
+        "curve": history["curve"],
+        "heldout_curve": history["heldout_curve"],
+        "environment": {
+            "torch": torch.__version__,
+            "python": platform.python_version(),
+            "machine": platform.machine(),
+            "threads": config.threads,
+        },
+    }
+    segmenter.save(
+        out,
+        metadata={k: record[k] for k in ("command", "seed", "config")}
+        | {"heldout": {k: v for k, v in record["heldout"].items() if k != "iou_per_image"}},
+    )
+    out.with_suffix(".json").write_text(json.dumps(record, indent=1) + "\n")
+    return record
+
+
+def _benchmark_pose_iou(iou: np.ndarray, config: TrainConfig) -> np.ndarray:
+    """The held-out IoUs of the perception benchmark's own 3 poses (6 images per scene)."""
+    per_scene = 2 * (3 + config.heldout_random_poses)
+    return iou.reshape(-1, per_scene)[:, :6].ravel()
+
+
+def with_overrides(config: TrainConfig, **overrides) -> TrainConfig:
+    """``config`` with the given fields replaced; None values are ignored."""
+    return replace(config, **{k: v for k, v in overrides.items() if v is not None})

@@ -1,0 +1,202 @@
+"""The learned cable segmenter: training loop, shipped weights, weights files, input checks.
+
+The shipped weights are scored against the simulator's own segmentation of a scene that
+was never rendered for training (an independent ground truth).
+"""
+
+import subprocess
+import sys
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+pytest.importorskip("torchvision")
+
+from tabgrasp.models import CableSegmenter, build_network  # noqa: E402
+from tabgrasp.models.augment import CropSampler  # noqa: E402
+from tabgrasp.models.cable_seg import normalize  # noqa: E402
+from tabgrasp.models.data import (  # noqa: E402
+    SegmentationData,
+    heldout_scene_seed,
+    render_scene_samples,
+    scene_seeds,
+    training_scene_seed,
+)
+from tabgrasp.models.train import TrainConfig, bce_dice_loss, fit, mask_iou  # noqa: E402
+from tabgrasp.models.weights import save_weights  # noqa: E402
+from tabgrasp.sim import gantry_pose, make_scene, random_appearance  # noqa: E402
+
+TINY = TrainConfig(
+    steps=20, batch_size=4, crop_size=64, warmup_steps=1, learning_rate=1e-2, eval_every=0
+)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def one_thread():
+    """One torch thread: on a busy 2-core machine two OpenMP threads spin-wait for each
+    other and run these tiny batches tens of times slower."""
+    previous = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(previous)
+
+
+@pytest.fixture(scope="module")
+def tiny_data():
+    """Two renders (one rig pose, both cameras) of one training scene."""
+    return render_scene_samples(training_scene_seed(0, 0), poses_per_scene=1)
+
+
+@pytest.fixture(scope="module")
+def heldout_view():
+    """A held-out scene (index 500: beyond the 10 the shipped record reports), benchmark pose."""
+    scene = make_scene(heldout_scene_seed(500))
+    k5 = scene.keypoints[scene.target_cable][4]
+    appearance = random_appearance(7, scene.n_cables)
+    return scene.render(gantry_pose(k5, distance=0.2, offset=(0.0, 0.05)), appearance=appearance)[0]
+
+
+@pytest.fixture(scope="module")
+def shipped():
+    return CableSegmenter.load()
+
+
+def train_tiny(data: SegmentationData, seed: int, steps: int, network=None) -> list[float]:
+    torch.manual_seed(seed)
+    network = build_network("unet_mnv3s") if network is None else network
+    return fit(network, data, replace(TINY, steps=steps), seed)["losses"]
+
+
+def fixed_batch_loss(network, data: SegmentationData) -> float:
+    """Loss on the same 8 augmented crops every time (per-step losses are too noisy)."""
+    images, masks = CropSampler(data, 64).sample(np.random.default_rng(99), 8)
+    network.train()  # batch statistics, as in training
+    with torch.no_grad():
+        x = normalize(torch.from_numpy(images))
+        return float(bce_dice_loss(network(x), torch.from_numpy(masks).float()[:, None]))
+
+
+def test_a_few_training_steps_reduce_the_loss(tiny_data):
+    torch.manual_seed(0)
+    network = build_network("unet_mnv3s")
+    before = fixed_batch_loss(network, tiny_data)
+    train_tiny(tiny_data, seed=0, steps=TINY.steps, network=network)
+    assert fixed_batch_loss(network, tiny_data) < 0.8 * before
+
+
+def test_the_same_seed_gives_the_same_first_steps(tiny_data):
+    first, again = train_tiny(tiny_data, 3, 3), train_tiny(tiny_data, 3, 3)
+    np.testing.assert_allclose(first, again, rtol=1e-6)
+    assert not np.allclose(first, train_tiny(tiny_data, 4, 3))
+
+
+def test_shipped_weights_segment_a_heldout_render(shipped, heldout_view):
+    mask = shipped.predict(heldout_view.rgb)
+    assert mask.shape == heldout_view.cable_mask.shape and mask.dtype == bool
+    iou = mask_iou(mask[None], heldout_view.cable_mask[None])[0]
+    assert iou > 0.7
+    batch = shipped.predict_batch(np.stack([heldout_view.rgb, heldout_view.rgb[:, ::-1]]))
+    np.testing.assert_array_equal(batch[0], mask)
+    assert shipped.header["architecture"] == "unet_mnv3s"
+
+
+def test_odd_image_sizes_are_padded_and_cropped_back(shipped, heldout_view):
+    crop = np.ascontiguousarray(heldout_view.rgb[13:213, 7:307])
+    assert shipped.predict(crop).shape == (200, 300)
+
+
+def test_training_and_heldout_scene_seeds_are_disjoint():
+    train = set(scene_seeds("train", 0, 200)) | set(scene_seeds("train", 1, 200))
+    assert not train & set(scene_seeds("heldout", 0, 1000))
+    assert scene_seeds("train", 0, 3) == scene_seeds("train", 0, 3)
+
+
+@pytest.fixture(scope="module")
+def weights_file(tmp_path_factory):
+    path = tmp_path_factory.mktemp("weights") / "net.pt"
+    torch.manual_seed(0)
+    CableSegmenter(build_network("unet_mnv3s"), "unet_mnv3s").save(path)
+    return path
+
+
+def test_a_saved_file_loads_back_identically(weights_file):
+    loaded = CableSegmenter.load(weights_file, threshold=0.3)
+    torch.manual_seed(0)
+    reference = build_network("unet_mnv3s").state_dict()
+    for name, tensor in loaded.network.state_dict().items():
+        assert torch.equal(tensor, reference[name]), name
+    assert loaded.threshold == 0.3
+
+
+def test_a_truncated_file_is_refused(weights_file, tmp_path):
+    blob = weights_file.read_bytes()
+    for cut in (10, 40, len(blob) // 2, len(blob) - 1):
+        path = tmp_path / f"cut{cut}.pt"
+        path.write_bytes(blob[:cut])
+        with pytest.raises(ValueError, match="truncated"):
+            CableSegmenter.load(path)
+
+
+def test_a_corrupted_or_foreign_file_is_refused(weights_file, tmp_path):
+    blob = bytearray(weights_file.read_bytes())
+    blob[-100] ^= 0xFF
+    (tmp_path / "flip.pt").write_bytes(bytes(blob))
+    with pytest.raises(ValueError, match="checksum"):
+        CableSegmenter.load(tmp_path / "flip.pt")
+    torch.save(build_network("unet_mnv3s").state_dict(), tmp_path / "plain.pt")
+    with pytest.raises(ValueError, match="not a tabgrasp weights file"):
+        CableSegmenter.load(tmp_path / "plain.pt")
+
+
+def test_weights_of_another_architecture_or_task_are_refused(tmp_path):
+    lraspp = build_network("lraspp_mnv3l").state_dict()
+    spec = {"size_multiple": 32}
+    save_weights(
+        tmp_path / "a.pt", lraspp, task="cable_seg", architecture="unet_mnv3s", input_spec=spec
+    )
+    with pytest.raises(ValueError, match="do not fit architecture 'unet_mnv3s'"):
+        CableSegmenter.load(tmp_path / "a.pt")
+    save_weights(
+        tmp_path / "b.pt", lraspp, task="cable_seg", architecture="segformer", input_spec=spec
+    )
+    with pytest.raises(ValueError, match="architecture 'segformer'"):
+        CableSegmenter.load(tmp_path / "b.pt")
+    save_weights(tmp_path / "c.pt", lraspp, task="tab_keypoints", architecture="x", input_spec=spec)
+    with pytest.raises(ValueError, match="'tab_keypoints' network, not a 'cable_seg'"):
+        CableSegmenter.load(tmp_path / "c.pt")
+
+
+@pytest.mark.parametrize(
+    "image, message",
+    [
+        (np.zeros((480, 640, 3), np.float32), "uint8"),
+        (np.zeros((480, 640), np.uint8), "shape"),
+        (np.zeros((480, 640, 4), np.uint8), "shape"),
+        (np.zeros((16, 640, 3), np.uint8), "height and width"),
+        ([[[0, 0, 0]]], "numpy array"),
+    ],
+)
+def test_predict_validates_its_input(shipped, image, message):
+    with pytest.raises(ValueError, match=message):
+        shipped.predict(image)
+
+
+def test_predict_batch_and_threshold_validate_their_input(shipped):
+    with pytest.raises(ValueError, match=r"\(B, H, W, 3\)"):
+        shipped.predict_batch(np.zeros((64, 64, 3), np.uint8))
+    with pytest.raises(ValueError, match="empty"):
+        shipped.predict_batch(np.zeros((0, 64, 64, 3), np.uint8))
+    with pytest.raises(ValueError, match="threshold"):
+        shipped.predict(np.zeros((64, 64, 3), np.uint8), threshold=1.5)
+
+
+def test_tabgrasp_imports_without_torch_and_models_says_how_to_get_it():
+    code = (
+        "import sys; sys.modules['torch'] = None; import tabgrasp, tabgrasp.sim\n"
+        "try:\n    import tabgrasp.models\nexcept ImportError as e:\n    print(e)\n"
+    )
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    assert "pip install 'tabgrasp[ml]'" in result.stdout
