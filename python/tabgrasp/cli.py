@@ -78,7 +78,7 @@ def bench_perception(args: argparse.Namespace) -> int:
             f"{100 * row['median_completeness']:.1f} % (near target "
             f"{100 * (row['median_completeness_near'] or 0):.1f} %), purity "
             f"{100 * (row['mean_purity'] or 0):.1f} %, mask IoU {row['mean_mask_iou']:.3f}, "
-            f"reconstruct {1e3 * timings['reconstruct']:.0f} ms, trace "
+            f"ray casting {1e3 * timings['ray_casting']:.0f} ms, trace "
             f"{1e3 * timings['trace']:.0f} ms"
         )
     print(f"results in {args.out}")
