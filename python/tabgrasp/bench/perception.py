@@ -79,6 +79,11 @@ class PerceptionConfig:
         switch is seen by about 25 of the 50 references; phantom points move with the
         viewpoint. Measured on one scene (seed 11): 1 -> 2.3 mm Chamfer, 2 -> 1.9, 4 -> 1.5,
         6 -> 1.25 with completeness still 99.4 %.
+    learned_mask_misses : int
+        With learned masks, this many of the other views may miss a sample (their mask has
+        holes: IoU about 0.83), so one missed pixel no longer carves the cable away. Six
+        scenes, local scan: all views must agree -> 2.64 mm median Chamfer, 91.0 % near
+        completeness; one may miss -> 2.06 mm, 94.0 %. Ground-truth masks: all must agree.
     voxel : float
         Grid (m) the reconstruction is reduced on (the points the metrics and the planner see).
     trace_voxel : float
@@ -107,6 +112,7 @@ class PerceptionConfig:
     local_min_references: int = 2
     reference_stride: int = 3
     global_min_references: int = 6
+    learned_mask_misses: int = 1
     voxel: float = 0.001
     trace_voxel: float = 0.002
     trace_radius: float = 0.015
@@ -231,6 +237,7 @@ def reconstruct_scan(views, masks, config: PerceptionConfig, workspace) -> tuple
             [reference_mask] + [masks[i] for i in group[1:]],
             ref=0,
             depth_range=(0.05, 0.6),
+            min_views=min_views(config, len(group)),
             workspace=workspace,
             colours=[colours[i] for i in group],
             colour_tolerance=config.colour_tolerance,
@@ -239,6 +246,13 @@ def reconstruct_scan(views, masks, config: PerceptionConfig, workspace) -> tuple
         pieces.append(voxel_reduce(result.points, config.voxel))
     merged = voxel_reduce(np.vstack(pieces), config.voxel, min_count=min_references)
     return merged, casting
+
+
+def min_views(config: PerceptionConfig, n_views: int) -> int | None:
+    """Other views that must see a sample in their mask (None: all of them)."""
+    if config.masks == "truth" or config.learned_mask_misses == 0:
+        return None
+    return max(1, n_views - 1 - config.learned_mask_misses)
 
 
 def thin_mask(mask: np.ndarray, stride: int) -> np.ndarray:
