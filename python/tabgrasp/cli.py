@@ -141,6 +141,59 @@ def train_cable_seg(args: argparse.Namespace) -> int:
     return 0
 
 
+def train_keypoints(args: argparse.Namespace) -> int:
+    """Generate the pull tab data (if missing) and train the key point network."""
+    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # see train_cable_seg
+    from .models.pulltab_train import PullTabTrainConfig, train_keypoint_model, with_overrides
+
+    config = with_overrides(
+        PullTabTrainConfig(),
+        architecture=args.architecture,
+        n_samples=args.n,
+        steps=args.steps,
+        threads=args.threads,
+    )
+    record = train_keypoint_model(
+        args.seed, config, args.out, args.data, args.heldout_data, progress=not args.quiet
+    )
+    scores = record["heldout"]
+    print(
+        f"held-out key point error (true masks): median {scores['all']['median_px']:.2f} px, "
+        f"centred {scores['centred']['median_px']:.2f} px; training "
+        f"{record['seconds']['training'] / 60:.1f} min; weights {args.out}"
+    )
+    return 0
+
+
+def train_pulltab_seg(args: argparse.Namespace) -> int:
+    """Generate the pull tab data (if missing) and train the promptable tab segmenter."""
+    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+    from .models.pulltab_train import (
+        SEGMENTER_DEFAULTS,
+        PullTabTrainConfig,
+        train_pulltab_segmenter,
+        with_overrides,
+    )
+
+    config = with_overrides(
+        PullTabTrainConfig(**SEGMENTER_DEFAULTS),
+        architecture=args.architecture,
+        n_samples=args.n,
+        steps=args.steps,
+        threads=args.threads,
+    )
+    record = train_pulltab_segmenter(
+        args.seed, config, args.out, args.data, args.heldout_data, progress=not args.quiet
+    )
+    scores = record["heldout"]
+    print(
+        f"held-out IoU: first prompt {scores['first']['mean_iou']:.3f}, refined prompt "
+        f"{scores['refined']['mean_iou']:.3f}; training "
+        f"{record['seconds']['training'] / 60:.1f} min; weights {args.out}"
+    )
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="tabgrasp", description=__doc__)
     commands = parser.add_subparsers(dest="command", required=True)
@@ -213,6 +266,22 @@ def main(argv: list[str] | None = None) -> int:
     cable_seg.add_argument("--cache", type=Path, help="render cache (~/.cache/tabgrasp/...)")
     cable_seg.add_argument("--quiet", action="store_true", help="no progress bars")
     cable_seg.set_defaults(run=train_cable_seg)
+
+    for name, run, default_out, help_text in (
+        ("keypoints", train_keypoints, "pulltab_keypoints.pt", "pull tab key points k1..k5"),
+        ("pulltab-seg", train_pulltab_seg, "pulltab_seg.pt", "the promptable tab segmenter"),
+    ):
+        sub = train.add_parser(name, help=f"{help_text}, on the synthetic pull tab data")
+        sub.add_argument("--seed", type=int, default=0, help="data (held-out: seed + 1) and run")
+        sub.add_argument("--n", type=int, help="training samples (default: as shipped, 10000)")
+        sub.add_argument("--steps", type=int, help="optimiser steps (default: as shipped)")
+        sub.add_argument("--architecture", help="network (default: as shipped)")
+        sub.add_argument("--threads", type=int, help="torch threads (default: as shipped)")
+        sub.add_argument("--data", type=Path, help="training data set dir (generated if missing)")
+        sub.add_argument("--heldout-data", type=Path, help="held-out data set dir")
+        sub.add_argument("--out", type=Path, default=Path("results/pulltab_models") / default_out)
+        sub.add_argument("--quiet", action="store_true", help="no progress bars")
+        sub.set_defaults(run=run)
 
     args = parser.parse_args(argv)
     try:

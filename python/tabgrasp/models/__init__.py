@@ -1,4 +1,4 @@
-"""Learned models of tabgrasp (PyTorch): the cable segmenter, later the pull-tab models.
+"""Learned models of tabgrasp (PyTorch): the cable segmenter and the pull tab models.
 
 Needs the optional ``ml`` dependencies (``pip install 'tabgrasp[ml]'``: torch, torchvision);
 the rest of tabgrasp imports without them. Training data come from :mod:`.data` (the only
@@ -9,6 +9,14 @@ Example::
     from tabgrasp.models import CableSegmenter
     segmenter = CableSegmenter.load()          # the weights shipped with tabgrasp
     mask = segmenter.predict(view.rgb)         # (H, W) bool
+
+Pull tabs (:mod:`.pulltab_seg`, :mod:`.keypoints`, trained by :mod:`.pulltab_train` on
+:mod:`tabgrasp.data`'s synthetic tabs; :func:`tabgrasp.perception.detect_pulltab` joins
+them)::
+
+    from tabgrasp.models import KeypointDetector, PullTabSegmenter
+    mask = PullTabSegmenter.load().segment(crop, box, points, labels)   # SAM's interface
+    keypoints, spread = KeypointDetector.load().predict(crops, masks, boxes)
 """
 
 try:
@@ -21,5 +29,16 @@ except ImportError as error:  # pragma: no cover - exercised only without torch
     ) from error
 
 from .cable_seg import ARCHITECTURES, SHIPPED_WEIGHTS, CableSegmenter, build_network  # noqa: E402
+from .keypoints import SHIPPED_KEYPOINT_WEIGHTS, KeypointDetector  # noqa: E402
+from .pulltab_seg import SHIPPED_SEGMENTER_WEIGHTS, PullTabSegmenter  # noqa: E402
 
-__all__ = ["ARCHITECTURES", "SHIPPED_WEIGHTS", "CableSegmenter", "build_network"]
+__all__ = [
+    "ARCHITECTURES",
+    "SHIPPED_KEYPOINT_WEIGHTS",
+    "SHIPPED_SEGMENTER_WEIGHTS",
+    "SHIPPED_WEIGHTS",
+    "CableSegmenter",
+    "KeypointDetector",
+    "PullTabSegmenter",
+    "build_network",
+]

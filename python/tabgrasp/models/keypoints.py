@@ -1,0 +1,238 @@
+"""Pull tab key points k1..k5 on a segmented crop (paper III-A-1, DESIGN.md section 6).
+
+:class:`KeypointDetector` takes the crop around a port's expected tab region, the tab mask
+from a promptable segmenter and the prompt box; it resamples the box's ROI
+(:mod:`tabgrasp.models.roi`), runs a MobileNetV3-small network on RGB + mask and returns
+the five key points in crop pixels with a per-point spread (pixels) that the caller turns
+into a confidence.
+
+The shipped weights (``weights/pulltab_keypoints.pt``) are the ``"heatmap_mnv3s"`` network
+trained by ``tabgrasp train keypoints --seed 0``; the training record (data, command, curve,
+held-out errors, the heatmap-vs-regression comparison) is ``weights/pulltab_keypoints.json``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+from .pulltab_nets import KEYPOINT_ARCHITECTURES, build_keypoint_network, frozen_for_inference
+from .roi import ROI_SIZE, roi_from_boxes, roi_to_crop, sample_to_roi
+from .weights import load_weights, save_weights
+
+__all__ = [
+    "KEYPOINT_TASK",
+    "KeypointDetector",
+    "SHIPPED_KEYPOINT_WEIGHTS",
+    "check_crops",
+    "keypoint_inputs",
+    "normalise_rgb",
+]
+
+KEYPOINT_TASK = "pulltab_keypoints"
+SHIPPED_KEYPOINT_WEIGHTS = Path(__file__).resolve().parent / "weights" / "pulltab_keypoints.pt"
+INPUT_SPEC = {
+    "roi_size": ROI_SIZE,
+    "channels": "RGB + mask, ROI of the prompt box",
+    "dtype": "uint8 crop, bool mask",
+}
+_MIN_CROP, _MAX_CROP = 32, 1024
+_MIRROR_ORDER = [1, 0, 3, 2, 4]  # k1 <-> k2, k3 <-> k4 in a mirror image
+
+
+def normalise_rgb(images: torch.Tensor) -> torch.Tensor:
+    """``(B, 3, H, W)`` float RGB in [0, 1] -> roughly [-2, 2]."""
+    return (images - 0.5) / 0.25
+
+
+def keypoint_inputs(
+    images: torch.Tensor, masks: torch.Tensor, boxes: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Network input from crops: the prompt box ROI of RGB and mask.
+
+    Parameters
+    ----------
+    images : (B, 3, S, S) float tensor in [0, 1]
+    masks : (B, S, S) bool or float tensor
+    boxes : (B, 4) tensor
+        Prompt boxes in crop pixels.
+
+    Returns
+    -------
+    x : (B, 4, R, R) tensor
+        Normalised RGB, then the mask as -1 (off) .. 1 (on).
+    origin : (B, 2) tensor
+    scale : (B,) tensor
+        The ROI (see :func:`tabgrasp.models.roi.roi_from_boxes`).
+    """
+    origin, scale = roi_from_boxes(boxes)
+    stacked = torch.cat([images, masks.to(images.dtype)[:, None]], dim=1)
+    roi = sample_to_roi(stacked, origin, scale)
+    x = torch.cat([normalise_rgb(roi[:, :3]), 2.0 * roi[:, 3:] - 1.0], dim=1)
+    return x, origin, scale
+
+
+def check_crops(crops: object, name: str = "crops") -> np.ndarray:
+    """(B, S, S, 3) uint8 crops, S in [32, 1024], or ValueError."""
+    if not isinstance(crops, np.ndarray) or crops.dtype != np.uint8:
+        raise ValueError(f"{name} must be a uint8 numpy array")
+    if crops.ndim != 4 or crops.shape[-1] != 3 or crops.shape[1] != crops.shape[2]:
+        raise ValueError(f"{name} must have shape (B, S, S, 3), got {crops.shape}")
+    if not (_MIN_CROP <= crops.shape[1] <= _MAX_CROP) or len(crops) == 0:
+        raise ValueError(f"{name}: need B >= 1 and S in [{_MIN_CROP}, {_MAX_CROP}]")
+    return crops
+
+
+def _check_masks_and_boxes(
+    masks: object, boxes: object, crops: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    masks = np.asarray(masks)
+    if masks.shape != crops.shape[:3]:
+        raise ValueError(f"masks must have shape {crops.shape[:3]}, got {masks.shape}")
+    boxes = np.asarray(boxes, dtype=np.float64)
+    if boxes.shape != (len(crops), 4) or not np.isfinite(boxes).all():
+        raise ValueError(f"boxes must be finite with shape ({len(crops)}, 4)")
+    if not ((boxes[:, 2] > boxes[:, 0]) & (boxes[:, 3] > boxes[:, 1])).all():
+        raise ValueError("boxes must be (u_min, v_min, u_max, v_max) with min < max")
+    return masks.astype(bool), boxes
+
+
+class KeypointDetector:
+    """A trained key point network: crop + mask + prompt box in, k1..k5 out.
+
+    Parameters
+    ----------
+    network : torch.nn.Module
+        One of :data:`tabgrasp.models.pulltab_nets.KEYPOINT_ARCHITECTURES`.
+    architecture : str
+    header : dict, optional
+        The weights file header it was loaded from.
+    optimize : bool
+        Trace and freeze the network on the first call
+        (:func:`~tabgrasp.models.pulltab_nets.frozen_for_inference`); leave it False for a
+        network that is still being trained.
+    flip_average : bool
+        Average the answers for the crop and its mirror image (twice the work).
+
+    Notes
+    -----
+    Inference runs on the CPU with torch's current thread count.
+    """
+
+    def __init__(
+        self,
+        network: nn.Module,
+        architecture: str,
+        header: dict | None = None,
+        optimize: bool = False,
+        flip_average: bool = False,
+    ) -> None:
+        if architecture not in KEYPOINT_ARCHITECTURES:
+            raise ValueError(f"unknown key point architecture {architecture!r}")
+        self.network = network.eval()
+        self.architecture = architecture
+        self.header = header or {}
+        self.optimize = bool(optimize)
+        self.flip_average = bool(flip_average)
+        self._frozen = None
+
+    def _forward(self, x: torch.Tensor) -> torch.Tensor:
+        if self.optimize and self._frozen is None:
+            self._frozen = frozen_for_inference(self.network, x) or self.network
+        return (self._frozen or self.network)(x)
+
+    @classmethod
+    def load(cls, path: str | Path | None = None) -> KeypointDetector:
+        """Load a weights file written by :meth:`save` (None: the shipped weights), optimised.
+
+        Raises
+        ------
+        FileNotFoundError
+            No such file.
+        ValueError
+            Not a key point weights file, truncated or corrupted, or tensors that do not fit
+            the architecture its header names.
+        """
+        path = SHIPPED_KEYPOINT_WEIGHTS if path is None else Path(path)
+        state_dict, header = load_weights(
+            path, task=KEYPOINT_TASK, architectures=tuple(KEYPOINT_ARCHITECTURES)
+        )
+        network = build_keypoint_network(header["architecture"])
+        _load_state(network, state_dict, path, header["architecture"])
+        return cls(network, header["architecture"], header, optimize=True)
+
+    def save(self, path: str | Path, metadata: dict | None = None) -> dict:
+        """Write the network to a weights file (:mod:`tabgrasp.models.weights`)."""
+        return save_weights(
+            path,
+            self.network.state_dict(),
+            task=KEYPOINT_TASK,
+            architecture=self.architecture,
+            input_spec=INPUT_SPEC,
+            metadata=metadata,
+        )
+
+    def _flip_averaged(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Mean of the network on the ROIs and on their mirror images (about the box centre).
+
+        The mirror of a tab is a tab with k1 <-> k2 and k3 <-> k4 (the training data were
+        flipped the same way); averaging the two answers halves part of the network's own
+        noise.
+        """
+        size = x.shape[-1]
+        batch = len(x)
+        positions, spread = self.network.decode(self._forward(torch.cat([x, x.flip(-1)])), size)
+        mirrored = positions[batch:, _MIRROR_ORDER].clone()
+        mirrored[..., 0] = (size - 1) - mirrored[..., 0]
+        return 0.5 * (positions[:batch] + mirrored), 0.5 * (
+            spread[:batch] + spread[batch:, _MIRROR_ORDER]
+        )
+
+    def predict(
+        self, crops: np.ndarray, masks: np.ndarray, boxes: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Key points of the tabs in a batch of crops.
+
+        Parameters
+        ----------
+        crops : (B, S, S, 3) uint8 array
+        masks : (B, S, S) bool array
+            The tab's segmentation in each crop.
+        boxes : (B, 4) array
+            Prompt boxes ``(u_min, v_min, u_max, v_max)``, crop pixels.
+
+        Returns
+        -------
+        keypoints : (B, 5, 2) float64 array
+            k1..k5, crop pixels (u, v).
+        spread : (B, 5) float64 array
+            Heatmap spread per point in crop pixels (0 for a regression network).
+        """
+        crops = check_crops(crops)
+        masks, boxes = _check_masks_and_boxes(masks, boxes, crops)
+        images = torch.from_numpy(crops).permute(0, 3, 1, 2).float() / 255.0
+        with torch.inference_mode():
+            x, origin, scale = keypoint_inputs(
+                images, torch.from_numpy(masks), torch.from_numpy(boxes)
+            )
+            if self.flip_average:
+                positions, spread = self._flip_averaged(x)
+            else:
+                positions, spread = self.network.decode(self._forward(x), x.shape[-1])
+            keypoints = roi_to_crop(positions, origin, scale)
+            spread = spread / scale[:, None]
+        return keypoints.double().numpy(), spread.double().numpy()
+
+
+def _load_state(network: nn.Module, state_dict: dict, path: Path, architecture: str) -> None:
+    try:
+        network.load_state_dict(state_dict, strict=True)
+    except RuntimeError as error:
+        first_line = str(error).splitlines()[0]
+        raise ValueError(
+            f"weights file {str(path)!r}: its tensors do not fit architecture "
+            f"{architecture!r} ({first_line} ...)"
+        ) from None

@@ -1,0 +1,758 @@
+"""Training of the pull tab models on the synthetic pull tab data set.
+
+``tabgrasp train keypoints`` (:func:`train_keypoint_model`) and ``tabgrasp train pulltab-seg``
+(:func:`train_pulltab_segmenter`) read two data sets written by
+:func:`tabgrasp.data.generate_pulltab_dataset` (generated into a cache directory when
+missing): a training set (``n`` samples, seed ``S``) and a held-out set (``n_heldout``
+samples, seed ``S + 1``: other scenes). Both are held in memory (10k samples: about 1 GB).
+
+Batches
+-------
+Samples are drawn with replacement, a sample the pose was taken in front of (``centred``,
+about 13 % of the data set: what the robot sees when it looks at a tab) ``centred_weight``
+times as often as the others. Each gets the data set's augmentation
+(:func:`tabgrasp.data.dataset.augment_sample`: shift, flip, colour jitter, occlusions,
+noise) with its own generator ``default_rng([seed, step, slot])``.
+
+* Key points: the ground-truth mask is then grown or shrunk by up to 2 px (the segmenter's
+  masks are not pixel exact) and the network reads RGB + mask in the prompt box's ROI. The
+  loss is the L1 distance in crop pixels over the key points that stayed inside the crop.
+* Segmentation: half the samples carry the data set's first prompt (box and the nominal
+  background point), half the refined prompt of :func:`tabgrasp.data.refined_prompt`
+  computed from the true key points plus Gaussian noise of 0-3 px (what a first detection
+  gives). The loss is BCE + soft Dice against the true mask in the ROI.
+
+Determinism: ``torch.manual_seed(seed)`` initialises the network, every draw above is keyed by
+the seed, training runs in one process with deterministic kernels and a fixed thread count:
+the same seed, data and machine reproduce the weights.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import platform
+import time
+from contextlib import contextmanager
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch.nn import functional as F
+
+from ..data.dataset import Augmentation, augment_sample
+from ..data.prompts import refined_prompt
+from ..data.pulltabs import read_manifest, read_shard
+from .keypoints import KeypointDetector, keypoint_inputs
+from .pulltab_nets import (
+    KEYPOINT_ARCHITECTURES,
+    SEGMENTER_ARCHITECTURES,
+    build_keypoint_network,
+    build_segmenter_network,
+)
+from .pulltab_seg import PullTabSegmenter, segmenter_inputs
+from .roi import sample_to_roi
+
+__all__ = [
+    "PullTabArrays",
+    "PullTabTrainConfig",
+    "default_data_dir",
+    "ensure_dataset",
+    "evaluate_keypoints",
+    "evaluate_segmenter",
+    "fit_keypoints",
+    "fit_segmenter",
+    "train_keypoint_model",
+    "train_pulltab_segmenter",
+]
+
+_FIELDS = ("image", "mask", "keypoints", "prompt_box", "prompt_points", "visible", "centred")
+_BATCH_TAG = 0x6B707473  # "kpts": keys the batch draws
+_REFINED_NOISE_PX = 3.0
+
+
+@dataclass(frozen=True)
+class PullTabTrainConfig:
+    """Settings of one training run (defaults: the shipped key point model).
+
+    Attributes
+    ----------
+    architecture : str
+        A key point or segmenter architecture name (see :mod:`.pulltab_nets`).
+    n_samples, n_heldout : int
+        Training / held-out data set sizes.
+    steps, batch_size : int
+    learning_rate, weight_decay : float
+        AdamW; linear warm-up over ``warmup_steps``, then a cosine to 1 % of the peak.
+    centred_weight : float
+        Sampling weight of a centred sample relative to another one.
+    max_shift : int
+        Shift augmentation, pixels.
+    mask_jitter_px : int
+        Key points only: the largest growth / shrinkage of the input mask.
+    log_every, eval_every, eval_samples : int
+        Curve points; held-out checks every ``eval_every`` steps on ``eval_samples``
+        samples (0: none during training).
+    threads : int
+        torch CPU threads.
+    """
+
+    architecture: str = "heatmap_mnv3s"
+    n_samples: int = 10000
+    n_heldout: int = 2000
+    steps: int = 3000
+    batch_size: int = 32
+    learning_rate: float = 2e-3
+    weight_decay: float = 1e-4
+    warmup_steps: int = 100
+    centred_weight: float = 3.0
+    max_shift: int = 8
+    mask_jitter_px: int = 2
+    log_every: int = 50
+    eval_every: int = 1000
+    eval_samples: int = 500
+    threads: int = 2
+
+    def __post_init__(self) -> None:
+        known = {**KEYPOINT_ARCHITECTURES, **SEGMENTER_ARCHITECTURES}
+        if self.architecture not in known:
+            raise ValueError(f"architecture must be one of {sorted(known)}")
+        for name in ("n_samples", "n_heldout", "steps", "batch_size", "log_every", "threads"):
+            if int(getattr(self, name)) < 1:
+                raise ValueError(f"PullTabTrainConfig.{name} must be >= 1")
+        if not (self.learning_rate > 0 and self.weight_decay >= 0 and self.centred_weight > 0):
+            raise ValueError("PullTabTrainConfig: learning_rate, centred_weight > 0")
+        if self.max_shift < 0 or self.mask_jitter_px < 0 or self.eval_every < 0:
+            raise ValueError("PullTabTrainConfig: max_shift, mask_jitter_px, eval_every >= 0")
+
+    @property
+    def is_keypoints(self) -> bool:
+        return self.architecture in KEYPOINT_ARCHITECTURES
+
+
+# The shipped segmenter: one thread, since it trained beside the key point run; the thread
+# count changes the order of float sums, so it is part of the recipe that reproduces it.
+SEGMENTER_DEFAULTS = {
+    "architecture": "promptseg_mnv3s",
+    "steps": 2500,
+    "batch_size": 24,
+    "threads": 1,
+}
+
+
+# ====================================================================== data
+def default_data_dir() -> Path:
+    """``$XDG_CACHE_HOME/tabgrasp/pulltabs`` (``~/.cache/tabgrasp/pulltabs``)."""
+    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(base) / "tabgrasp" / "pulltabs"
+
+
+def ensure_dataset(root: str | Path, n: int, seed: int, progress: bool = True) -> Path:
+    """A data set of ``n`` samples and ``seed`` at ``root``, generated if missing.
+
+    Raises
+    ------
+    ValueError
+        ``root`` holds a data set of another size or seed.
+    """
+    root = Path(root)
+    if (root / "manifest.json").is_file():
+        manifest = read_manifest(root)
+        if (manifest["n_samples"], manifest["seed"]) != (n, seed):
+            raise ValueError(
+                f"{root} holds {manifest['n_samples']} samples of seed {manifest['seed']}, "
+                f"not {n} of seed {seed}"
+            )
+        return root
+    from ..data import generate_pulltab_dataset  # renders: imports the simulator
+
+    generate_pulltab_dataset(n, seed, root, progress=progress)
+    return root
+
+
+@dataclass
+class PullTabArrays:
+    """The arrays of a whole data set in memory (fields as in :mod:`tabgrasp.data.pulltabs`).
+
+    Attributes
+    ----------
+    image : (N, S, S, 3) uint8
+    mask : (N, S, S) bool
+    keypoints : (N, 5, 2) float32
+    prompt_box : (N, 4) float32
+    prompt_points : (N, 1, 2) float32
+    visible : (N, 5) bool
+    centred : (N,) bool
+    manifest : dict
+    """
+
+    image: np.ndarray
+    mask: np.ndarray
+    keypoints: np.ndarray
+    prompt_box: np.ndarray
+    prompt_points: np.ndarray
+    visible: np.ndarray
+    centred: np.ndarray
+    manifest: dict
+
+    @classmethod
+    def load(cls, root: str | Path, limit: int | None = None) -> PullTabArrays:
+        """Read every shard of ``root`` (or the first ``limit`` samples)."""
+        manifest = read_manifest(root)
+        parts: dict[str, list[np.ndarray]] = {name: [] for name in _FIELDS}
+        count = 0
+        for shard in manifest["shards"]:
+            if limit is not None and count >= limit:
+                break
+            arrays = read_shard(root, shard["file"], _FIELDS)
+            for name in _FIELDS:
+                parts[name].append(arrays[name])
+            count += int(shard["n_samples"])
+        stacked = {name: np.concatenate(parts[name])[:limit] for name in _FIELDS}
+        return cls(**stacked, manifest=manifest)
+
+    def __len__(self) -> int:
+        return len(self.image)
+
+    def sample(self, index: int) -> dict:
+        """One sample as :func:`augment_sample` takes it (float image in [0, 1])."""
+        return {
+            "image": self.image[index].astype(np.float32) / np.float32(255.0),
+            "mask": self.mask[index],
+            "keypoints": self.keypoints[index].astype(np.float64),
+            "visible": self.visible[index],
+            "prompt_box": self.prompt_box[index].astype(np.float64),
+            "prompt_points": self.prompt_points[index].astype(np.float64),
+        }
+
+
+def _stack(samples: list[dict]) -> dict[str, torch.Tensor]:
+    images = np.stack([s["image"] for s in samples]).transpose(0, 3, 1, 2)
+    return {
+        "image": torch.from_numpy(np.ascontiguousarray(images, dtype=np.float32)),
+        "mask": torch.from_numpy(np.stack([s["mask"] for s in samples])),
+        "keypoints": torch.from_numpy(np.stack([s["keypoints"] for s in samples])).float(),
+        "prompt_box": torch.from_numpy(np.stack([s["prompt_box"] for s in samples])).float(),
+        "prompt_points": torch.from_numpy(np.stack([s["prompt_points"] for s in samples])).float(),
+    }
+
+
+def draw_batch(
+    data: PullTabArrays, config: PullTabTrainConfig, seed: int, step: int
+) -> tuple[list[dict], np.ndarray]:
+    """Augmented samples of one training step (see the module docstring).
+
+    Returns
+    -------
+    samples : list of dict
+        ``batch_size`` augmented samples.
+    indices : (batch_size,) int array
+        Their data set indices.
+    """
+    weights = np.where(data.centred, config.centred_weight, 1.0)
+    rng = np.random.default_rng([_BATCH_TAG, seed, step])
+    indices = rng.choice(len(data), size=config.batch_size, p=weights / weights.sum())
+    augmentation = Augmentation(max_shift=config.max_shift)
+    samples = [
+        augment_sample(data.sample(int(i)), np.random.default_rng([seed, step, slot]), augmentation)
+        for slot, i in enumerate(indices)
+    ]
+    return samples, indices
+
+
+def jitter_masks(masks: torch.Tensor, radii: torch.Tensor) -> torch.Tensor:
+    """Grow (radius > 0) or shrink (< 0) each mask by ``|radius|`` pixels (square element).
+
+    Parameters
+    ----------
+    masks : (B, S, S) bool tensor
+    radii : (B,) int tensor
+
+    Returns
+    -------
+    (B, S, S) bool tensor
+    """
+    out = masks.clone()
+    x = masks.float()[:, None]
+    largest = int(radii.abs().max()) if len(radii) else 0
+    for radius in range(1, largest + 1):
+        size = 2 * radius + 1
+        grown = F.max_pool2d(x, size, stride=1, padding=radius)[:, 0] > 0.5
+        shrunk = -F.max_pool2d(-x, size, stride=1, padding=radius)[:, 0] > 0.5
+        out = torch.where((radii == radius)[:, None, None], grown, out)
+        out = torch.where((radii == -radius)[:, None, None], shrunk, out)
+    return out
+
+
+# ====================================================================== losses
+def keypoint_loss(predicted: torch.Tensor, truth: torch.Tensor, crop_size: int) -> torch.Tensor:
+    """Mean L1 distance (crop pixels) over the key points inside the crop.
+
+    Parameters
+    ----------
+    predicted, truth : (B, 5, 2) tensors
+    crop_size : int
+    """
+    inside = ((truth >= 0) & (truth <= crop_size - 1)).all(dim=-1).float()
+    distance = (predicted - truth).abs().sum(dim=-1)
+    return (distance * inside).sum() / inside.sum().clamp_min(1.0)
+
+
+def bce_dice_loss(logits: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """BCE plus (1 - soft Dice): Dice weighs the small tab against the ROI's background.
+
+    Parameters
+    ----------
+    logits, target : (B, 1, H, W) tensors; ``target`` in [0, 1]
+    """
+    bce = F.binary_cross_entropy_with_logits(logits, target)
+    probability = torch.sigmoid(logits)
+    overlap = (probability * target).sum(dim=(1, 2, 3))
+    dice = (2.0 * overlap + 1.0) / (probability.sum(dim=(1, 2, 3)) + target.sum(dim=(1, 2, 3)) + 1)
+    return bce + (1.0 - dice).mean()
+
+
+# ====================================================================== prompts for training
+def training_prompts(
+    samples: list[dict], seed: int, step: int
+) -> tuple[np.ndarray, list[np.ndarray], list[np.ndarray]]:
+    """Per sample the first or (half the time) a refined prompt from noisy true key points.
+
+    Returns
+    -------
+    boxes : (B, 4) array
+    points : list of (P, 2) arrays
+    labels : list of (P,) arrays
+    """
+    rng = np.random.default_rng([_BATCH_TAG, seed, step, 1])
+    boxes, points, labels = [], [], []
+    for sample in samples:
+        box = np.asarray(sample["prompt_box"], dtype=np.float64)
+        if rng.uniform() < 0.5:
+            points.append(np.asarray(sample["prompt_points"], dtype=np.float64))
+            labels.append(np.zeros(len(points[-1]), dtype=np.int64))
+        else:
+            noise = rng.normal(0.0, rng.uniform(0.0, _REFINED_NOISE_PX), size=(5, 2))
+            prompt = refined_prompt(box, np.asarray(sample["keypoints"]) + noise)
+            points.append(prompt.points)
+            labels.append(prompt.labels)
+        boxes.append(box)
+    return np.array(boxes), points, labels
+
+
+# ====================================================================== training loops
+@contextmanager
+def _deterministic_torch(threads: int):
+    previous_threads = torch.get_num_threads()
+    previous_deterministic = torch.are_deterministic_algorithms_enabled()
+    torch.set_num_threads(threads)
+    torch.use_deterministic_algorithms(True, warn_only=True)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(previous_threads)
+        torch.use_deterministic_algorithms(previous_deterministic)
+
+
+def _schedule(config: PullTabTrainConfig):
+    def factor(step: int) -> float:
+        if step < config.warmup_steps:
+            return (step + 1) / config.warmup_steps
+        progress = (step - config.warmup_steps) / max(1, config.steps - config.warmup_steps)
+        return 0.01 + 0.99 * 0.5 * (1.0 + math.cos(math.pi * min(1.0, progress)))
+
+    return factor
+
+
+def _keypoint_step(network, samples: list[dict], seed: int, step: int, config) -> torch.Tensor:
+    batch = _stack(samples)
+    rng = np.random.default_rng([_BATCH_TAG, seed, step, 2])
+    radii = rng.integers(-config.mask_jitter_px, config.mask_jitter_px + 1, size=len(samples))
+    masks = jitter_masks(batch["mask"], torch.from_numpy(radii))
+    x, origin, scale = keypoint_inputs(batch["image"], masks, batch["prompt_box"])
+    positions, _ = network.keypoints(x)
+    predicted = origin[:, None] + positions / scale[:, None, None]
+    return keypoint_loss(predicted, batch["keypoints"], batch["image"].shape[-1])
+
+
+def _segmenter_step(network, samples: list[dict], seed: int, step: int, config) -> torch.Tensor:
+    batch = _stack(samples)
+    boxes, points, labels = training_prompts(samples, seed, step)
+    x, origin, scale = segmenter_inputs(batch["image"], boxes, points, labels)
+    target = sample_to_roi(batch["mask"].float()[:, None], origin, scale)
+    return bce_dice_loss(network(x), target)
+
+
+def _fit(
+    network: torch.nn.Module,
+    data: PullTabArrays,
+    config: PullTabTrainConfig,
+    seed: int,
+    evaluate,
+    progress: bool,
+) -> dict:
+    """The optimiser loop shared by both models; ``evaluate(network) -> dict`` for checks."""
+    from tqdm import tqdm
+
+    step_loss = _keypoint_step if config.is_keypoints else _segmenter_step
+    optimizer = torch.optim.AdamW(
+        network.parameters(), lr=config.learning_rate, weight_decay=config.weight_decay
+    )
+    scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, _schedule(config))
+    losses: list[float] = []
+    curve: list[dict] = []
+    heldout_curve: list[dict] = []
+    start, cpu_start = time.perf_counter(), time.process_time()
+    bar = tqdm(range(config.steps), desc=config.architecture, disable=not progress, unit="step")
+    for step in bar:
+        network.train()
+        samples, _ = draw_batch(data, config, seed, step)
+        loss = step_loss(network, samples, seed, step, config)
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(network.parameters(), 5.0)  # rare huge early gradients
+        optimizer.step()
+        scheduler.step()
+        losses.append(float(loss.detach()))
+        if (step + 1) % config.log_every == 0:
+            mean = float(np.mean(losses[-config.log_every :]))
+            elapsed = time.perf_counter() - start
+            curve.append(
+                {"step": step + 1, "loss": mean, "lr": scheduler.get_last_lr()[0], "s": elapsed}
+            )
+            bar.set_postfix(loss=f"{mean:.3f}")
+        if evaluate is not None and config.eval_every and (step + 1) % config.eval_every == 0:
+            network.eval()
+            scores = evaluate(network)
+            heldout_curve.append({"step": step + 1, **scores})
+            bar.write(f"step {step + 1}: {scores}")
+    network.eval()
+    return {
+        "curve": curve,
+        "heldout_curve": heldout_curve,
+        "seconds": time.perf_counter() - start,
+        # On a shared machine wall time depends on the neighbours; CPU time much less.
+        "cpu_seconds": time.process_time() - cpu_start,
+    }
+
+
+def fit_keypoints(
+    network: torch.nn.Module,
+    data: PullTabArrays,
+    config: PullTabTrainConfig,
+    seed: int,
+    heldout: PullTabArrays | None = None,
+    progress: bool = False,
+) -> dict:
+    """Train a key point network in place.
+
+    Parameters
+    ----------
+    network : torch.nn.Module
+        A :data:`~tabgrasp.models.pulltab_nets.KEYPOINT_ARCHITECTURES` network.
+    data : PullTabArrays
+    config : PullTabTrainConfig
+    seed : int
+        Keys every batch draw (see the module docstring).
+    heldout : PullTabArrays, optional
+        Scored every ``config.eval_every`` steps (its first ``config.eval_samples``).
+    progress : bool
+
+    Returns
+    -------
+    dict
+        ``curve`` (mean loss per ``log_every`` steps), ``heldout_curve``, ``seconds``,
+        ``cpu_seconds``.
+    """
+    evaluate = None
+    if heldout is not None:
+
+        def evaluate(net):
+            summary = evaluate_keypoints(
+                KeypointDetector(net, config.architecture), heldout, config.eval_samples
+            )
+            return {
+                "mean_px": summary["all"]["mean_px"],
+                "centred_mean_px": summary["centred"]["mean_px"],
+            }
+
+    return _fit(network, data, config, seed, evaluate, progress)
+
+
+def fit_segmenter(
+    network: torch.nn.Module,
+    data: PullTabArrays,
+    config: PullTabTrainConfig,
+    seed: int,
+    heldout: PullTabArrays | None = None,
+    progress: bool = False,
+) -> dict:
+    """Train a prompt segmentation network in place (as :func:`fit_keypoints`)."""
+    evaluate = None
+    if heldout is not None:
+
+        def evaluate(net):
+            summary = evaluate_segmenter(
+                PullTabSegmenter(net, config.architecture), heldout, config.eval_samples
+            )
+            return {k: summary[k]["mean_iou"] for k in ("first", "refined")}
+
+    return _fit(network, data, config, seed, evaluate, progress)
+
+
+# ====================================================================== evaluation
+def _error_summary(errors: np.ndarray) -> dict:
+    """Per key point and overall statistics of (N, 5) pixel errors."""
+    return {
+        "samples": int(len(errors)),
+        "mean_px": float(errors.mean()) if errors.size else float("nan"),
+        "median_px": float(np.median(errors)) if errors.size else float("nan"),
+        "p95_px": float(np.percentile(errors, 95)) if errors.size else float("nan"),
+        "per_keypoint_median_px": np.median(errors, axis=0).round(4).tolist()
+        if errors.size
+        else [],
+        "per_keypoint_mean_px": errors.mean(axis=0).round(4).tolist() if errors.size else [],
+    }
+
+
+def evaluate_keypoints(
+    detector: KeypointDetector, data: PullTabArrays, limit: int | None = None, chunk: int = 64
+) -> dict:
+    """Pixel errors of ``detector`` on (the first ``limit``) held-out samples, true masks.
+
+    Returns
+    -------
+    dict
+        ``all`` and ``centred``: samples, mean / median / p95 error (px) and per key point.
+    """
+    count = len(data) if limit is None else min(limit, len(data))
+    parts = []
+    for start in range(0, count, chunk):
+        window = slice(start, min(start + chunk, count))
+        parts.append(
+            detector.predict(data.image[window], data.mask[window], data.prompt_box[window])[0]
+        )
+    predicted = np.concatenate(parts)
+    errors = np.linalg.norm(predicted - data.keypoints[:count], axis=-1)
+    centred = data.centred[:count]
+    return {"all": _error_summary(errors), "centred": _error_summary(errors[centred])}
+
+
+def mask_iou(predicted: np.ndarray, truth: np.ndarray) -> np.ndarray:
+    """(N,) IoU of (N, H, W) bool masks; 1 where both are empty."""
+    intersection = (predicted & truth).sum(axis=(1, 2))
+    union = (predicted | truth).sum(axis=(1, 2))
+    return np.where(union > 0, intersection / np.maximum(union, 1), 1.0)
+
+
+def evaluate_segmenter(
+    segmenter: PullTabSegmenter, data: PullTabArrays, limit: int | None = None, chunk: int = 32
+) -> dict:
+    """IoU on held-out samples with the first prompt and the refined prompt of true points.
+
+    Returns
+    -------
+    dict
+        ``first`` and ``refined``: ``mean_iou``, ``median_iou``, ``centred_mean_iou``.
+    """
+    count = len(data) if limit is None else min(limit, len(data))
+    boxes = data.prompt_box[:count].astype(np.float64)
+    prompts = {
+        "first": (list(data.prompt_points[:count]), [np.zeros(1, dtype=np.int64)] * count),
+        "refined": tuple(
+            zip(*((p.points, p.labels) for p in map(refined_prompt, boxes, data.keypoints)))
+        ),
+    }
+    results = {}
+    for kind, (points, labels) in prompts.items():
+        masks = np.concatenate(
+            [
+                segmenter.segment_batch(
+                    data.image[a : min(a + chunk, count)],
+                    boxes[a : a + chunk],
+                    points[a : a + chunk],
+                    labels[a : a + chunk],
+                )
+                for a in range(0, count, chunk)
+            ]
+        )
+        iou = mask_iou(masks, data.mask[:count])
+        centred = data.centred[:count]
+        results[kind] = {
+            "mean_iou": float(iou.mean()),
+            "median_iou": float(np.median(iou)),
+            "centred_mean_iou": float(iou[centred].mean()) if centred.any() else float("nan"),
+        }
+    return results
+
+
+# ====================================================================== entry points
+def _environment(threads: int) -> dict:
+    return {
+        "torch": torch.__version__,
+        "python": platform.python_version(),
+        "machine": platform.machine(),
+        "threads": threads,
+    }
+
+
+def _load_data(seed: int, config: PullTabTrainConfig, data_dir, heldout_dir, progress):
+    base = default_data_dir()
+    data_dir = Path(data_dir) if data_dir else base / f"train_n{config.n_samples}_s{seed}"
+    heldout_dir = (
+        Path(heldout_dir) if heldout_dir else base / f"heldout_n{config.n_heldout}_s{seed + 1}"
+    )
+    ensure_dataset(data_dir, config.n_samples, seed, progress)
+    ensure_dataset(heldout_dir, config.n_heldout, seed + 1, progress)
+    return PullTabArrays.load(data_dir), PullTabArrays.load(heldout_dir), data_dir, heldout_dir
+
+
+def _data_record(data: PullTabArrays, heldout: PullTabArrays, data_dir, heldout_dir) -> dict:
+    return {
+        "train": {
+            "dir": str(data_dir),
+            "seed": data.manifest["seed"],
+            "samples": len(data),
+            "centred": int(data.centred.sum()),
+            "scene_seeds": data.manifest["scene_seeds"],
+        },
+        "heldout": {
+            "dir": str(heldout_dir),
+            "seed": heldout.manifest["seed"],
+            "samples": len(heldout),
+            "scene_seeds": heldout.manifest["scene_seeds"],
+        },
+    }
+
+
+def _check_seed(seed: object) -> int:
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"seed must be a non-negative int, got {seed!r}")
+    return int(seed)
+
+
+def train_keypoint_model(
+    seed: int = 0,
+    config: PullTabTrainConfig | None = None,
+    out: str | Path = "results/pulltab_models/pulltab_keypoints.pt",
+    data_dir: str | Path | None = None,
+    heldout_dir: str | Path | None = None,
+    progress: bool = True,
+) -> dict:
+    """Generate (if needed) the data, train the key point network, score it, write weights.
+
+    Parameters
+    ----------
+    seed : int
+        Data set seed (held-out: ``seed + 1``), initialisation and batch draws.
+    config : PullTabTrainConfig, optional
+    out : path
+        Weights file; the JSON record goes next to it (suffix ``.json``).
+    data_dir, heldout_dir : path, optional
+        Data set directories (default: under :func:`default_data_dir`).
+    progress : bool
+
+    Returns
+    -------
+    dict
+        The record: command, config, data, timings, curve, held-out errors (px).
+    """
+    seed = _check_seed(seed)
+    config = PullTabTrainConfig() if config is None else config
+    if not config.is_keypoints:
+        raise ValueError(f"{config.architecture!r} is not a key point architecture")
+    started = time.perf_counter()
+    data, heldout, data_dir, heldout_dir = _load_data(seed, config, data_dir, heldout_dir, progress)
+    data_seconds = time.perf_counter() - started
+    with _deterministic_torch(config.threads):
+        torch.manual_seed(seed)
+        network = build_keypoint_network(config.architecture)
+        history = fit_keypoints(network, data, config, seed, heldout, progress)
+        detector = KeypointDetector(network, config.architecture)
+        evaluation_start = time.perf_counter()
+        scores = evaluate_keypoints(detector, heldout)
+        evaluation_seconds = time.perf_counter() - evaluation_start
+    record = {
+        "command": f"tabgrasp train keypoints --seed {seed} --architecture {config.architecture} "
+        f"--n {config.n_samples} --steps {config.steps} --out {out}",
+        "seed": seed,
+        "config": asdict(config),
+        "parameters": sum(p.numel() for p in network.parameters()),
+        "data": _data_record(data, heldout, data_dir, heldout_dir),
+        "heldout": scores,
+        "seconds": {
+            "data": data_seconds,
+            "training": history["seconds"],
+            "training_cpu": history["cpu_seconds"],
+            "evaluation": evaluation_seconds,
+            "total": time.perf_counter() - started,
+        },
+        "curve": history["curve"],
+        "heldout_curve": history["heldout_curve"],
+        "environment": _environment(config.threads),
+    }
+    _write(detector, out, record)
+    return record
+
+
+def train_pulltab_segmenter(
+    seed: int = 0,
+    config: PullTabTrainConfig | None = None,
+    out: str | Path = "results/pulltab_models/pulltab_seg.pt",
+    data_dir: str | Path | None = None,
+    heldout_dir: str | Path | None = None,
+    progress: bool = True,
+) -> dict:
+    """Like :func:`train_keypoint_model`, for the promptable tab segmenter (IoU scores)."""
+    seed = _check_seed(seed)
+    config = PullTabTrainConfig(**SEGMENTER_DEFAULTS) if config is None else config
+    if config.is_keypoints:
+        raise ValueError(f"{config.architecture!r} is not a segmenter architecture")
+    started = time.perf_counter()
+    data, heldout, data_dir, heldout_dir = _load_data(seed, config, data_dir, heldout_dir, progress)
+    data_seconds = time.perf_counter() - started
+    with _deterministic_torch(config.threads):
+        torch.manual_seed(seed)
+        network = build_segmenter_network(config.architecture)
+        history = fit_segmenter(network, data, config, seed, heldout, progress)
+        segmenter = PullTabSegmenter(network, config.architecture)
+        evaluation_start = time.perf_counter()
+        scores = evaluate_segmenter(segmenter, heldout)
+        evaluation_seconds = time.perf_counter() - evaluation_start
+    record = {
+        "command": f"tabgrasp train pulltab-seg --seed {seed} --architecture "
+        f"{config.architecture} --n {config.n_samples} --steps {config.steps} --out {out}",
+        "seed": seed,
+        "config": asdict(config),
+        "parameters": sum(p.numel() for p in network.parameters()),
+        "data": _data_record(data, heldout, data_dir, heldout_dir),
+        "heldout": scores,
+        "seconds": {
+            "data": data_seconds,
+            "training": history["seconds"],
+            "training_cpu": history["cpu_seconds"],
+            "evaluation": evaluation_seconds,
+            "total": time.perf_counter() - started,
+        },
+        "curve": history["curve"],
+        "heldout_curve": history["heldout_curve"],
+        "environment": _environment(config.threads),
+    }
+    _write(segmenter, out, record)
+    return record
+
+
+def _write(model, out: str | Path, record: dict) -> None:
+    out = Path(out)
+    metadata = {k: record[k] for k in ("command", "seed", "config", "heldout")}
+    metadata["train_scene_seeds"] = record["data"]["train"]["scene_seeds"]
+    metadata["heldout_scene_seeds"] = record["data"]["heldout"]["scene_seeds"]
+    model.save(out, metadata=metadata)
+    out.with_suffix(".json").write_text(json.dumps(record, indent=1) + "\n")
+
+
+def with_overrides(config: PullTabTrainConfig, **overrides) -> PullTabTrainConfig:
+    """``config`` with the given fields replaced; None values are ignored."""
+    return replace(config, **{k: v for k, v in overrides.items() if v is not None})

@@ -1,0 +1,228 @@
+"""Pull tab models: ROI geometry, soft-argmax, weights files, shipped key points and masks.
+
+Truths are independent of the networks: closed forms for the ROI and the soft-argmax, and
+the simulator's projected key points and tab masks of scenes the models never saw.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+pytest.importorskip("torchvision")
+
+from tabgrasp.data import PullTabDataConfig, generate_pulltab_dataset, refined_prompt  # noqa: E402
+from tabgrasp.models.keypoints import KeypointDetector  # noqa: E402
+from tabgrasp.models.pulltab_nets import (  # noqa: E402
+    build_keypoint_network,
+    build_segmenter_network,
+    soft_argmax,
+)
+from tabgrasp.models.pulltab_seg import PullTabSegmenter, prompt_channels  # noqa: E402
+from tabgrasp.models.pulltab_train import (  # noqa: E402
+    PullTabArrays,
+    PullTabTrainConfig,
+    evaluate_keypoints,
+    fit_keypoints,
+    fit_segmenter,
+    jitter_masks,
+    mask_iou,
+)
+from tabgrasp.models.roi import (  # noqa: E402
+    crop_to_roi,
+    roi_from_boxes,
+    roi_to_crop,
+    sample_from_roi,
+    sample_to_roi,
+)
+
+HELDOUT_SEED = 987654  # a data set seed no shipped model was trained or validated on
+
+
+@pytest.fixture(scope="module", autouse=True)
+def two_threads():
+    previous = torch.get_num_threads()
+    torch.set_num_threads(min(2, previous))
+    yield
+    torch.set_num_threads(previous)
+
+
+@pytest.fixture(scope="module")
+def heldout(tmp_path_factory):
+    """24 samples of one scene (one rig pose, both cameras) never used in training."""
+    out = tmp_path_factory.mktemp("heldout_pulltabs")
+    generate_pulltab_dataset(24, HELDOUT_SEED, out, PullTabDataConfig(poses_per_scene=2), False)
+    return PullTabArrays.load(out)
+
+
+@pytest.fixture(scope="module")
+def detector():
+    return KeypointDetector.load()
+
+
+@pytest.fixture(scope="module")
+def segmenter():
+    return PullTabSegmenter.load()
+
+
+# ---------------------------------------------------------------------------- ROI geometry
+def test_roi_is_the_margined_square_around_the_box():
+    boxes = torch.tensor([[10.0, 20.0, 60.0, 40.0]])
+    origin, scale = roi_from_boxes(boxes, size=128, margin=1.25)
+    side = 1.25 * 50.0
+    assert scale.item() == pytest.approx(128 / side)
+    # ROI pixel (R-1)/2 is the box centre; pixel 0 and R-1 are side/2 around it.
+    centre = roi_to_crop(torch.tensor([[[63.5, 63.5]]]), origin, scale)[0, 0]
+    np.testing.assert_allclose(centre.numpy(), [35.0, 30.0], atol=1e-5)
+    points = torch.tensor([[[12.3, 33.3], [55.5, 21.0]]])
+    back = roi_to_crop(crop_to_roi(points, origin, scale), origin, scale)
+    np.testing.assert_allclose(back.numpy(), points.numpy(), atol=1e-5)
+
+
+def test_resampling_puts_a_pixel_where_the_mapping_says():
+    crop = torch.zeros(1, 1, 80, 80)
+    crop[0, 0, 30, 50] = 1.0  # (u, v) = (50, 30)
+    origin, scale = torch.tensor([[20.0, 10.0]]), torch.tensor([1.0])
+    roi = sample_to_roi(crop, origin, scale, size=64)
+    v, u = np.unravel_index(int(roi[0, 0].argmax()), (64, 64))
+    assert (u, v) == (30, 20) and roi[0, 0, 20, 30].item() == pytest.approx(1.0)
+    back = sample_from_roi(roi, origin, scale, 80)
+    assert back[0, 0, 30, 50].item() == pytest.approx(1.0)
+    assert back[0, 0, :10].abs().max() == 0.0  # above the ROI: zero
+
+
+# ---------------------------------------------------------------------------- soft-argmax
+def test_soft_argmax_of_a_sharp_peak_is_the_cell_centre_with_no_spread():
+    logits = torch.full((1, 2, 8, 8), -1e4)
+    logits[0, 0, 2, 5] = 0.0
+    logits[0, 1, 7, 0] = 0.0
+    positions, spread = soft_argmax(logits, stride=4)
+    np.testing.assert_allclose(positions[0].numpy(), [[5 * 4 + 1.5, 2 * 4 + 1.5], [1.5, 29.5]])
+    np.testing.assert_allclose(spread[0].numpy(), 0.0, atol=1e-3)
+
+
+def test_soft_argmax_of_two_equal_cells_is_their_midpoint():
+    logits = torch.full((1, 1, 8, 8), -1e4)
+    logits[0, 0, 3, 1] = logits[0, 0, 3, 3] = 0.0
+    positions, spread = soft_argmax(logits, stride=4)
+    np.testing.assert_allclose(positions[0, 0].numpy(), [2 * 4 + 1.5, 3 * 4 + 1.5])
+    assert spread.item() == pytest.approx(4.0)  # +-4 px along u
+
+
+def test_mask_jitter_grows_and_shrinks_by_whole_pixels():
+    masks = torch.zeros(3, 20, 20, dtype=torch.bool)
+    masks[:, 8:12, 5:15] = True
+    out = jitter_masks(masks, torch.tensor([1, -1, 0]))
+    assert out[0].sum() == 6 * 12 and out[1].sum() == 2 * 8 and torch.equal(out[2], masks[2])
+
+
+# ---------------------------------------------------------------------------- weights files
+def test_weights_round_trip_and_bad_files_fail_clearly(tmp_path, heldout):
+    torch.manual_seed(0)
+    detector = KeypointDetector(build_keypoint_network("heatmap_mnv3s"), "heatmap_mnv3s")
+    path = tmp_path / "kp.pt"
+    detector.save(path, metadata={"note": "test"})
+    loaded = KeypointDetector.load(path)
+    args = (heldout.image[:2], heldout.mask[:2], heldout.prompt_box[:2])
+    np.testing.assert_array_equal(detector.predict(*args)[0], loaded.predict(*args)[0])
+    blob = path.read_bytes()
+    (tmp_path / "cut.pt").write_bytes(blob[: len(blob) // 2])
+    with pytest.raises(ValueError, match="truncated"):
+        KeypointDetector.load(tmp_path / "cut.pt")
+    (tmp_path / "junk.pt").write_bytes(b"not weights at all")
+    with pytest.raises(ValueError, match="not a tabgrasp weights file"):
+        KeypointDetector.load(tmp_path / "junk.pt")
+    PullTabSegmenter(build_segmenter_network("promptseg_mnv3s"), "promptseg_mnv3s").save(
+        tmp_path / "seg.pt"
+    )
+    with pytest.raises(ValueError, match="not a 'pulltab_keypoints' one"):
+        KeypointDetector.load(tmp_path / "seg.pt")
+    with pytest.raises(ValueError, match="not a 'pulltab_seg' one"):
+        PullTabSegmenter.load(path)
+
+
+def test_bad_inputs_raise(detector, segmenter, heldout):
+    with pytest.raises(ValueError, match="uint8"):
+        detector.predict(heldout.image[:1].astype(float), heldout.mask[:1], heldout.prompt_box[:1])
+    with pytest.raises(ValueError, match="masks"):
+        detector.predict(heldout.image[:1], heldout.mask[:2], heldout.prompt_box[:1])
+    with pytest.raises(ValueError, match="min < max"):
+        detector.predict(heldout.image[:1], heldout.mask[:1], np.array([[50, 50, 40, 60.0]]))
+    with pytest.raises(ValueError, match="box prompt"):
+        segmenter.segment(heldout.image[0])
+    with pytest.raises(ValueError, match="outside"):
+        segmenter.segment(heldout.image[0], [500, 500, 600, 600])
+    with pytest.raises(ValueError, match="labels"):
+        segmenter.segment(heldout.image[0], heldout.prompt_box[0], [[1, 2]], [3])
+
+
+# ---------------------------------------------------------------------------- prompt channels
+def test_prompt_channels_hold_the_box_and_the_points():
+    boxes = torch.tensor([[40.0, 50.0, 100.0, 90.0]])
+    origin, scale = roi_from_boxes(boxes)
+    points = [np.array([[60.0, 70.0], [80.0, 75.0]])]
+    channels = prompt_channels(boxes, points, [np.array([1, 0])], origin, scale)
+    corners = crop_to_roi(boxes.view(1, 2, 2), origin, scale)[0].numpy()
+    inside = channels[0, 0] > 0.5
+    rows, cols = np.nonzero(inside.numpy())
+    assert cols.min() == int(np.ceil(corners[0, 0])) and cols.max() == int(np.floor(corners[1, 0]))
+    assert rows.min() == int(np.ceil(corners[0, 1])) and rows.max() == int(np.floor(corners[1, 1]))
+    for channel, point in ((1, points[0][0]), (2, points[0][1])):
+        expected = crop_to_roi(torch.tensor(point[None, None]).float(), origin, scale)[0, 0]
+        v, u = np.unravel_index(int(channels[0, channel].argmax()), channels.shape[-2:])
+        assert abs(u - expected[0].item()) <= 0.5 and abs(v - expected[1].item()) <= 0.5
+
+
+# ---------------------------------------------------------------------------- training (CI)
+def test_a_few_training_steps_run_and_repeat_exactly(heldout):
+    config = PullTabTrainConfig(steps=3, batch_size=4, warmup_steps=1, eval_every=0, log_every=1)
+    weights = []
+    for _ in range(2):
+        torch.manual_seed(0)
+        network = build_keypoint_network("heatmap_mnv3s")
+        history = fit_keypoints(network, heldout, config, seed=5)
+        weights.append(torch.cat([p.detach().flatten() for p in network.parameters()]))
+    assert len(history["curve"]) == 3 and all(np.isfinite(c["loss"]) for c in history["curve"])
+    assert torch.equal(weights[0], weights[1])
+    segmenter_config = PullTabTrainConfig(
+        architecture="promptseg_mnv3s", steps=2, batch_size=4, warmup_steps=1, eval_every=0
+    )
+    history = fit_segmenter(
+        build_segmenter_network("promptseg_mnv3s"), heldout, segmenter_config, 5
+    )
+    assert history["seconds"] > 0
+
+
+# ---------------------------------------------------------------------------- shipped models
+def test_shipped_key_points_land_on_the_projected_key_points(detector, heldout):
+    """True masks in: the error is the key point network's alone (truth: projection)."""
+    scores = evaluate_keypoints(detector, heldout)
+    assert detector.architecture == "heatmap_mnv3s"
+    assert scores["all"]["median_px"] < 2.0
+    assert scores["centred"]["median_px"] < 1.5
+
+
+def test_shipped_segmenter_finds_the_tab_with_both_prompts(segmenter, heldout):
+    first, refined = [], []
+    for i in range(len(heldout)):
+        box = heldout.prompt_box[i].astype(float)
+        first.append(segmenter.segment(heldout.image[i], box, heldout.prompt_points[i], [0]))
+        prompt = refined_prompt(box, heldout.keypoints[i])
+        refined.append(segmenter.segment(heldout.image[i], box, prompt.points, prompt.labels))
+    assert np.median(mask_iou(np.array(first), heldout.mask)) > 0.6
+    assert np.median(mask_iou(np.array(refined), heldout.mask)) > 0.6
+
+
+def test_segmenter_works_on_the_whole_image_like_on_the_crop(segmenter, heldout):
+    """The box fixes the ROI: pasting the crop into a bigger image changes nothing."""
+    crop, box = heldout.image[0], heldout.prompt_box[0].astype(float)
+    points, labels = heldout.prompt_points[0], [0]
+    image = np.zeros((300, 400, 3), dtype=np.uint8)
+    image[70:230, 120:280] = crop
+    shift = np.array([120.0, 70.0])
+    whole = segmenter.segment(image, box + np.tile(shift, 2), points + shift, labels)
+    in_crop = segmenter.segment(crop, box, points, labels)
+    assert whole[70:230, 120:280].sum() > 0
+    assert mask_iou(whole[None, 70:230, 120:280], in_crop[None])[0] > 0.97
+    assert whole.sum() == whole[70:230, 120:280].sum()
