@@ -97,7 +97,9 @@ __all__ = [
     "MANIFEST_NAME",
     "PULLTAB_TAG",
     "PullTabDataConfig",
+    "crop_origin",
     "generate_pulltab_dataset",
+    "port_hinge",
     "read_manifest",
     "read_shard",
     "training_scene_seed",
@@ -231,8 +233,11 @@ def _keypoint_visibility(view, pixels: np.ndarray, depths: np.ndarray, tab: int)
     return inside & (own | ~nearer)
 
 
-def _crop_origin(box: np.ndarray, crop: int, width: int, height: int) -> np.ndarray | None:
-    """(u0, v0) of the crop centred on the box, or None if the box breaks the crop rule."""
+def crop_origin(box: np.ndarray, crop: int, width: int, height: int) -> np.ndarray | None:
+    """(u0, v0) of the crop centred on the prompt box, or None if the box breaks the crop rule.
+
+    Perception cuts its crops by this same rule (:func:`tabgrasp.perception.detect_pulltab`).
+    """
     if box[0] < 0 or box[1] < 0 or box[2] > width - 1 or box[3] > height - 1:
         return None
     if box[2] - box[0] > crop - 1 or box[3] - box[1] > crop - 1:
@@ -269,7 +274,7 @@ def view_sample(
         prompt = first_prompt(camera, hinge)
     except ValueError:  # the region is behind the camera
         return None
-    origin = _crop_origin(prompt.box, crop, camera.width, camera.height)
+    origin = crop_origin(prompt.box, crop, camera.width, camera.height)
     if origin is None:
         return None
     pixels = camera.project(keypoints_world)
@@ -297,7 +302,7 @@ def view_sample(
 
 
 # ====================================================================== one scene
-def _hinge(scene, column: int) -> np.ndarray:
+def port_hinge(scene, column: int) -> np.ndarray:
     """What the switch model says: the centre of the module's top front edge of a port."""
     config = scene.config
     top = config.top_row_z + 0.5 * config.module_height
@@ -336,7 +341,7 @@ def scene_samples(
     rig = config.rig()
     n_tabs = scene.n_cables
     tab_rgb = np.array([tab.rgb for tab in scene.tab_params])
-    hinges = [_hinge(scene, column) for column in scene.occupied_ports]
+    hinges = [port_hinge(scene, column) for column in scene.occupied_ports]
     samples: list[dict] = []
     counts = {"views": 0, "rejected": 0}
     for pose_offset in range(config.poses_per_scene):

@@ -1,8 +1,16 @@
-"""Perception: from calibrated images and masks to cable points (and, later, pull tabs).
+"""Perception: from calibrated images and masks to cable points and pull tab key points.
 
 It never imports the simulator, so it runs unchanged on a real robot.
 """
 
 from .local import LocalReconstruction, reconstruct_local
+from .pulltab import DetectionConfig, PullTab, detect_pulltab, load_pulltab_models
 
-__all__ = ["LocalReconstruction", "reconstruct_local"]
+__all__ = [
+    "DetectionConfig",
+    "LocalReconstruction",
+    "PullTab",
+    "detect_pulltab",
+    "load_pulltab_models",
+    "reconstruct_local",
+]

@@ -1,0 +1,361 @@
+"""Pull tab detection from a stereo pair: segment, key points, refine, triangulate (paper III-A-1).
+
+For each view (no simulator here: what a real robot knows is the port's hinge, from the
+switch model and calibration):
+
+1. the first prompt (:func:`tabgrasp.data.prompts.first_prompt`): the projected expected tab
+   region as the box and one background point;
+2. the crop: the ``crop_size`` square centred on the box, shifted into the image
+   (:func:`tabgrasp.data.pulltabs.crop_origin`, the rule the training data were cut by, so
+   the networks see what they were trained on);
+3. segment (any ``segment(image, box, points, labels) -> mask`` segmenter: ours or SAM), then
+   the key points k1..k5 on the segmented crop;
+4. the refined prompt (:func:`tabgrasp.data.prompts.refined_prompt`: background at the
+   centre of k1..k4, foreground at the midpoints of k3-k5 and k4-k5, the box kept), segment
+   again, key points again.
+
+The refined key points of the two views are triangulated (:func:`tabgrasp.triangulate`);
+a point whose reprojection error exceeds ``max_reprojection_px`` in a view is rejected
+(``ok`` False, confidence 0): the two views disagree about where it is.
+"""
+
+from __future__ import annotations
+
+import functools
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..camera import Camera
+from ..data.prompts import first_prompt, refined_prompt
+from ..data.pulltabs import crop_origin
+from ..triangulation import triangulate
+
+__all__ = [
+    "DetectionConfig",
+    "PullTab",
+    "detect_pulltab",
+    "load_pulltab_models",
+]
+
+_SPREAD_SCALE_PX = 3.0
+_REPROJECTION_SCALE_PX = 1.0
+
+
+@dataclass(frozen=True)
+class DetectionConfig:
+    """Settings of :func:`detect_pulltab`.
+
+    Attributes
+    ----------
+    crop_size : int
+        Side of the crop around the expected tab region (the training data's, 160).
+    min_mask_pixels : int
+        Fewer segmented pixels in a view than this: no tab found.
+    max_reprojection_px : float
+        A triangulated key point whose reprojection error exceeds this in any view is
+        rejected.
+    refine : bool
+        Run the refinement pass (False stops after the first prompt; for measuring it).
+    """
+
+    crop_size: int = 160
+    min_mask_pixels: int = 20
+    max_reprojection_px: float = 3.0
+    refine: bool = True
+
+    def __post_init__(self) -> None:
+        if not 32 <= int(self.crop_size) <= 1024:
+            raise ValueError("DetectionConfig.crop_size must be in [32, 1024]")
+        if int(self.min_mask_pixels) < 1:
+            raise ValueError("DetectionConfig.min_mask_pixels must be >= 1")
+        if not (np.isfinite(self.max_reprojection_px) and self.max_reprojection_px > 0):
+            raise ValueError("DetectionConfig.max_reprojection_px must be positive")
+
+
+@dataclass
+class PullTab:
+    """One detected pull tab.
+
+    Attributes
+    ----------
+    found : bool
+        False when a view had no usable crop or no tab pixels (``failure`` says which).
+    keypoints : (5, 3) array
+        k1..k5 in the world (m); NaN when not found.
+    confidence : (5,) array
+        In [0, 1]: 0 for rejected points; decreases with the reprojection error and the
+        key point network's spread.
+    ok : (5,) bool array
+        Triangulated and within ``max_reprojection_px`` in every view.
+    reprojection_error : (5, V) array
+        Pixels, per point and view.
+    keypoints_2d : (V, 5, 2) array
+        The refined key points, image pixels.
+    first_keypoints_2d : (V, 5, 2) array
+        The key points of the first prompt, image pixels.
+    masks, first_masks : list of V (H, W) bool arrays
+        The tab masks of the refined and the first prompt.
+    prompts : list of V dict
+        ``first`` and ``refined`` prompts (``box``, ``points``, ``labels``), image pixels.
+    crop_origins : (V, 2) int array
+        ``(u0, v0)`` of each view's crop.
+    spread : (V, 5) array
+        Key point network spread of the refined pass, image pixels.
+    failure : str or None
+    seconds : dict
+        Wall time of the stages.
+    """
+
+    found: bool
+    keypoints: np.ndarray
+    confidence: np.ndarray
+    ok: np.ndarray
+    reprojection_error: np.ndarray
+    keypoints_2d: np.ndarray
+    first_keypoints_2d: np.ndarray
+    masks: list = field(default_factory=list)
+    first_masks: list = field(default_factory=list)
+    prompts: list = field(default_factory=list)
+    crop_origins: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), dtype=int))
+    spread: np.ndarray = field(default_factory=lambda: np.zeros((0, 5)))
+    failure: str | None = None
+    seconds: dict = field(default_factory=dict)
+
+    def proxy_mesh(self) -> tuple[np.ndarray, np.ndarray]:
+        """A flat stand-in for display: the outline k1-k3-k5-k4-k2 as three triangles.
+
+        Returns
+        -------
+        vertices : (5, 3) array
+            The key points (NaN if not found).
+        faces : (3, 3) int array
+            Vertex indices: (k1, k3, k2), (k3, k4, k2), (k3, k5, k4).
+        """
+        faces = np.array([[0, 2, 1], [2, 3, 1], [2, 4, 3]], dtype=np.int64)
+        return self.keypoints.copy(), faces
+
+
+def _mesa_llvm_without_triton() -> bool:
+    """True if Mesa's LLVM (an offscreen render) is mapped and Triton is not loaded yet."""
+    if "triton" in sys.modules or not sys.platform.startswith("linux"):
+        return False
+    try:
+        return "libLLVM" in Path("/proc/self/maps").read_text()
+    except OSError:
+        return False
+
+
+@functools.lru_cache(maxsize=1)
+def load_pulltab_models():
+    """The shipped segmenter and key point model (loaded once per process).
+
+    Call it before the first MuJoCo render of a process: torchvision imports Triton, whose
+    bundled LLVM crashes the process (a segmentation fault in its static initialisers) when
+    Mesa's LLVM, which an llvmpipe EGL render loads, is already there. Loaded first, both
+    live side by side.
+
+    Returns
+    -------
+    segmenter : tabgrasp.models.PullTabSegmenter
+    keypoint_model : tabgrasp.models.KeypointDetector
+
+    Raises
+    ------
+    RuntimeError
+        Mesa's LLVM is loaded and Triton is not (loading now would crash).
+    """
+    if _mesa_llvm_without_triton():
+        raise RuntimeError(
+            "load the pull tab models (tabgrasp.perception.load_pulltab_models(), or import "
+            "tabgrasp.models) before the first MuJoCo render: importing torchvision after Mesa's "
+            "LLVM is loaded crashes the process"
+        )
+    from ..models.keypoints import KeypointDetector
+    from ..models.pulltab_seg import PullTabSegmenter
+
+    return PullTabSegmenter.load(), KeypointDetector.load()
+
+
+def _check_inputs(images, cameras, hinge) -> tuple[np.ndarray, list[Camera], np.ndarray]:
+    cameras = list(cameras)
+    if len(cameras) < 2 or not all(isinstance(c, Camera) for c in cameras):
+        raise ValueError("cameras must be two or more tabgrasp.Camera objects")
+    images = np.asarray(images)
+    if images.ndim != 4 or images.shape[-1] != 3 or images.dtype != np.uint8:
+        raise ValueError(f"images must be (V, H, W, 3) uint8, got {images.dtype} {images.shape}")
+    if len(images) != len(cameras):
+        raise ValueError(f"{len(images)} images for {len(cameras)} cameras")
+    for camera in cameras:
+        if (camera.height, camera.width) != images.shape[1:3]:
+            raise ValueError("every camera's image size must match the images")
+    hinge = np.asarray(hinge, dtype=float)
+    if hinge.shape != (3,) or not np.isfinite(hinge).all():
+        raise ValueError("hinge must be a finite (3,) world point")
+    return images, cameras, hinge
+
+
+def _segment(segmenter, crops: np.ndarray, prompts: list) -> np.ndarray:
+    boxes = [p.box for p in prompts]
+    points = [p.points for p in prompts]
+    labels = [p.labels for p in prompts]
+    if hasattr(segmenter, "segment_batch"):  # ours: both views in one forward pass
+        return np.asarray(segmenter.segment_batch(crops, boxes, points, labels), dtype=bool)
+    return np.array([segmenter.segment(c, *p) for c, p in zip(crops, zip(boxes, points, labels))])
+
+
+def _not_found(views: int, reason: str, **known) -> PullTab:
+    nan = np.full((views, 5, 2), np.nan)
+    return PullTab(
+        found=False,
+        keypoints=np.full((5, 3), np.nan),
+        confidence=np.zeros(5),
+        ok=np.zeros(5, dtype=bool),
+        reprojection_error=np.full((5, views), np.nan),
+        keypoints_2d=known.pop("keypoints_2d", nan),
+        first_keypoints_2d=known.pop("first_keypoints_2d", nan),
+        failure=reason,
+        **known,
+    )
+
+
+def _full_mask(crop_mask: np.ndarray, origin: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    full = np.zeros(shape, dtype=bool)
+    size = crop_mask.shape[0]
+    full[origin[1] : origin[1] + size, origin[0] : origin[0] + size] = crop_mask
+    return full
+
+
+def _crops_and_prompts(images, cameras, hinge, config):
+    """Per view the first prompt (crop pixels), the crop and its origin; or a failure text."""
+    crops, prompts, origins = [], [], []
+    height, width = images.shape[1:3]
+    for index, (image, camera) in enumerate(zip(images, cameras)):
+        try:
+            prompt = first_prompt(camera, hinge)
+        except ValueError:
+            return None, f"view {index}: the expected tab region is behind the camera"
+        origin = None
+        if config.crop_size <= min(width, height):
+            origin = crop_origin(prompt.box, config.crop_size, width, height)
+        if origin is None:
+            return None, f"view {index}: the expected tab region leaves the image or the crop"
+        u0, v0 = int(origin[0]), int(origin[1])
+        crops.append(image[v0 : v0 + config.crop_size, u0 : u0 + config.crop_size])
+        shifted = type(prompt)(
+            prompt.box - np.tile(origin, 2), prompt.points - origin, prompt.labels
+        )
+        prompts.append(shifted)
+        origins.append(origin)
+    return (np.stack(crops), prompts, np.array(origins)), None
+
+
+def _confidence(errors: np.ndarray, spread: np.ndarray, ok: np.ndarray) -> np.ndarray:
+    # Heuristic in [0, 1]: views that disagree (reprojection) or a flat heatmap lower it.
+    worst = np.nan_to_num(errors.max(axis=1), nan=np.inf)
+    agreement = np.exp(-0.5 * (worst / _REPROJECTION_SCALE_PX) ** 2)
+    sharpness = np.exp(-0.5 * (spread.mean(axis=0) / _SPREAD_SCALE_PX) ** 2)
+    return np.where(ok, agreement * sharpness, 0.0)
+
+
+def detect_pulltab(
+    images: Sequence[np.ndarray] | np.ndarray,
+    cameras: Sequence[Camera],
+    hinge: np.ndarray,
+    segmenter=None,
+    keypoint_model=None,
+    config: DetectionConfig | None = None,
+) -> PullTab:
+    """Detect and triangulate one pull tab from calibrated views (module docstring).
+
+    Parameters
+    ----------
+    images : (V, H, W, 3) uint8 array or sequence of V images
+        V >= 2 views (the stereo pair) taken in front of the port.
+    cameras : sequence of V Camera
+    hinge : (3,) array
+        The port's hinge in the world: centre of the module's top front edge (switch
+        model + calibration).
+    segmenter : object, optional
+        ``segment(image, box, points, labels) -> mask`` (and optionally ``segment_batch``);
+        default: the shipped :class:`tabgrasp.models.PullTabSegmenter`.
+    keypoint_model : object, optional
+        ``predict(crops, masks, boxes) -> (keypoints, spread)``; default: the shipped
+        :class:`tabgrasp.models.KeypointDetector`.
+    config : DetectionConfig, optional
+
+    The defaults come from :func:`load_pulltab_models`; in a process that renders with
+    MuJoCo, call that first (see there).
+
+    Returns
+    -------
+    PullTab
+        ``found`` False (with ``failure``) when a view has no usable crop or no tab.
+    """
+    config = DetectionConfig() if config is None else config
+    images, cameras, hinge = _check_inputs(images, cameras, hinge)
+    if segmenter is None or keypoint_model is None:
+        shipped_segmenter, shipped_keypoints = load_pulltab_models()
+        segmenter = shipped_segmenter if segmenter is None else segmenter
+        keypoint_model = shipped_keypoints if keypoint_model is None else keypoint_model
+    started = time.perf_counter()
+    prepared, failure = _crops_and_prompts(images, cameras, hinge, config)
+    if prepared is None:
+        return _not_found(len(cameras), failure)
+    crops, first, origins = prepared
+    boxes = np.array([p.box for p in first])
+    masks = _segment(segmenter, crops, first)
+    keypoints, spread = keypoint_model.predict(crops, masks, boxes)
+    first_masks, first_keypoints, prompts = masks, keypoints, first
+    if config.refine:
+        prompts = [refined_prompt(p.box, k) for p, k in zip(first, first_keypoints)]
+        masks = _segment(segmenter, crops, prompts)
+        keypoints, spread = keypoint_model.predict(crops, masks, boxes)
+    networks_done = time.perf_counter()
+    shape = images.shape[1:3]
+    known = {
+        "keypoints_2d": keypoints + origins[:, None],
+        "first_keypoints_2d": first_keypoints + origins[:, None],
+        "masks": [_full_mask(m, o, shape) for m, o in zip(masks, origins)],
+        "first_masks": [_full_mask(m, o, shape) for m, o in zip(first_masks, origins)],
+        "prompts": [
+            {"first": _prompt_dict(f, o), "refined": _prompt_dict(r, o)}
+            for f, r, o in zip(first, prompts, origins)
+        ],
+        "crop_origins": origins,
+        "spread": spread,
+    }
+    if (masks.sum(axis=(1, 2)) < config.min_mask_pixels).any():
+        known["seconds"] = {"total": time.perf_counter() - started}
+        return _not_found(len(cameras), "a view shows no tab pixels", **known)
+    result = triangulate(cameras, known["keypoints_2d"])
+    errors = np.asarray(result.reprojection_error)
+    ok = result.ok & (np.nan_to_num(errors, nan=np.inf) <= config.max_reprojection_px).all(axis=1)
+    finished = time.perf_counter()
+    return PullTab(
+        found=True,
+        keypoints=np.asarray(result.points),
+        confidence=_confidence(errors, spread, ok),
+        ok=ok,
+        reprojection_error=errors,
+        failure=None,
+        seconds={
+            "networks": networks_done - started,
+            "triangulation": finished - networks_done,
+            "total": finished - started,
+        },
+        **known,
+    )
+
+
+def _prompt_dict(prompt, origin: np.ndarray) -> dict:
+    """A crop-pixel prompt in image pixels."""
+    return {
+        "box": prompt.box + np.tile(origin, 2),
+        "points": prompt.points + origin,
+        "labels": prompt.labels.copy(),
+    }

@@ -1,0 +1,152 @@
+"""Pull tab detection (tabgrasp.perception.detect_pulltab).
+
+Truths: the simulator's key points projected into the cameras, the paper's refinement rule
+written out here, and a held-out benchmark scene.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from tabgrasp import triangulate
+from tabgrasp.data.pulltabs import port_hinge
+from tabgrasp.perception import DetectionConfig, detect_pulltab
+from tabgrasp.sim import SceneConfig, StereoRig, gantry_pose, make_scene
+
+try:  # before any render (see load_pulltab_models); the model tests skip without torch
+    import torchvision  # noqa: F401
+except ImportError:
+    torchvision = None
+
+NOMINAL_TIP = np.array([0.0, -0.0375, 0.0])
+BENCH_SEED = 4242  # tabgrasp.bench.scene_seed keys: never a training scene
+
+
+@pytest.fixture(scope="module")
+def scene():
+    from tabgrasp.bench import scene_seed
+
+    return make_scene(scene_seed(BENCH_SEED, 0), SceneConfig(tab_model="parametric"))
+
+
+def rig_pose(scene, tab: int) -> tuple[np.ndarray, np.ndarray]:
+    hinge = port_hinge(scene, scene.occupied_ports[tab])
+    return hinge, gantry_pose(hinge + NOMINAL_TIP, 0.2, (0.0, 0.03))
+
+
+def test_noiseless_key_points_triangulate_to_the_truth(scene):
+    """Projections of the true key points into the stereo pair come back within 0.1 mm."""
+    rig = StereoRig()
+    for tab in range(scene.n_cables):
+        _, pose = rig_pose(scene, tab)
+        cameras = rig.cameras(pose)
+        truth = scene.keypoints[tab]
+        pixels = np.stack([camera.project(truth) for camera in cameras])
+        result = triangulate(cameras, pixels)
+        assert result.ok.all()
+        assert np.linalg.norm(result.points - truth, axis=1).max() < 1e-4
+
+
+class RecordingSegmenter:
+    """Returns a fixed mask and remembers every prompt."""
+
+    def __init__(self) -> None:
+        self.calls: list[tuple] = []
+
+    def segment(self, image, box, points, labels):
+        self.calls.append((np.array(box), np.array(points), np.array(labels)))
+        mask = np.zeros(image.shape[:2], dtype=bool)
+        mask[60:100, 50:110] = True
+        return mask
+
+
+class FixedKeypoints:
+    """Returns the given crop key points for every crop."""
+
+    def __init__(self, keypoints: np.ndarray) -> None:
+        self.keypoints = keypoints
+
+    def predict(self, crops, masks, boxes):
+        return np.repeat(self.keypoints[None], len(crops), 0), np.ones((len(crops), 5))
+
+
+def test_refined_prompt_is_the_papers_rule(scene):
+    hinge, pose = rig_pose(scene, 0)
+    views = scene.render(pose)
+    keypoints = np.array([[60.0, 70.0], [100.0, 72.0], [66.0, 90.0], [96.0, 91.0], [81.0, 99.0]])
+    segmenter = RecordingSegmenter()
+    images = np.stack([v.rgb for v in views])
+    tab = detect_pulltab(
+        images, [v.camera for v in views], hinge, segmenter, FixedKeypoints(keypoints)
+    )
+    assert len(segmenter.calls) == 4  # two views, first and refined prompt
+    first_box, first_points, first_labels = segmenter.calls[0]
+    box, points, labels = segmenter.calls[2]  # the first view's refined prompt
+    np.testing.assert_array_equal(box, first_box)  # the box is kept
+    assert first_labels.tolist() == [0] and labels.tolist() == [0, 1, 1]
+    np.testing.assert_allclose(points[0], keypoints[:4].mean(axis=0))  # centre of k1..k4
+    np.testing.assert_allclose(points[1], (keypoints[2] + keypoints[4]) / 2)  # k3-k5
+    np.testing.assert_allclose(points[2], (keypoints[3] + keypoints[4]) / 2)  # k4-k5
+    origin = tab.crop_origins[0]
+    np.testing.assert_allclose(tab.prompts[0]["refined"]["points"], points + origin)
+    np.testing.assert_allclose(tab.keypoints_2d[0], keypoints + origin)
+
+
+def test_no_tab_in_view_is_reported_not_raised(scene):
+    hinge, pose = rig_pose(scene, 0)
+    views = scene.render(pose)
+    images = np.stack([v.rgb for v in views])
+    far = hinge + np.array([0.5, 0.0, 0.0])  # a port half a metre to the side
+    keypoints = FixedKeypoints(np.full((5, 2), 80.0))
+    tab = detect_pulltab(images, [v.camera for v in views], far, RecordingSegmenter(), keypoints)
+    assert not tab.found and "leaves the image" in tab.failure
+    assert np.isnan(tab.keypoints).all() and not tab.ok.any()
+
+
+def test_bad_inputs_raise(scene):
+    hinge, pose = rig_pose(scene, 0)
+    cameras = StereoRig().cameras(pose)
+    images = np.zeros((2, 480, 640, 3), dtype=np.uint8)
+    fixed = (RecordingSegmenter(), FixedKeypoints(np.zeros((5, 2))))
+    with pytest.raises(ValueError, match="two or more"):
+        detect_pulltab(images[:1], cameras[:1], hinge, *fixed)
+    with pytest.raises(ValueError, match="uint8"):
+        detect_pulltab(images.astype(float), cameras, hinge, *fixed)
+    with pytest.raises(ValueError, match="hinge"):
+        detect_pulltab(images, cameras, [0.0, np.nan, 0.0], *fixed)
+    with pytest.raises(ValueError, match="max_reprojection_px"):
+        DetectionConfig(max_reprojection_px=0.0)
+
+
+def test_loading_the_models_after_a_render_is_refused_not_a_crash():
+    code = (
+        "import tabgrasp.perception as p, tabgrasp.sim as s\n"
+        "scene = s.make_scene(1)\n"
+        "scene.render(s.gantry_pose(scene.keypoints[0, 4], 0.2, (0.0, 0.03)))\n"
+        "try:\n    p.load_pulltab_models()\nexcept RuntimeError as e:\n    print('refused')\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0 and out.stdout.strip() == "refused"
+
+
+def test_perception_does_not_import_the_simulator():
+    code = "import sys, tabgrasp.perception; print('tabgrasp.sim' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
+
+
+@pytest.mark.skipif(torchvision is None, reason="needs torch and torchvision")
+def test_detection_on_a_held_out_scene_finds_the_tip_within_a_few_mm(scene):
+    hinge, pose = rig_pose(scene, scene.target_cable)
+    views = scene.render(pose)
+    tab = detect_pulltab(np.stack([v.rgb for v in views]), [v.camera for v in views], hinge)
+    assert tab.found and tab.ok[4]
+    error = np.linalg.norm(tab.keypoints - scene.keypoints[scene.target_cable], axis=1)
+    assert error[4] < 3e-3 and np.median(error) < 3e-3
+    assert tab.masks[0].shape == (480, 640) and tab.confidence[4] > 0
+    vertices, faces = tab.proxy_mesh()
+    assert vertices.shape == (5, 3) and faces.max() == 4
