@@ -548,4 +548,11 @@ def make_observer(perception: str | None, segmenter=None):
     if perception is None or perception == "truth":
         return SIMULATOR
     scan, _, masks = perception.partition("-")
-    return PerceptionObserver(PerceptionConfig(scan=scan, masks=masks or "truth"), segmenter)
+    config = PerceptionConfig(scan=scan, masks=masks or "truth")
+    if config.masks == "learned" and segmenter is None:
+        # Now, before this process renders: torchvision's Triton and Mesa's LLVM (llvmpipe)
+        # crash when torch is imported after a render (see perception.load_pulltab_models).
+        from ..models import CableSegmenter
+
+        segmenter = CableSegmenter.load()
+    return PerceptionObserver(config, segmenter)
