@@ -194,6 +194,27 @@ def train_pulltab_seg(args: argparse.Namespace) -> int:
     return 0
 
 
+def bench_pulltabs(args: argparse.Namespace) -> int:
+    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # see train_cable_seg
+    from .bench.pulltabs import PullTabBenchConfig, run_pulltabs
+
+    if args.threads:
+        import torch
+
+        torch.set_num_threads(args.threads)
+    config = PullTabBenchConfig(masks=args.masks, flip_average=not args.no_flip_average)
+    summary = run_pulltabs(args.scenes, args.seed, args.out, config, progress=not args.quiet)
+    error = summary["error_3d_mm"]
+    print(
+        f"{summary['found']}/{summary['tabs']} tabs found, "
+        f"{summary['rejected_keypoints']} key points rejected; 3D error median "
+        f"{error['all']['median']:.2f} mm, p95 {error['all']['p95']:.2f} mm "
+        f"(k5 {error['k5']['median']:.2f} / {error['k5']['p95']:.2f} mm); "
+        f"{summary['time_per_tab_ms']['median']:.0f} ms per tab; results in {args.out}"
+    )
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="tabgrasp", description=__doc__)
     commands = parser.add_subparsers(dest="command", required=True)
@@ -233,6 +254,20 @@ def main(argv: list[str] | None = None) -> int:
     perception.add_argument("--out", type=Path, default=Path("results/perception"))
     perception.add_argument("--quiet", action="store_true", help="no progress bar")
     perception.set_defaults(run=bench_perception)
+
+    pulltabs_bench = bench.add_parser("pulltabs", help="pull tab detection against the truth")
+    pulltabs_bench.add_argument("--scenes", type=int, default=30)
+    pulltabs_bench.add_argument("--seed", type=int, default=0)
+    pulltabs_bench.add_argument("--masks", choices=["learned", "truth"], default="learned")
+    pulltabs_bench.add_argument(
+        "--no-flip-average", action="store_true", help="key points of the crop alone"
+    )
+    # Batches of two ROIs do not split well over threads: on this shared 2-core machine one
+    # thread took 38 ms per tab, two 90 ms (one waits for the busier core).
+    pulltabs_bench.add_argument("--threads", type=int, default=1, help="torch threads (1)")
+    pulltabs_bench.add_argument("--out", type=Path, default=Path("results/pulltabs_bench"))
+    pulltabs_bench.add_argument("--quiet", action="store_true", help="no progress bar")
+    pulltabs_bench.set_defaults(run=bench_pulltabs)
 
     data = commands.add_parser("data", help="synthetic data sets").add_subparsers(
         dest="data", required=True

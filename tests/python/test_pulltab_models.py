@@ -123,9 +123,10 @@ def test_weights_round_trip_and_bad_files_fail_clearly(tmp_path, heldout):
     detector = KeypointDetector(build_keypoint_network("heatmap_mnv3s"), "heatmap_mnv3s")
     path = tmp_path / "kp.pt"
     detector.save(path, metadata={"note": "test"})
-    loaded = KeypointDetector.load(path)
+    loaded = KeypointDetector.load(path, flip_average=False)
     args = (heldout.image[:2], heldout.mask[:2], heldout.prompt_box[:2])
-    np.testing.assert_array_equal(detector.predict(*args)[0], loaded.predict(*args)[0])
+    # load() freezes the network (batch norms folded): the same up to float rounding.
+    np.testing.assert_allclose(detector.predict(*args)[0], loaded.predict(*args)[0], atol=1e-3)
     blob = path.read_bytes()
     (tmp_path / "cut.pt").write_bytes(blob[: len(blob) // 2])
     with pytest.raises(ValueError, match="truncated"):

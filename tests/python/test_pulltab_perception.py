@@ -1,4 +1,4 @@
-"""Pull tab detection (tabgrasp.perception.detect_pulltab).
+"""Pull tab detection (tabgrasp.perception.detect_pulltab) and its benchmark.
 
 Truths: the simulator's key points projected into the cameras, the paper's refinement rule
 written out here, and a held-out benchmark scene.
@@ -150,3 +150,22 @@ def test_detection_on_a_held_out_scene_finds_the_tip_within_a_few_mm(scene):
     assert tab.masks[0].shape == (480, 640) and tab.confidence[4] > 0
     vertices, faces = tab.proxy_mesh()
     assert vertices.shape == (5, 3) and faces.max() == 4
+
+
+@pytest.mark.skipif(torchvision is None, reason="needs torch and torchvision")
+def test_benchmark_runs_and_summarises(tmp_path):
+    from tabgrasp.bench.pulltabs import PullTabBenchConfig, run_pulltabs
+
+    config = PullTabBenchConfig(max_tabs_per_scene=2)
+    summary = run_pulltabs(1, BENCH_SEED + 1, tmp_path, config, progress=False)
+    assert summary["tabs"] == 2
+    assert set(summary["error_3d_mm"]) == {"k1", "k2", "k3", "k4", "k5", "all"}
+    assert (tmp_path / "summary.json").is_file() and (tmp_path / "detections.png").is_file()
+    truth = run_pulltabs(
+        1,
+        BENCH_SEED + 1,
+        None,
+        PullTabBenchConfig(masks="truth", max_tabs_per_scene=1),
+        progress=False,
+    )
+    assert truth["iou_first"]["median"] == pytest.approx(1.0)

@@ -145,8 +145,15 @@ class KeypointDetector:
         return (self._frozen or self.network)(x)
 
     @classmethod
-    def load(cls, path: str | Path | None = None) -> KeypointDetector:
+    def load(cls, path: str | Path | None = None, flip_average: bool = True) -> KeypointDetector:
         """Load a weights file written by :meth:`save` (None: the shipped weights), optimised.
+
+        Parameters
+        ----------
+        path : path, optional
+        flip_average : bool
+            On by default: on the 30-scene benchmark it lowered the median 3D error of k5
+            from 0.65 to 0.60 mm for 5 ms more per tab.
 
         Raises
         ------
@@ -162,7 +169,7 @@ class KeypointDetector:
         )
         network = build_keypoint_network(header["architecture"])
         _load_state(network, state_dict, path, header["architecture"])
-        return cls(network, header["architecture"], header, optimize=True)
+        return cls(network, header["architecture"], header, True, flip_average)
 
     def save(self, path: str | Path, metadata: dict | None = None) -> dict:
         """Write the network to a weights file (:mod:`tabgrasp.models.weights`)."""

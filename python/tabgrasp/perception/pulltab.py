@@ -289,7 +289,9 @@ def detect_pulltab(
     config : DetectionConfig, optional
 
     The defaults come from :func:`load_pulltab_models`; in a process that renders with
-    MuJoCo, call that first (see there).
+    MuJoCo, call that first (see there). The networks see batches of two ROIs, which do
+    not split well over threads: one torch thread (``torch.set_num_threads(1)``) was the
+    fastest here (38 ms per tab against 90 ms with two on a shared 2-core machine).
 
     Returns
     -------

@@ -1,0 +1,465 @@
+"""The pull tab perception benchmark (``tabgrasp bench pulltabs``): detections against the truth.
+
+Scenes are ``make_scene(scene_seed(seed, i), SceneConfig(tab_model="parametric"))``
+(:func:`tabgrasp.bench.scene_seed`: two-word seed keys, never those of the training data,
+whose seeds are keyed by four words; the run also checks the scene seeds against those the
+shipped weights record). Every transceiver's tab (loop or solid, 30-45 mm, bent by up to
+30 degrees either way, black / blue / beige / purple) is looked at in turn, as the robot
+would: the rig goes in front of what the switch model says, the port's hinge ``h``, at
+``gantry_pose(h + (0, -37.5 mm, 0), distance, (0, height))``, and takes a stereo pair with
+an appearance (cable colours, panel, light) drawn from the scene seed.
+:func:`tabgrasp.perception.detect_pulltab` then runs on the two images, cameras and ``h``.
+
+Metrics (only here is the simulator's truth read):
+
+* 2D key point error (px): detected vs the projection of the true k1..k5, each view, after
+  the first prompt and after refinement;
+* segmentation IoU of the first and refined masks against the tab's own pixels;
+* 3D key point error (mm) of the triangulated points, per key point, median and p95, for
+  the refined points and for the first-prompt points triangulated the same way;
+* failures: tabs not found, key points rejected by the reprojection check;
+* time per tab: :func:`detect_pulltab` wall time (networks + triangulation, no rendering).
+
+Breakdowns by colour (black or not), bend (``|bend| >= 20`` degrees: strong) and style.
+``summary.json``, ``tabs.json`` (every tab) and ``detections.png`` go to ``out``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..data.pulltabs import port_hinge
+from ..perception.pulltab import DetectionConfig, detect_pulltab
+from ..sim import SceneConfig, StereoRig, gantry_pose, make_scene, random_appearance
+from ..sim.pulltab import KEYPOINT_NAMES
+from ..sim.render import TAB_COLORS
+from .planning import scene_seed
+
+__all__ = ["PullTabBenchConfig", "TruthSegmenter", "run_pulltabs", "summarize_pulltabs"]
+
+NOMINAL_TIP = np.array([0.0, -0.0375, 0.0])  # hinge -> tip of a mid-length (37.5 mm) tab
+STRONG_BEND_DEG = 20.0
+_APPEARANCE_TAG = 0x62746162  # "btab"
+_PANELS = 12
+
+
+@dataclass(frozen=True)
+class PullTabBenchConfig:
+    """How the benchmark looks at the tabs.
+
+    Attributes
+    ----------
+    distance : float
+        Working distance of the rig from the nominal tip, m.
+    height : float
+        Rig above the nominal tip, m (the rig looks straight in; from above it sees the
+        tab's upper face).
+    masks : str
+        ``"learned"`` (the segmenter) or ``"truth"`` (the simulator's tab mask as the
+        segmentation: isolates the key point error).
+    max_tabs_per_scene : int or None
+        Look at only the first tabs of each scene (None: all; for quick checks).
+    flip_average : bool
+        The key point model averages each crop with its mirror image (the shipped default;
+        False halves its work).
+    detection : DetectionConfig
+    rig : StereoRig
+    """
+
+    distance: float = 0.2
+    height: float = 0.03
+    masks: str = "learned"
+    max_tabs_per_scene: int | None = None
+    flip_average: bool = True
+    detection: DetectionConfig = dataclasses.field(default_factory=DetectionConfig)
+    rig: StereoRig = dataclasses.field(default_factory=StereoRig)
+
+    def __post_init__(self) -> None:
+        if not 0.1 <= self.distance <= 0.5:
+            raise ValueError("PullTabBenchConfig.distance must be in [0.1, 0.5] m")
+        if not abs(self.height) <= 0.1:
+            raise ValueError("PullTabBenchConfig.height must be within 0.1 m")
+        if self.masks not in ("learned", "truth"):
+            raise ValueError("PullTabBenchConfig.masks must be 'learned' or 'truth'")
+        if self.max_tabs_per_scene is not None and int(self.max_tabs_per_scene) < 1:
+            raise ValueError("PullTabBenchConfig.max_tabs_per_scene must be >= 1 or None")
+
+
+class TruthSegmenter:
+    """A 'segmenter' that answers every prompt with the true tab masks of the current crops.
+
+    The benchmark sets the crop masks (:meth:`set_crops`, in view order) before each
+    detection; the key points then see a perfect segmentation.
+    """
+
+    def __init__(self) -> None:
+        self.crop_masks: np.ndarray | None = None
+
+    def set_crops(self, crop_masks: np.ndarray) -> None:
+        self.crop_masks = crop_masks
+
+    def segment_batch(self, images, boxes, points, labels) -> np.ndarray:
+        if self.crop_masks is None or len(self.crop_masks) != len(images):
+            raise ValueError("TruthSegmenter: set_crops() first, one mask per crop")
+        return self.crop_masks.copy()
+
+
+def _is_black(rgb) -> bool:
+    black = np.array(TAB_COLORS["black"])
+    return bool(np.abs(np.asarray(rgb) - black).max() < 0.05)
+
+
+def _mask_iou(predicted: np.ndarray, truth: np.ndarray) -> float:
+    union = np.count_nonzero(predicted | truth)
+    return float(np.count_nonzero(predicted & truth) / union) if union else 1.0
+
+
+def _triangulated_error(cameras, pixels: np.ndarray, truth: np.ndarray) -> np.ndarray:
+    """(5,) mm error of the points triangulated from (V, 5, 2) pixels."""
+    from ..triangulation import triangulate
+
+    if not np.isfinite(pixels).all():
+        return np.full(5, np.nan)
+    result = triangulate(cameras, pixels)
+    return 1e3 * np.linalg.norm(np.asarray(result.points) - truth, axis=1)
+
+
+def _truth_crop_masks(views, tab: int, hinge, crop_size: int) -> np.ndarray | None:
+    from ..data.prompts import first_prompt
+    from ..data.pulltabs import crop_origin
+
+    masks = []
+    for view in views:
+        camera = view.camera
+        origin = crop_origin(
+            first_prompt(camera, hinge).box, crop_size, camera.width, camera.height
+        )
+        if origin is None:
+            return None
+        u0, v0 = int(origin[0]), int(origin[1])
+        masks.append(view.tab_ids[v0 : v0 + crop_size, u0 : u0 + crop_size] == tab)
+    return np.array(masks)
+
+
+def _tab_record(scene, tab: int, views, detection, seconds: float) -> dict:
+    """Every number the summary needs for one tab."""
+    truth = scene.keypoints[tab]
+    cameras = [view.camera for view in views]
+    projected = np.stack([camera.project(truth) for camera in cameras])
+    params = scene.tab_params[tab]
+    record = {
+        "tab_index": tab,
+        "port": int(scene.occupied_ports[tab]),
+        "style": params.style,
+        "black": _is_black(params.rgb),
+        "bend_deg": float(params.bend_deg),
+        "strong_bend": abs(params.bend_deg) >= STRONG_BEND_DEG,
+        "found": bool(detection.found),
+        "failure": detection.failure,
+        "seconds": seconds,
+        "truth_mask_pixels": [int(np.count_nonzero(v.tab_ids == tab)) for v in views],
+    }
+    if not np.isfinite(detection.first_keypoints_2d).all():
+        return record
+    first_2d = np.linalg.norm(detection.first_keypoints_2d - projected, axis=-1)
+    refined_2d = np.linalg.norm(detection.keypoints_2d - projected, axis=-1)
+    record.update(
+        error_2d_first_px=first_2d.round(4).tolist(),
+        error_2d_refined_px=refined_2d.round(4).tolist(),
+        iou_first=[_mask_iou(m, v.tab_ids == tab) for m, v in zip(detection.first_masks, views)],
+        iou_refined=[_mask_iou(m, v.tab_ids == tab) for m, v in zip(detection.masks, views)],
+        error_3d_first_mm=_triangulated_error(cameras, detection.first_keypoints_2d, truth)
+        .round(5)
+        .tolist(),
+    )
+    if detection.found:
+        error_3d = 1e3 * np.linalg.norm(detection.keypoints - truth, axis=1)
+        record.update(
+            error_3d_mm=error_3d.round(5).tolist(),
+            ok=detection.ok.tolist(),
+            confidence=detection.confidence.round(4).tolist(),
+            reprojection_error_px=np.asarray(detection.reprojection_error).round(4).tolist(),
+        )
+    return record
+
+
+def _scene_tabs(index: int, seed: int, config: PullTabBenchConfig, models, panels: list):
+    """Detect every tab of one benchmark scene; returns the per-tab records."""
+    seed_i = scene_seed(seed, index)
+    scene = make_scene(seed_i, SceneConfig(tab_model="parametric"))
+    segmenter, keypoint_model = models
+    tab_rgb = np.array([t.rgb for t in scene.tab_params])
+    rng = np.random.default_rng([_APPEARANCE_TAG, seed, index])
+    records = []
+    for tab, column in enumerate(scene.occupied_ports[: config.max_tabs_per_scene]):
+        hinge = port_hinge(scene, column)
+        pose = gantry_pose(hinge + NOMINAL_TIP, config.distance, (0.0, config.height))
+        appearance = dataclasses.replace(
+            random_appearance(int(rng.integers(2**31)), scene.n_cables, keep_target_red=False),
+            tab_rgb=tab_rgb,
+        )
+        views = scene.render(pose, config.rig, appearance)
+        if config.masks == "truth":
+            crop_masks = _truth_crop_masks(views, tab, hinge, config.detection.crop_size)
+            segmenter.set_crops(crop_masks if crop_masks is not None else np.zeros((0, 1, 1)))
+        images = np.stack([view.rgb for view in views])
+        started, cpu_started = time.perf_counter(), time.process_time()
+        detection = detect_pulltab(
+            images, [v.camera for v in views], hinge, segmenter, keypoint_model, config.detection
+        )
+        seconds = time.perf_counter() - started
+        record = _tab_record(scene, tab, views, detection, seconds)
+        # Wall time depends on whoever else uses the CPU; process time (all threads) less so.
+        record["cpu_seconds"] = time.process_time() - cpu_started
+        record.update(scene_index=index, scene_seed=seed_i)
+        records.append(record)
+        if len(panels) < _PANELS and (len(panels) < _PANELS // 2 or record["black"]):
+            panels.append((views[0].rgb, detection, scene.keypoints[tab], views[0].camera, record))
+    return records
+
+
+def _percentiles(values: np.ndarray) -> dict:
+    values = values[np.isfinite(values)]
+    if not values.size:
+        return {"n": 0, "median": None, "p95": None, "mean": None}
+    return {
+        "n": int(values.size),
+        "median": float(np.median(values)),
+        "p95": float(np.percentile(values, 95)),
+        "mean": float(values.mean()),
+    }
+
+
+def _per_keypoint(rows: list[dict], key: str, axis_views: bool) -> dict:
+    values = [np.asarray(r[key], dtype=float) for r in rows if key in r]
+    if not values:
+        return {}
+    array = np.stack(values)  # (N, V, 5) or (N, 5)
+    if axis_views:
+        array = array.reshape(-1, 5)
+    table = {name: _percentiles(array[:, k]) for k, name in enumerate(KEYPOINT_NAMES)}
+    table["all"] = _percentiles(array.ravel())
+    return table
+
+
+def _group(rows: list[dict]) -> dict:
+    """3D and 2D errors of a subset of tabs."""
+    found = [r for r in rows if r["found"]]
+    return {
+        "tabs": len(rows),
+        "found": len(found),
+        "error_3d_mm": _per_keypoint(found, "error_3d_mm", False),
+        "error_3d_first_mm": _per_keypoint(
+            [r for r in rows if "error_3d_first_mm" in r], "error_3d_first_mm", False
+        ),
+        "error_2d_refined_px": _per_keypoint(found, "error_2d_refined_px", True),
+    }
+
+
+def summarize_pulltabs(rows: list[dict]) -> dict:
+    """The summary of per-tab records (see the module docstring)."""
+    found = [r for r in rows if r["found"]]
+    accepted = np.array([r["ok"] for r in found], dtype=bool).reshape(-1, 5)
+    seconds = np.array([r["seconds"] for r in rows])
+    ious = {
+        k: np.concatenate([r[k] for r in rows if k in r] or [[]])
+        for k in ("iou_first", "iou_refined")
+    }
+    errors_3d = np.array([r["error_3d_mm"] for r in found]).reshape(-1, 5)
+    accepted_errors = np.where(accepted, errors_3d, np.nan)
+    return {
+        "tabs": len(rows),
+        "found": len(found),
+        "not_found": len(rows) - len(found),
+        "failures": sorted({r["failure"] for r in rows if r["failure"]}),
+        "rejected_keypoints": int((~accepted).sum()),
+        "tabs_with_a_rejected_keypoint": int((~accepted).any(axis=1).sum()),
+        "error_2d_first_px": _per_keypoint(rows, "error_2d_first_px", True),
+        "error_2d_refined_px": _per_keypoint(rows, "error_2d_refined_px", True),
+        "iou_first": _percentiles(ious["iou_first"]),
+        "iou_refined": _percentiles(ious["iou_refined"]),
+        "error_3d_first_mm": _per_keypoint(rows, "error_3d_first_mm", False),
+        "error_3d_mm": _per_keypoint(found, "error_3d_mm", False),
+        "error_3d_accepted_mm": {
+            name: _percentiles(accepted_errors[:, k]) for k, name in enumerate(KEYPOINT_NAMES)
+        }
+        | {"all": _percentiles(accepted_errors.ravel())},
+        "time_per_tab_ms": _percentiles(1e3 * seconds),
+        "cpu_time_per_tab_ms": _percentiles(1e3 * np.array([r["cpu_seconds"] for r in rows])),
+        "groups": {
+            "black": _group([r for r in rows if r["black"]]),
+            "not_black": _group([r for r in rows if not r["black"]]),
+            "strong_bend": _group([r for r in rows if r["strong_bend"]]),
+            "mild_bend": _group([r for r in rows if not r["strong_bend"]]),
+            "loop": _group([r for r in rows if r["style"] == "loop"]),
+            "solid": _group([r for r in rows if r["style"] == "solid"]),
+        },
+    }
+
+
+def _load_models(config: PullTabBenchConfig, segmenter, keypoint_model):
+    from ..models.keypoints import KeypointDetector
+    from ..models.pulltab_seg import PullTabSegmenter
+
+    if config.masks == "truth":
+        segmenter = TruthSegmenter()
+    elif segmenter is None:
+        segmenter = PullTabSegmenter.load()
+    keypoint_model = KeypointDetector.load() if keypoint_model is None else keypoint_model
+    keypoint_model.flip_average = config.flip_average
+    return segmenter, keypoint_model
+
+
+def _trained_scene_seeds(models) -> set[int]:
+    seeds: set[int] = set()
+    for model in models:
+        metadata = getattr(model, "header", {}).get("metadata", {})
+        for key in ("train_scene_seeds", "heldout_scene_seeds"):
+            seeds.update(int(s) for s in metadata.get(key, []))
+    return seeds
+
+
+def run_pulltabs(
+    n_scenes: int,
+    seed: int,
+    out: str | Path | None = None,
+    config: PullTabBenchConfig | None = None,
+    segmenter=None,
+    keypoint_model=None,
+    progress: bool = True,
+) -> dict:
+    """Run the benchmark on ``n_scenes`` scenes (every tab of each).
+
+    Parameters
+    ----------
+    n_scenes : int
+    seed : int
+        Benchmark seed (scene ``i`` is ``scene_seed(seed, i)``).
+    out : path, optional
+        Directory for ``summary.json``, ``tabs.json`` and ``detections.png``.
+    config : PullTabBenchConfig, optional
+    segmenter, keypoint_model : optional
+        Default: the shipped models.
+    progress : bool
+
+    Returns
+    -------
+    dict
+        The summary (also written to ``out``).
+
+    Raises
+    ------
+    ValueError
+        A benchmark scene is one the models were trained or validated on.
+    """
+    if isinstance(n_scenes, bool) or not isinstance(n_scenes, int) or n_scenes < 1:
+        raise ValueError(f"n_scenes must be a positive int, got {n_scenes!r}")
+    config = PullTabBenchConfig() if config is None else config
+    models = _load_models(config, segmenter, keypoint_model)
+    seeds = [scene_seed(seed, i) for i in range(n_scenes)]
+    overlap = _trained_scene_seeds(models) & set(seeds)
+    if overlap:
+        raise ValueError(f"benchmark scenes {sorted(overlap)} were used to train the models")
+    from tqdm import tqdm
+
+    started = time.perf_counter()
+    rows: list[dict] = []
+    panels: list = []
+    for index in tqdm(range(n_scenes), desc="scenes", disable=not progress):
+        rows.extend(_scene_tabs(index, seed, config, models, panels))
+    summary = summarize_pulltabs(rows)
+    summary["run"] = {
+        "scenes": n_scenes,
+        "seed": seed,
+        "scene_seeds": seeds,
+        "config": {
+            "distance": config.distance,
+            "height": config.height,
+            "masks": config.masks,
+            "max_tabs_per_scene": config.max_tabs_per_scene,
+            "flip_average": config.flip_average,
+            "torch_threads": _torch_threads(),
+            "detection": dataclasses.asdict(config.detection),
+        },
+        "models": [_describe(m) for m in models],
+        "wall_time_s": time.perf_counter() - started,
+    }
+    if out is not None:
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
+        (out / "tabs.json").write_text(json.dumps(rows, indent=1) + "\n")
+        plot_detections(panels, out / "detections.png")
+    return summary
+
+
+def _torch_threads() -> int:
+    import torch
+
+    return torch.get_num_threads()
+
+
+def _describe(model) -> dict:
+    header = getattr(model, "header", {}) or {}
+    return {
+        "class": type(model).__name__,
+        "architecture": header.get("architecture"),
+        "command": header.get("metadata", {}).get("command"),
+    }
+
+
+def plot_detections(panels: list, path: Path) -> None:
+    """Left-view crops with the true (green), first (yellow) and refined (red) key points."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    if not panels:
+        return
+    columns = 4
+    rows = int(np.ceil(len(panels) / columns))
+    figure, axes = plt.subplots(rows, columns, figsize=(4 * columns, 4 * rows), squeeze=False)
+    for axis in axes.ravel():
+        axis.axis("off")
+    for axis, (rgb, detection, truth, camera, record) in zip(axes.ravel(), panels):
+        _draw_panel(axis, rgb, detection, camera.project(truth), record)
+    figure.tight_layout()
+    figure.savefig(path, dpi=80)
+    plt.close(figure)
+
+
+def _draw_panel(axis, rgb, detection, truth_pixels, record) -> None:
+    if detection.crop_origins.size:
+        u0, v0 = (int(x) for x in detection.crop_origins[0])
+    else:
+        u0, v0 = (int(x) for x in np.nanmean(truth_pixels, axis=0) - 80)
+    u0, v0 = max(u0, 0), max(v0, 0)
+    size = 160
+    axis.imshow(rgb[v0 : v0 + size, u0 : u0 + size])
+    if detection.masks:
+        axis.contour(detection.masks[0][v0 : v0 + size, u0 : u0 + size], [0.5], colors="cyan")
+    offset = np.array([u0, v0])
+    layers = (
+        (truth_pixels, "o", "lime", "truth"),
+        (detection.first_keypoints_2d[0], "+", "yellow", "first"),
+        (detection.keypoints_2d[0], "x", "red", "refined"),
+    )
+    for pixels, marker, colour, label in layers:
+        local = np.asarray(pixels) - offset
+        axis.scatter(local[:, 0], local[:, 1], s=30, marker=marker, c=colour, label=label, lw=1.2)
+    errors = record.get("error_3d_mm")
+    text = "not found" if errors is None else f"k5 {errors[4]:.2f} mm, max {max(errors):.2f}"
+    axis.set_title(
+        f"scene {record['scene_index']} tab {record['tab_index']} {record['style']} "
+        f"{'black ' if record['black'] else ''}bend {record['bend_deg']:.0f}\n{text}",
+        fontsize=8,
+    )
+    axis.legend(fontsize=6, loc="lower right")
+    axis.axis("off")
