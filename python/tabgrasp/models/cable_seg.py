@@ -55,6 +55,7 @@ import torchvision
 from torch import nn
 from torch.nn import functional as F
 
+from .blocks import UpBlock
 from .weights import load_weights, save_weights
 
 __all__ = [
@@ -73,32 +74,6 @@ __all__ = [
 # 576-channel 1x1 conv) is dropped: it holds parameters, not resolution.
 _MNV3S_STAGE_ENDS = (1, 2, 4, 9, 12)
 _MNV3S_STAGE_CHANNELS = (16, 16, 24, 48, 96)
-
-
-def _separable(in_channels: int, out_channels: int) -> nn.Sequential:
-    """Depthwise 3x3 then pointwise 1x1, BN + ReLU: a 3x3 receptive field at 1/9 the cost."""
-    return nn.Sequential(
-        nn.Conv2d(in_channels, in_channels, 3, padding=1, groups=in_channels, bias=False),
-        nn.BatchNorm2d(in_channels),
-        nn.Conv2d(in_channels, out_channels, 1, bias=False),
-        nn.BatchNorm2d(out_channels),
-        nn.ReLU(inplace=True),
-    )
-
-
-class _UpBlock(nn.Module):
-    """Upsample x2, concatenate the skip, two separable convolutions."""
-
-    def __init__(self, in_channels: int, skip_channels: int, out_channels: int) -> None:
-        super().__init__()
-        self.fuse = nn.Sequential(
-            _separable(in_channels + skip_channels, out_channels),
-            _separable(out_channels, out_channels),
-        )
-
-    def forward(self, x: torch.Tensor, skip: torch.Tensor) -> torch.Tensor:
-        x = F.interpolate(x, size=skip.shape[-2:], mode="bilinear", align_corners=False)
-        return self.fuse(torch.cat([x, skip], dim=1))
 
 
 class CableUNet(nn.Module):
@@ -125,7 +100,7 @@ class CableUNet(nn.Module):
         skips = _MNV3S_STAGE_CHANNELS[:-1][::-1]  # stride 16, 8, 4, 2
         ins = (_MNV3S_STAGE_CHANNELS[-1], *self.decoder_channels[:-1])
         self.up_blocks = nn.ModuleList(
-            _UpBlock(i, s, o) for i, s, o in zip(ins, skips, self.decoder_channels)
+            UpBlock(i, s, o) for i, s, o in zip(ins, skips, self.decoder_channels)
         )
         self.head = nn.Conv2d(self.decoder_channels[-1], 4, 1)
 

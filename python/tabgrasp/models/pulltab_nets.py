@@ -26,6 +26,8 @@ import torchvision
 from torch import nn
 from torch.nn import functional as F
 
+from .blocks import UpBlock, separable
+
 __all__ = [
     "KEYPOINT_ARCHITECTURES",
     "N_KEYPOINTS",
@@ -80,32 +82,6 @@ def _stages(features: nn.Sequential) -> nn.ModuleList:
     return nn.ModuleList(nn.Sequential(*features[a:b]) for a, b in zip(starts, _STAGE_ENDS))
 
 
-def _separable(in_channels: int, out_channels: int) -> nn.Sequential:
-    """Depthwise 3x3 + pointwise 1x1 with BN and ReLU: a 3x3 field at a ninth of the cost."""
-    return nn.Sequential(
-        nn.Conv2d(in_channels, in_channels, 3, padding=1, groups=in_channels, bias=False),
-        nn.BatchNorm2d(in_channels),
-        nn.Conv2d(in_channels, out_channels, 1, bias=False),
-        nn.BatchNorm2d(out_channels),
-        nn.ReLU(inplace=True),
-    )
-
-
-class _UpBlock(nn.Module):
-    """Upsample to the skip's size, concatenate, two separable convolutions."""
-
-    def __init__(self, in_channels: int, skip_channels: int, out_channels: int) -> None:
-        super().__init__()
-        self.fuse = nn.Sequential(
-            _separable(in_channels + skip_channels, out_channels),
-            _separable(out_channels, out_channels),
-        )
-
-    def forward(self, x: torch.Tensor, skip: torch.Tensor) -> torch.Tensor:
-        x = F.interpolate(x, size=skip.shape[-2:], mode="bilinear", align_corners=False)
-        return self.fuse(torch.cat([x, skip], dim=1))
-
-
 class _EncoderDecoder(nn.Module):
     """Encoder stages and up-blocks down to the stage of ``finest_stage`` (0: stride 2)."""
 
@@ -115,7 +91,7 @@ class _EncoderDecoder(nn.Module):
         skips = _STAGE_CHANNELS[:-1][::-1][: len(decoder_channels)]
         ins = (_STAGE_CHANNELS[-1], *decoder_channels[:-1])
         self.up_blocks = nn.ModuleList(
-            _UpBlock(i, s, o) for i, s, o in zip(ins, skips, decoder_channels)
+            UpBlock(i, s, o) for i, s, o in zip(ins, skips, decoder_channels)
         )
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
@@ -172,7 +148,7 @@ class KeypointHeatmapNet(nn.Module):
         super().__init__()
         self.body = _EncoderDecoder(in_channels, self.decoder_channels)
         self.head = nn.Sequential(
-            _separable(self.decoder_channels[-1], 32), nn.Conv2d(32, N_KEYPOINTS, 1)
+            separable(self.decoder_channels[-1], 32), nn.Conv2d(32, N_KEYPOINTS, 1)
         )
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:

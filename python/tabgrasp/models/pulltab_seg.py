@@ -29,6 +29,7 @@ from numpy.typing import ArrayLike
 from torch import nn
 
 from .keypoints import normalise_rgb
+from .prompt_checks import check_box
 from .pulltab_nets import SEGMENTER_ARCHITECTURES, build_segmenter_network, frozen_for_inference
 from .roi import ROI_SIZE, crop_to_roi, roi_from_boxes, sample_from_roi, sample_to_roi
 from .weights import load_weights, save_weights
@@ -141,13 +142,7 @@ def _check_image(image: object) -> np.ndarray:
 def _check_prompt(box, points, labels, width: int, height: int):
     if box is None:
         raise ValueError("this segmenter needs a box prompt (its ROI and scale come from it)")
-    box = np.asarray(box, dtype=np.float64)
-    if box.shape != (4,) or not np.isfinite(box).all():
-        raise ValueError(f"box must be 4 finite numbers (u_min, v_min, u_max, v_max), got {box}")
-    if not (box[0] < box[2] and box[1] < box[3]):
-        raise ValueError(f"box corners are not ordered: {box}")
-    if box[2] < 0 or box[3] < 0 or box[0] > width - 1 or box[1] > height - 1:
-        raise ValueError(f"box {box} lies outside the {width} x {height} image")
+    box = check_box(box, width, height)
     if (points is None) != (labels is None):
         raise ValueError("points and labels go together")
     if points is None:

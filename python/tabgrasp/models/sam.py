@@ -14,6 +14,8 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .prompt_checks import check_box
+
 __all__ = ["SamSegmenter"]
 
 
@@ -105,7 +107,7 @@ class SamSegmenter:
         """
         image = _check_image(image)
         height, width = image.shape[:2]
-        box = None if box is None else _check_box(box, width, height)
+        box = None if box is None else check_box(box, width, height)
         points, labels = _check_points(points, labels)
         if box is None and points is None:
             raise ValueError("segment needs a box or points as the prompt")
@@ -134,17 +136,6 @@ def _check_image(image: ArrayLike) -> np.ndarray:
     if array.ndim != 3 or array.shape[2] != 3 or array.dtype != np.uint8:
         raise ValueError(f"image must be (H, W, 3) uint8, got {array.dtype} {array.shape}")
     return np.ascontiguousarray(array)
-
-
-def _check_box(box: ArrayLike, width: int, height: int) -> np.ndarray:
-    box = np.asarray(box, dtype=float)
-    if box.shape != (4,) or not np.isfinite(box).all():
-        raise ValueError(f"box must be 4 finite numbers (u_min, v_min, u_max, v_max), got {box}")
-    if not (box[0] < box[2] and box[1] < box[3]):
-        raise ValueError(f"box corners are not ordered: {box}")
-    if box[2] < 0 or box[3] < 0 or box[0] > width - 1 or box[1] > height - 1:
-        raise ValueError(f"box {box} lies outside the {width} x {height} image")
-    return box
 
 
 def _check_points(points, labels) -> tuple[np.ndarray | None, np.ndarray | None]:
