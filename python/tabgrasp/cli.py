@@ -41,15 +41,18 @@ def demo(args: argparse.Namespace) -> int:
 
 def bench_planning(args: argparse.Namespace) -> int:
     from .bench import run_planning
+    from .sim import SceneConfig
 
     summary = run_planning(
         args.scenes,
         args.seed,
         args.planner or ["paper"],
         args.workers,
+        config=SceneConfig(tab_model=args.tabs),
         out=args.out,
         progress=not args.quiet,
         perception=args.perception,
+        goals=args.goals,
     )
     for name, row in summary["planners"].items():
         low, high = row["wilson_95"]
@@ -128,6 +131,8 @@ def train_cable_seg(args: argparse.Namespace) -> int:
         steps=args.steps,
         architecture=args.architecture,
         n_heldout_scenes=args.heldout_scenes,
+        dark_cable_weight=args.dark_cable_weight,
+        threads=args.threads,
     )
     record = train_cable_segmenter(
         args.seed, config, args.out, cache_dir=args.cache, progress=not args.quiet
@@ -244,6 +249,18 @@ def main(argv: list[str] | None = None) -> int:
         choices=["local", "global", "local-learned", "global-learned"],
         help="plan on perceived (traced) cables instead of the simulator's clouds",
     )
+    planning.add_argument(
+        "--goals",
+        choices=["truth", "detected"],
+        default="truth",
+        help="p_p, p_f from the simulator or the detected pull tab (needs --tabs parametric)",
+    )
+    planning.add_argument(
+        "--tabs",
+        choices=["boxes", "parametric"],
+        default="boxes",
+        help="pull tab model of the scenes (the published figures use boxes)",
+    )
     planning.set_defaults(run=bench_planning)
 
     perception = bench.add_parser("perception", help="cable perception against the truth")
@@ -297,6 +314,10 @@ def main(argv: list[str] | None = None) -> int:
     cable_seg.add_argument("--steps", type=int, help="optimiser steps (default: as shipped)")
     cable_seg.add_argument("--heldout-scenes", type=int, help="held-out evaluation scenes")
     cable_seg.add_argument("--architecture", help="unet_mnv3s (shipped) or lraspp_mnv3l")
+    cable_seg.add_argument(
+        "--dark-cable-weight", type=float, help="extra BCE weight of dark cable pixels"
+    )
+    cable_seg.add_argument("--threads", type=int, help="torch CPU threads (default: as shipped)")
     cable_seg.add_argument("--out", type=Path, default=Path("results/cable_seg/cable_seg.pt"))
     cable_seg.add_argument("--cache", type=Path, help="render cache (~/.cache/tabgrasp/...)")
     cable_seg.add_argument("--quiet", action="store_true", help="no progress bars")

@@ -131,3 +131,80 @@ def test_clear_above_goes_over_a_cable_and_pushes_it_down():
     assert plan.trajectory[:, 2].max() - 0.003 > cable[0, 2] + 0.001
     assert cables_above_goal(cable + [0, 0, -0.02], scene, config).size == 0
     assert plan_over_cables(np.zeros((0, 3)), cable + [0, 0, -0.02], start, scene, config) is None
+
+
+def _goal_scene():
+    from types import SimpleNamespace
+
+    pp = np.array([0.0, -0.05, -0.01])
+    return SimpleNamespace(
+        pp=pp,
+        pf=pp + [0, 0.03, 0],
+        gripper_size=np.array([0.01, 0.03, 0.006]),
+        config=SimpleNamespace(cable_radius=0.001),
+    )
+
+
+def test_push_under_descends_behind_a_cable_on_the_rear_edge_then_advances():
+    from tabgrasp import PlannerConfig
+    from tabgrasp.bench.strategies import plan_over_cables, strategy
+
+    scene = _goal_scene()
+    pp = scene.pp
+    config = PlannerConfig(
+        crop_offset=(0.0, -0.03, 0.02), crop_size=(0.08, 0.07, 0.06), point_inflation=0.001
+    )
+    rear = pp[1] - 0.03
+    # A cable along x, 1 mm inside the rear face, 8 mm above the top face: pushed down there
+    # it rolls off the rear edge, so the descent must happen 4 mm further back (5 mm margin).
+    cable = np.column_stack(
+        [np.linspace(-0.03, 0.03, 61), np.full(61, rear + 0.001), np.full(61, -0.004)]
+    )
+    start = pp + [0.0, -0.035, 0.02]
+    assert strategy("tabgrasp+push_under").rear_margin == 0.005
+    plan = plan_over_cables(np.zeros((0, 3)), cable, start, scene, config, rear_margin=0.005)
+    assert plan is not None and plan.found
+    bottom = pp - [0.0, 0.004, 0.0]
+    trajectory = plan.trajectory
+    np.testing.assert_allclose(trajectory[-1], pp)
+    at_bottom = np.flatnonzero(np.all(np.abs(trajectory - bottom) < 1e-9, axis=1))
+    assert at_bottom.size == 1
+    descent, advance = trajectory[: at_bottom[0] + 1], trajectory[at_bottom[0] :]
+    # Straight down at the setback from above the cable, then straight forward along +y.
+    vertical = descent[descent[:, 2] < cable[0, 2] + 0.001 + 0.003]
+    np.testing.assert_allclose(vertical[:, :2], np.tile(bottom[:2], (len(vertical), 1)), atol=1e-9)
+    assert descent[:, 2].max() - 0.003 > cable[0, 2] + 0.001
+    np.testing.assert_allclose(advance[:, [0, 2]], np.tile(pp[[0, 2]], (len(advance), 1)))
+    assert np.all(np.diff(advance[:, 1]) > 0)
+    # No margin asked: straight down onto p_p as before.
+    plain = plan_over_cables(np.zeros((0, 3)), cable, start, scene, config)
+    np.testing.assert_allclose(plain.trajectory[-5:, :2], np.tile(pp[:2], (5, 1)))
+
+
+def test_push_under_setback_shrinks_when_the_advance_would_slide_under_or_sweep_a_cable():
+    from tabgrasp import PlannerConfig
+    from tabgrasp.bench.strategies import cables_above_goal, descent_setback
+
+    scene = _goal_scene()
+    pp = scene.pp
+    config = PlannerConfig(point_inflation=0.001)
+    rear = pp[1] - 0.03
+    cable = np.column_stack(
+        [np.linspace(-0.03, 0.03, 61), np.full(61, rear + 0.001), np.full(61, -0.004)]
+    )
+    nothing = np.zeros((0, 3))
+
+    def setback(obstacles, target=nothing, margin=0.005):
+        above = cables_above_goal(obstacles, scene, config)
+        return descent_setback(above, target, obstacles, scene, config, margin, 0.01)
+
+    assert setback(cable) == pytest.approx(0.004)
+    assert setback(cable, margin=0.012) == pytest.approx(0.01)  # capped by max_setback
+    assert setback(cable, margin=0.0) == 0.0
+    # An obstacle 1.5 mm behind the front face and above it: any advance slides under it.
+    over_front = np.array([[0.0, pp[1] - 0.0015, pp[2] + 0.008]])
+    assert setback(np.vstack([cable, over_front])) == 0.0
+    # A target point 3.5 mm behind p_p at gripper height: the front face advancing from 4 or
+    # 3 mm back sweeps over it (1 mm inflation), from 2 mm back it does not (rule 1).
+    in_path = np.array([[0.0, pp[1] - 0.0035, pp[2]]])
+    assert setback(cable, target=in_path) == pytest.approx(0.002)

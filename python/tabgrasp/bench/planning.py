@@ -7,6 +7,7 @@ processes (``workers``); each worker builds its own MuJoCo models.
 
 from __future__ import annotations
 
+import functools
 import json
 import time
 from collections import Counter
@@ -32,25 +33,42 @@ def run_scene(
     planners: Sequence[str],
     config: SceneConfig | None = None,
     perception: str | None = None,
+    goals: str = "truth",
 ) -> list[dict]:
     """Every planner on the scene built from ``seed``; one record per planner.
 
     ``perception`` (``local``, ``global``, ``local-learned``, ...) feeds the planners traced
-    cables instead of the simulator's clouds (see :mod:`tabgrasp.bench.perception`).
+    cables instead of the simulator's clouds (see :mod:`tabgrasp.bench.perception`);
+    ``goals="detected"`` gives them p_p and p_f from the detected pull tab instead of the
+    simulator's key points (see :mod:`tabgrasp.bench.goals`).
     """
+    _check_goals(goals, config)
+    # Models first: torch after a MuJoCo render crashes (see load_pulltab_models).
+    goal_source = _goal_source(goals)
+    observer = make_observer(perception)
     started = time.perf_counter()
     scene = make_scene(seed, config)
     build_time = time.perf_counter() - started
+    planned, goal_record = scene, {}
+    if goal_source is not None:
+        from .goals import SceneWithGoals  # here: goals -> pulltabs -> planning
+
+        estimate = goal_source(scene)
+        goal_record = estimate.to_record()
+        planned = SceneWithGoals(scene, estimate) if estimate.found else None
     records = []
-    observer = make_observer(perception)
     for name in planners:
         started = time.perf_counter()
-        record = run_strategy(scene, strategy(name), observer=observer)
+        if planned is None:
+            record = _not_found_record(name)
+        else:
+            record = run_strategy(planned, strategy(name), observer=observer)
         last = getattr(observer, "last", None)
         if last is not None:
             record["perception"] = perception
             record["perception_time_s"] = last.timings_s
         record.update(
+            goal_record,
             seed=seed,
             target_port=scene.target_port,
             build_time_s=build_time,
@@ -58,6 +76,46 @@ def run_scene(
         )
         records.append(record)
     return records
+
+
+GOAL_SOURCES = ("truth", "detected")
+
+
+def _check_goals(goals: str, config: SceneConfig | None) -> None:
+    if goals not in GOAL_SOURCES:
+        raise ValueError(f"goals must be one of {GOAL_SOURCES}, got {goals!r}")
+    if goals == "detected" and (config is None or config.tab_model != "parametric"):
+        raise ValueError(
+            "goals='detected' needs scenes with parametric tabs (the detector's training "
+            "data): SceneConfig(tab_model='parametric'), on the CLI --tabs parametric"
+        )
+
+
+@functools.lru_cache(maxsize=1)
+def _detected_goals():
+    from .goals import DetectedGoals
+
+    return DetectedGoals()  # loads the networks once per worker process
+
+
+def _goal_source(goals: str):
+    return _detected_goals() if goals == "detected" else None
+
+
+def _not_found_record(name: str) -> dict:
+    """The record of a run that never started: the target tab was not detected."""
+    return {
+        "planner": name,
+        "replans": 0,
+        "expansions": 0,
+        "planning_time_s": 0.0,
+        "first_plan_time_s": 0.0,
+        "plan_status": "tab_not_found",
+        "target_chosen_right": None,
+        "success": False,
+        "reason": "tab_not_found",
+        "sim_time_s": 0.0,
+    }
 
 
 def _run_scene_job(job):
@@ -73,6 +131,7 @@ def run_planning(
     out: str | Path | None = None,
     progress: bool = True,
     perception: str | None = None,
+    goals: str = "truth",
 ) -> dict:
     """Run the benchmark and return its summary.
 
@@ -94,6 +153,9 @@ def run_planning(
     perception : str, optional
         Plan on perceived cables: ``local``, ``global``, ``local-learned``, ``global-learned``
         (None: the simulator's cable clouds).
+    goals : str
+        ``truth`` (the simulator's key points) or ``detected`` (p_p, p_f from the detected
+        pull tab; needs ``config.tab_model == "parametric"``), see :mod:`tabgrasp.bench.goals`.
 
     Returns
     -------
@@ -112,7 +174,10 @@ def run_planning(
     for name in planners:
         strategy(name)  # fail before any scene is built
     make_observer(perception)  # fail on a bad name before any scene is built
-    jobs = [(scene_seed(seed, i), planners, config, perception) for i in range(int(n_scenes))]
+    _check_goals(goals, config)
+    jobs = [
+        (scene_seed(seed, i), planners, config, perception, goals) for i in range(int(n_scenes))
+    ]
     started = time.perf_counter()
     records: list[dict] = []
     bar = _progress_bar(len(jobs), progress)
@@ -135,6 +200,8 @@ def run_planning(
         seed=int(seed),
         workers=int(workers),
         perception=perception,
+        goals=goals,
+        tab_model=(config or SceneConfig()).tab_model,
     )
     if out is not None:
         write_results(Path(out), records, summary)

@@ -44,6 +44,13 @@ class Strategy:
     recoveries : int
         Closed-loop goal check: after reaching p_p, observe the cables again and, while one
         lies over the gripper, go over it and push it down (at most this many times).
+    rear_margin : float
+        With ``clear_above``: descend this far behind (-y of) the cables over the footprint
+        nearest the gripper's rear face, then advance to p_p, so that they end under the
+        gripper instead of rolling off its rear edge and springing back over it (0: descend
+        straight onto p_p). The setback is capped by ``max_setback`` and shrunk while the
+        advance would push a cable with the front face or slide under one.
+    max_setback : float
     """
 
     name: str
@@ -56,6 +63,8 @@ class Strategy:
     crop_growth: tuple[float, float, float] = (0.0, 0.0, 0.0)
     clear_above: bool = False
     recoveries: int = 0
+    rear_margin: float = 0.0
+    max_setback: float = 0.01
 
 
 BASES = {
@@ -81,6 +90,10 @@ IMPROVEMENTS = {
     "wide_crop": lambda s: replace(s, crop_growth=(0.0, 0.03, 0.02)),
     # Go over cables that would end above the gripper and push them down onto the goal.
     "clear_above": lambda s: replace(s, clear_above=True),
+    # Descend behind the cables that lie over the rear edge of the goal footprint, then
+    # advance: pushed down there they stay under the gripper instead of rolling off its rear
+    # edge and springing back over it (every remaining failure of clear_above, see RESULTS).
+    "push_under": lambda s: replace(s, clear_above=True, rear_margin=0.005),
     # After arriving, look again and re-push a cable seen over the gripper (up to twice).
     "recover": lambda s: replace(s, recoveries=2),
     # Prefer paths that push fewer cable points.
@@ -167,7 +180,15 @@ def plan_once(
     config = scene_planner_config(strategy_, scene)
     plan = None
     if strategy_.clear_above:
-        plan = plan_over_cables(target_points, obstacle_points, start, scene, config)
+        plan = plan_over_cables(
+            target_points,
+            obstacle_points,
+            start,
+            scene,
+            config,
+            rear_margin=strategy_.rear_margin,
+            max_setback=strategy_.max_setback,
+        )
     if plan is None:
         plan = plan_pregrasp(
             target_points,
@@ -181,11 +202,14 @@ def plan_once(
     return plan, target
 
 
-def cables_above_goal(obstacle_points: np.ndarray, scene, config: PlannerConfig) -> np.ndarray:
-    """Obstacle points (K, 3) over the gripper's footprint and above its top face at p_p."""
+def cables_above_goal(
+    obstacle_points: np.ndarray, scene, config: PlannerConfig, goal: np.ndarray | None = None
+) -> np.ndarray:
+    """Obstacle points (K, 3) over the gripper's footprint and above its top face with the
+    tip at ``goal`` (p_p by default)."""
     width, length, height = scene.gripper_size
     margin = config.point_inflation
-    goal = scene.pp
+    goal = scene.pp if goal is None else goal
     over = (
         (np.abs(obstacle_points[:, 0] - goal[0]) <= width / 2 + margin)
         & (obstacle_points[:, 1] >= goal[1] - length - margin)
@@ -195,17 +219,47 @@ def cables_above_goal(obstacle_points: np.ndarray, scene, config: PlannerConfig)
     return obstacle_points[over]
 
 
-def plan_over_cables(target_points, obstacle_points, start, scene, config) -> Plan | None:
-    """Plan to the pose straight above p_p that clears the cables over the goal footprint,
-    then straight down to p_p (a push); None when nothing is over the footprint, the pose
-    is outside the crop or no plan reaches it.
+def plan_over_cables(
+    target_points: np.ndarray,
+    obstacle_points: np.ndarray,
+    start: np.ndarray,
+    scene,
+    config: PlannerConfig,
+    rear_margin: float = 0.0,
+    max_setback: float = 0.01,
+) -> Plan | None:
+    """Plan to a pose above the goal that clears the cables over the goal footprint, then
+    straight down (a push) and, after a setback, straight forward to p_p.
+
+    Parameters
+    ----------
+    target_points, obstacle_points : (N, 3), (M, 3) arrays
+    start : (3,) array
+    scene : Scene
+        Gives ``pp``, ``pf``, ``gripper_size`` and ``config.cable_radius``.
+    config : PlannerConfig
+        The crop is kept where it is around p_p.
+    rear_margin, max_setback : float
+        See :class:`Strategy`; 0 descends straight onto p_p.
+
+    Returns
+    -------
+    Plan or None
+        None when nothing is over the footprint, the pose above it is outside the crop or
+        no plan reaches it.
     """
     above = cables_above_goal(obstacle_points, scene, config)
     if len(above) == 0:
         return None
+    setback = descent_setback(
+        above, target_points, obstacle_points, scene, config, rear_margin, max_setback
+    )
+    bottom = scene.pp - np.array([0.0, setback, 0.0])
+    # Everything over the footprint where the descent happens is pushed down by it.
+    pushed = np.vstack([above, cables_above_goal(obstacle_points, scene, config, bottom)])
     clearance = config.point_inflation + scene.config.cable_radius + config.resolution
-    via = scene.pp.copy()
-    via[2] = above[:, 2].max() + scene.gripper_size[2] / 2 + clearance
+    via = bottom.copy()
+    via[2] = pushed[:, 2].max() + scene.gripper_size[2] / 2 + clearance
     crop_top = scene.pp[2] + config.crop_offset[2] + config.crop_size[2] / 2
     if via[2] > crop_top:
         return None
@@ -223,21 +277,76 @@ def plan_over_cables(target_points, obstacle_points, start, scene, config) -> Pl
     )
     if not first.found:
         return None
-    descent = sampled_line(via, scene.pp, config.trajectory_step)
+    descent = sampled_line(via, bottom, config.trajectory_step)
+    advance = sampled_line(bottom, scene.pp, config.trajectory_step)[1:] if setback > 0 else []
     final = np.linspace(scene.pp, scene.pf, max(2, len(first.final_segment)))
     return Plan(
         status="found",
-        message="via the pose above the goal",
-        waypoints=np.vstack([first.waypoints, scene.pp]),
-        trajectory=np.vstack([first.trajectory, descent[1:]]),
+        message=f"via the pose above the goal, {setback * 1e3:.0f} mm behind it",
+        waypoints=np.vstack([first.waypoints, bottom, scene.pp])
+        if setback > 0
+        else np.vstack([first.waypoints, scene.pp]),
+        trajectory=np.vstack([first.trajectory, descent[1:], *([advance] if setback else [])]),
         final_segment=final,
         expansions=first.expansions,
-        cost=first.cost + float(via[2] - scene.pp[2]),
+        cost=first.cost + float(via[2] - bottom[2]) + setback,
         planning_time_s=first.planning_time_s,
         smoothing_kept=first.smoothing_kept,
         target_points_used=first.target_points_used,
         obstacle_points_used=first.obstacle_points_used,
     )
+
+
+def descent_setback(
+    above: np.ndarray,
+    target_points: np.ndarray,
+    obstacle_points: np.ndarray,
+    scene,
+    config: PlannerConfig,
+    rear_margin: float,
+    max_setback: float,
+) -> float:
+    """How far behind p_p (m, along -y) to descend so that the cables over the footprint
+    lie at least ``rear_margin`` in front of the rear face while they are pushed down.
+
+    The largest whole-millimetre setback up to that need (and ``max_setback``) whose final
+    advance to p_p neither sweeps the front face through a cable point (rule 1) nor slides
+    the gripper under an obstacle point (rule 2's purpose); 0 when none is needed or none
+    is clear.
+    """
+    if rear_margin <= 0.0 or len(above) == 0:
+        return 0.0
+    rear = scene.pp[1] - scene.gripper_size[1]
+    needed = min(rear_margin - (above[:, 1].min() - rear), max_setback)
+    every_point = np.vstack([target_points.reshape(-1, 3), obstacle_points.reshape(-1, 3)])
+    # Whole millimetres; the epsilon keeps 4.0 mm from flooring to 3 in floating point.
+    for setback in np.arange(np.floor(needed * 1e3 + 1e-6), 0.0, -1.0) * 1e-3:
+        if advance_is_clear(every_point, obstacle_points, scene, config, setback):
+            return float(setback)
+    return 0.0
+
+
+def advance_is_clear(
+    every_point: np.ndarray, obstacle_points: np.ndarray, scene, config: PlannerConfig, setback
+) -> bool:
+    """Whether the straight advance from ``setback`` behind p_p to p_p keeps rules 1 and 2:
+    no cable point in the volume the front face sweeps, no obstacle point over the part of
+    the footprint that the advance newly brings under it."""
+    width, _, height = scene.gripper_size
+    margin = config.point_inflation
+    goal = scene.pp
+
+    def ahead(points: np.ndarray) -> np.ndarray:
+        """Points within the footprint's width and the advance's reach."""
+        return (
+            (np.abs(points[:, 0] - goal[0]) <= width / 2 + margin)
+            & (points[:, 1] >= goal[1] - setback - margin)
+            & (points[:, 1] <= goal[1] + margin)
+        )
+
+    swept = ahead(every_point) & (np.abs(every_point[:, 2] - goal[2]) <= height / 2 + margin)
+    slid_under = ahead(obstacle_points) & (obstacle_points[:, 2] > goal[2] + height / 2)
+    return not swept.any() and not slid_under.any()
 
 
 def sampled_line(start: np.ndarray, end: np.ndarray, step: float = 0.001) -> np.ndarray:
