@@ -132,6 +132,7 @@ def train_cable_seg(args: argparse.Namespace) -> int:
         architecture=args.architecture,
         n_heldout_scenes=args.heldout_scenes,
         dark_cable_weight=args.dark_cable_weight,
+        boundary_weight=args.boundary_weight,
         threads=args.threads,
     )
     record = train_cable_segmenter(
@@ -207,7 +208,13 @@ def bench_pulltabs(args: argparse.Namespace) -> int:
         import torch
 
         torch.set_num_threads(args.threads)
-    config = PullTabBenchConfig(masks=args.masks, flip_average=not args.no_flip_average)
+    config = PullTabBenchConfig(
+        distance=args.distance,
+        height=args.height,
+        extra_heights=tuple(args.extra_height or ()),
+        masks=args.masks,
+        flip_average=not args.no_flip_average,
+    )
     summary = run_pulltabs(args.scenes, args.seed, args.out, config, progress=not args.quiet)
     error = summary["error_3d_mm"]
     print(
@@ -276,6 +283,14 @@ def main(argv: list[str] | None = None) -> int:
     pulltabs_bench.add_argument("--scenes", type=int, default=30)
     pulltabs_bench.add_argument("--seed", type=int, default=0)
     pulltabs_bench.add_argument("--masks", choices=["learned", "truth"], default="learned")
+    pulltabs_bench.add_argument("--distance", type=float, default=0.2, help="rig distance, m")
+    pulltabs_bench.add_argument("--height", type=float, default=0.03, help="rig height, m")
+    pulltabs_bench.add_argument(
+        "--extra-height",
+        type=float,
+        action="append",
+        help="one more rig pose at this height (m), its pair joins the detection; repeatable",
+    )
     pulltabs_bench.add_argument(
         "--no-flip-average", action="store_true", help="key points of the crop alone"
     )
@@ -313,9 +328,12 @@ def main(argv: list[str] | None = None) -> int:
     cable_seg.add_argument("--scenes", type=int, help="training scenes (default: as shipped)")
     cable_seg.add_argument("--steps", type=int, help="optimiser steps (default: as shipped)")
     cable_seg.add_argument("--heldout-scenes", type=int, help="held-out evaluation scenes")
-    cable_seg.add_argument("--architecture", help="unet_mnv3s (shipped) or lraspp_mnv3l")
+    cable_seg.add_argument("--architecture", help="unet_mnv3s, unet_mnv3s_rgb or lraspp_mnv3l")
     cable_seg.add_argument(
         "--dark-cable-weight", type=float, help="extra BCE weight of dark cable pixels"
+    )
+    cable_seg.add_argument(
+        "--boundary-weight", type=float, help="extra BCE weight of pixels at cable edges"
     )
     cable_seg.add_argument("--threads", type=int, help="torch CPU threads (default: as shipped)")
     cable_seg.add_argument("--out", type=Path, default=Path("results/cable_seg/cable_seg.pt"))

@@ -24,8 +24,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..data.pulltabs import port_hinge
-from ..sim import gantry_pose, random_appearance
-from .pulltabs import NOMINAL_TIP, PullTabBenchConfig
+from ..sim import random_appearance
+from .pulltabs import PullTabBenchConfig, look_at_port
 
 __all__ = [
     "DetectedGoals",
@@ -119,7 +119,6 @@ def detect_goals(scene, models, config: PullTabBenchConfig | None = None) -> Goa
         )
     config = config or PullTabBenchConfig()
     hinge = port_hinge(scene, scene.target_port)
-    pose = gantry_pose(hinge + NOMINAL_TIP, config.distance, (0.0, config.height))
     appearance = dataclasses.replace(
         random_appearance(
             int(np.random.SeedSequence([_APPEARANCE_TAG, scene.seed]).generate_state(1)[0] >> 1),
@@ -128,7 +127,7 @@ def detect_goals(scene, models, config: PullTabBenchConfig | None = None) -> Goa
         ),
         tab_rgb=np.array([tab.rgb for tab in scene.tab_params]),
     )
-    views = scene.render(pose, config.rig, appearance)
+    views = look_at_port(scene, hinge, config, appearance)
     segmenter, keypoint_model = models
     started = time.perf_counter()
     detection = detect_pulltab(
@@ -178,10 +177,16 @@ class DetectedGoals:
     :func:`tabgrasp.perception.load_pulltab_models`) and detects each scene's target tab."""
 
     def __init__(self, config: PullTabBenchConfig | None = None) -> None:
+        import torch
+
         from ..perception.pulltab import load_pulltab_models
 
         self.config = config or PullTabBenchConfig()
         self.models = load_pulltab_models()
+        # One thread per benchmark worker: the networks see batches of two crops, and two
+        # workers with OpenMP pools each oversubscribe the cores (7 s per tab measured with
+        # torch's default threads and 2 workers, against ~50 ms with one).
+        torch.set_num_threads(1)
 
     def __call__(self, scene) -> GoalEstimate:
         return detect_goals(scene, self.models, self.config)

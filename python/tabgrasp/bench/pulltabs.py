@@ -60,6 +60,11 @@ class PullTabBenchConfig:
     height : float
         Rig above the nominal tip, m (the rig looks straight in; from above it sees the
         tab's upper face).
+    extra_heights : tuple of float
+        More rig poses at the same distance and these heights (m); their stereo pairs join
+        the first one in a single detection (4 views for one extra pose): a vertical baseline
+        next to the rig's horizontal one, at the cost of one more render and twice the
+        network work.
     masks : str
         ``"learned"`` (the segmenter) or ``"truth"`` (the simulator's tab mask as the
         segmentation: isolates the key point error).
@@ -74,6 +79,7 @@ class PullTabBenchConfig:
 
     distance: float = 0.2
     height: float = 0.03
+    extra_heights: tuple[float, ...] = ()
     masks: str = "learned"
     max_tabs_per_scene: int | None = None
     flip_average: bool = True
@@ -83,8 +89,8 @@ class PullTabBenchConfig:
     def __post_init__(self) -> None:
         if not 0.1 <= self.distance <= 0.5:
             raise ValueError("PullTabBenchConfig.distance must be in [0.1, 0.5] m")
-        if not abs(self.height) <= 0.1:
-            raise ValueError("PullTabBenchConfig.height must be within 0.1 m")
+        if not all(abs(h) <= 0.1 for h in (self.height, *self.extra_heights)):
+            raise ValueError("PullTabBenchConfig.height and extra_heights must be within 0.1 m")
         if self.masks not in ("learned", "truth"):
             raise ValueError("PullTabBenchConfig.masks must be 'learned' or 'truth'")
         if self.max_tabs_per_scene is not None and int(self.max_tabs_per_scene) < 1:
@@ -189,6 +195,16 @@ def _tab_record(scene, tab: int, views, detection, seconds: float) -> dict:
     return record
 
 
+def look_at_port(scene, hinge: np.ndarray, config: PullTabBenchConfig, appearance) -> list:
+    """The views the robot takes of one port: the rig in front of the nominal tip at
+    ``config.height`` and at each of ``config.extra_heights`` (2 views per pose)."""
+    views = []
+    for height in (config.height, *config.extra_heights):
+        pose = gantry_pose(hinge + NOMINAL_TIP, config.distance, (0.0, float(height)))
+        views.extend(scene.render(pose, config.rig, appearance))
+    return views
+
+
 def _scene_tabs(index: int, seed: int, config: PullTabBenchConfig, models, panels: list):
     """Detect every tab of one benchmark scene; returns the per-tab records."""
     seed_i = scene_seed(seed, index)
@@ -199,12 +215,11 @@ def _scene_tabs(index: int, seed: int, config: PullTabBenchConfig, models, panel
     records = []
     for tab, column in enumerate(scene.occupied_ports[: config.max_tabs_per_scene]):
         hinge = port_hinge(scene, column)
-        pose = gantry_pose(hinge + NOMINAL_TIP, config.distance, (0.0, config.height))
         appearance = dataclasses.replace(
             random_appearance(int(rng.integers(2**31)), scene.n_cables, keep_target_red=False),
             tab_rgb=tab_rgb,
         )
-        views = scene.render(pose, config.rig, appearance)
+        views = look_at_port(scene, hinge, config, appearance)
         if config.masks == "truth":
             crop_masks = _truth_crop_masks(views, tab, hinge, config.detection.crop_size)
             segmenter.set_crops(crop_masks if crop_masks is not None else np.zeros((0, 1, 1)))
@@ -381,6 +396,7 @@ def run_pulltabs(
         "config": {
             "distance": config.distance,
             "height": config.height,
+            "extra_heights": list(config.extra_heights),
             "masks": config.masks,
             "max_tabs_per_scene": config.max_tabs_per_scene,
             "flip_average": config.flip_average,

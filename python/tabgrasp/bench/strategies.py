@@ -102,7 +102,7 @@ IMPROVEMENTS = {
     "closed_loop": lambda s: replace(s, closed_loop=True),
 }
 
-TABGRASP_RECIPE = "paper+inflate+no_slide_under+clear_above+wide_crop"
+TABGRASP_RECIPE = "paper+inflate+no_slide_under+clear_above+wide_crop+push_under"
 
 
 def strategy(name: str) -> Strategy:
@@ -178,7 +178,7 @@ def plan_once(
 ) -> tuple[Plan, int]:
     target_points, obstacle_points, target = observe(scene, strategy_, observer)
     config = scene_planner_config(strategy_, scene)
-    plan = None
+    plan, spent = None, 0.0
     if strategy_.clear_above:
         plan = plan_over_cables(
             target_points,
@@ -189,6 +189,8 @@ def plan_once(
             rear_margin=strategy_.rear_margin,
             max_setback=strategy_.max_setback,
         )
+        if plan is not None and not plan.found:  # no way over the cables: plan directly
+            plan, spent = None, plan.planning_time_s
     if plan is None:
         plan = plan_pregrasp(
             target_points,
@@ -199,6 +201,7 @@ def plan_once(
             config,
             final_goal=scene.pf,
         )
+        plan.planning_time_s += spent  # a failed attempt over the cables costs time too
     return plan, target
 
 
@@ -245,8 +248,8 @@ def plan_over_cables(
     Returns
     -------
     Plan or None
-        None when nothing is over the footprint, the pose above it is outside the crop or
-        no plan reaches it.
+        None when nothing is over the footprint or the pose above it is outside the crop;
+        the failed plan (``found`` False) when no plan reaches that pose.
     """
     above = cables_above_goal(obstacle_points, scene, config)
     if len(above) == 0:
@@ -276,7 +279,7 @@ def plan_over_cables(
         final_goal=scene.pf,
     )
     if not first.found:
-        return None
+        return first  # the caller falls back to the direct plan and counts this one's time
     descent = sampled_line(via, bottom, config.trajectory_step)
     advance = sampled_line(bottom, scene.pp, config.trajectory_step)[1:] if setback > 0 else []
     final = np.linspace(scene.pp, scene.pf, max(2, len(first.final_segment)))
@@ -433,7 +436,7 @@ def run_strategy(scene, strategy_: Strategy, keep_path: bool = False, observer=S
         target_points, obstacle_points, _ = observe(scene, strategy_, observer)
         config = scene_planner_config(strategy_, scene)
         again = plan_over_cables(target_points, obstacle_points, scene.gripper_tip, scene, config)
-        if again is None:
+        if again is None or not again.found:
             break
         record["recoveries"] = record.get("recoveries", 0) + 1
         record["expansions"] += again.expansions
