@@ -322,3 +322,21 @@ def test_reset_forgets_warnings_of_an_earlier_run(scene):
     assert not scene.is_physically_sane()
     scene.reset()
     assert scene.evaluate().physically_sane
+
+
+def test_end_drift_measures_the_held_ends_against_their_bundle_points(scene):
+    scene.reset()
+    settled = scene.evaluate()
+    ends = np.array([points[-1] for points in scene.cable_points()])
+    # Independent of the Outcome code: the ends against the layout's bundle points.
+    expected = np.linalg.norm(ends - scene.cable_ends, axis=1).max()
+    assert settled.max_end_drift == pytest.approx(expected)
+    assert settled.max_end_drift < 1e-3  # the ends settle onto their bundle points
+
+
+def test_a_stiffer_bundle_hold_keeps_the_settled_ends_closer():
+    soft = make_scene(5, CONFIG)
+    stiff = make_scene(5, dataclasses.replace(CONFIG, bundle_hold_timeconst=0.002))
+    assert stiff.evaluate().max_end_drift < 0.5 * soft.evaluate().max_end_drift
+    with pytest.raises(ValueError, match="bundle_hold_timeconst"):
+        dataclasses.replace(CONFIG, bundle_hold_timeconst=0.0)

@@ -135,6 +135,15 @@ class SceneConfig:
         (4 ms) let a pressed capsule sink 1.01-1.04 mm (over a radius) into the gripper in
         about 4 % of benchmark scenes; at 1 ms with a 2 ms contact the same scenes stay
         within 0.1-0.6 mm (measured on 13 such scenes, see benchmarks/RESULTS.md).
+    bundle_hold_timeconst : float
+        solref time constant of the equality that holds each cable's end at its bundle
+        point, 20 ms: MuJoCo's default, which the paper's MuJoCo scenes presumably used (it
+        does not say). On a chain this light that hold is soft: the ends settle within 1 mm,
+        but a push drags them a median 6 mm and up to 2-3 cm (``Outcome.max_end_drift``),
+        like a cable sliding through a loose tie. Measured on 30 scenes (benchmarks/
+        RESULTS.md): at 5 ms the drift is 1.2 mm median (p90 9.5 mm) and success falls from
+        93 / 100 % to 83 / 87 % (paper / tabgrasp; taut cables then stop the gripper short
+        of p_p). Whether real ties hold firmer is open; the figures are for 20 ms.
     contact_timeconst : float
         solref time constant of the gripper's contacts, 2 ms = 2 steps (MuJoCo's stiffest
         recommended; its 20 ms default let pressed capsules sink > 1 radius).
@@ -207,6 +216,7 @@ class SceneConfig:
     # physics (measured, see scene.py)
     timestep: float = 0.001
     contact_timeconst: float = 0.002
+    bundle_hold_timeconst: float = 0.02
     settle_time: float = 0.6
     settle_velocity_tol: float = 0.01
     solver: str = "newton"
@@ -282,6 +292,7 @@ class SceneConfig:
             "start_height",
             "timestep",
             "contact_timeconst",
+            "bundle_hold_timeconst",
             "settle_time",
             "settle_velocity_tol",
             "max_path_length",

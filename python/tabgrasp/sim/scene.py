@@ -182,6 +182,9 @@ class Outcome:
         since the last reset.
     max_obstacle_displacement : float
         Largest distance (m) of an obstacle-cable joint from its settled position, now.
+    max_end_drift : float
+        Largest distance (m) of any cable's held end from its bundle point, now: how far the
+        pushes dragged the ends through their (soft, see ``bundle_hold_timeconst``) hold.
     physically_sane : bool
         No NaN, no MuJoCo instability warning, no cable dof speed above 50 (m|rad)/s, and no
         capsule ever penetrating the gripper by more than its radius (contacts during the
@@ -198,6 +201,7 @@ class Outcome:
     obstacles_above: list[int]
     peak_contact_force: float
     max_obstacle_displacement: float
+    max_end_drift: float
     physically_sane: bool
     sim_steps: int
     sim_time_s: float
@@ -211,6 +215,7 @@ class Outcome:
             "obstacles_above": [int(i) for i in self.obstacles_above],
             "peak_contact_force": float(self.peak_contact_force),
             "max_obstacle_displacement": float(self.max_obstacle_displacement),
+            "max_end_drift": float(self.max_end_drift),
             "physically_sane": bool(self.physically_sane),
             "sim_steps": int(self.sim_steps),
             "sim_time_s": float(self.sim_time_s),
@@ -640,6 +645,9 @@ def _add_cable(
     hold.name1 = build.body_names[-1]
     hold.name2 = "world"
     hold.data[0:3] = [seg, 0.0, 0.0]
+    # MuJoCo's default 20 ms (our default too) is a soft hold on a chain this light; see
+    # SceneConfig.bundle_hold_timeconst for what stiffer holds do.
+    hold.solref = [config.bundle_hold_timeconst, 1.0]
     return build, points
 
 
@@ -1150,6 +1158,7 @@ class Scene:
             max_obstacle_displacement=(
                 self._max_obstacle_displacement() if finite else float("nan")
             ),
+            max_end_drift=self._max_end_drift() if finite else float("nan"),
             physically_sane=sane,
             sim_steps=self._steps,
             sim_time_s=self._steps * float(self.model.opt.timestep),
@@ -1271,6 +1280,10 @@ class Scene:
             model.light_dir[0] = appearance.light_dir
             model.light_diffuse[0] = appearance.light_diffuse
             model.vis.headlight.ambient[:] = appearance.ambient
+
+    def _max_end_drift(self) -> float:
+        ends = np.array([points[-1] for points in self.cable_points()])
+        return float(np.linalg.norm(ends - self.cable_ends, axis=1).max())
 
     def _max_obstacle_displacement(self) -> float:
         largest = 0.0
