@@ -29,6 +29,7 @@ def test_strategy_names():
     ours = strategy("tabgrasp+recover")
     assert ours.recoveries == 2 and ours.clear_above and ours.config.refuse_slide_under
     assert strategy("tabgrasp").recoveries == 0
+    assert strategy("tabgrasp").rear_margin > 0 and strategy("paper").rear_margin == 0
     with pytest.raises(ValueError, match="unknown planner"):
         strategy("magic")
     with pytest.raises(ValueError, match="unknown improvement"):
