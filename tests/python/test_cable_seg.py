@@ -24,12 +24,29 @@ from tabgrasp.models.data import (  # noqa: E402
     scene_seeds,
     training_scene_seed,
 )
-from tabgrasp.models.train import TrainConfig, bce_dice_loss, fit, mask_iou  # noqa: E402
+from tabgrasp.models.train import (  # noqa: E402
+    DARK_LEVEL,
+    THRESHOLDS,
+    TrainConfig,
+    bce_dice_loss,
+    choose_threshold,
+    fit,
+    mask_iou,
+    pixel_weights,
+)
 from tabgrasp.models.weights import save_weights  # noqa: E402
 from tabgrasp.sim import gantry_pose, make_scene, random_appearance  # noqa: E402
 
+# Unweighted BCE: fixed_batch_loss below measures the plain loss, which 20 steps on the
+# dark-pixel-weighted one need not lower by the same margin.
 TINY = TrainConfig(
-    steps=20, batch_size=4, crop_size=64, warmup_steps=1, learning_rate=1e-2, eval_every=0
+    steps=20,
+    batch_size=4,
+    crop_size=64,
+    warmup_steps=1,
+    learning_rate=1e-2,
+    eval_every=0,
+    dark_cable_weight=0.0,
 )
 
 
@@ -105,12 +122,50 @@ def test_shipped_weights_segment_a_heldout_render(shipped, heldout_view):
 def test_odd_image_sizes_are_padded_and_cropped_back(shipped, heldout_view):
     crop = np.ascontiguousarray(heldout_view.rgb[13:213, 7:307])
     assert shipped.predict(crop).shape == (200, 300)
+    assert shipped.predict(crop, flip=True).shape == (200, 300)
 
 
-def test_training_and_heldout_scene_seeds_are_disjoint():
+def test_flip_averages_the_image_and_its_mirror_image(shipped, heldout_view):
+    rgb = np.ascontiguousarray(heldout_view.rgb[:, :-8])  # width 632: padded on the right
+    plain = shipped.probabilities(rgb)
+    mirrored = shipped.probabilities(np.ascontiguousarray(rgb[:, ::-1]))[:, ::-1]
+    np.testing.assert_allclose(
+        shipped.probabilities(rgb, flip=True), 0.5 * (plain + mirrored), atol=1e-6
+    )
+    # Averaging is symmetric: the mirror image's averaged map is this one's, mirrored.
+    np.testing.assert_allclose(
+        shipped.probabilities(np.ascontiguousarray(rgb[:, ::-1]), flip=True)[:, ::-1],
+        shipped.probabilities(rgb, flip=True),
+        atol=1e-6,
+    )
+    flipping = CableSegmenter(shipped.network, shipped.architecture, shipped.threshold, flip=True)
+    np.testing.assert_array_equal(flipping.predict(rgb), shipped.predict(rgb, flip=True))
+    np.testing.assert_array_equal(flipping.predict(rgb, flip=False), shipped.predict(rgb))
+
+
+def test_training_validation_and_heldout_scene_seeds_are_disjoint():
     train = set(scene_seeds("train", 0, 200)) | set(scene_seeds("train", 1, 200))
-    assert not train & set(scene_seeds("heldout", 0, 1000))
+    validation = set(scene_seeds("validation", 0, 100))
+    heldout = set(scene_seeds("heldout", 0, 1000))
+    assert not train & heldout and not train & validation and not validation & heldout
     assert scene_seeds("train", 0, 3) == scene_seeds("train", 0, 3)
+    assert scene_seeds("validation", 0, 3) == scene_seeds("validation", 5, 3)
+
+
+def test_dark_cable_pixels_get_the_extra_weight():
+    images = np.full((1, 2, 3, 3), 200, dtype=np.uint8)
+    images[0, 0, :2] = DARK_LEVEL - 1  # two dark pixels, one of them a cable
+    masks = np.zeros((1, 2, 3), dtype=bool)
+    masks[0, 0, 1:] = True
+    weight = pixel_weights(images, masks, 4.0)
+    expected = np.ones((1, 1, 2, 3), dtype=np.float32)
+    expected[0, 0, 0, 1] = 5.0
+    np.testing.assert_array_equal(weight.numpy(), expected)
+    # Every pixel of this tiny crop touches the cable's edge.
+    np.testing.assert_array_equal(pixel_weights(images, masks, 4.0, 2.0).numpy(), expected + 2)
+    logits = torch.zeros(1, 1, 2, 3)
+    target = torch.from_numpy(masks).float()[:, None]
+    assert bce_dice_loss(logits, target, weight) > bce_dice_loss(logits, target)
 
 
 @pytest.fixture(scope="module")
@@ -128,6 +183,21 @@ def test_a_saved_file_loads_back_identically(weights_file):
     for name, tensor in loaded.network.state_dict().items():
         assert torch.equal(tensor, reference[name]), name
     assert loaded.threshold == 0.3
+
+
+def test_the_threshold_stored_with_the_weights_is_the_default(tmp_path, shipped):
+    path = tmp_path / "with_threshold.pt"
+    shipped.save(path, metadata={"threshold": 0.65})
+    assert CableSegmenter.load(path).threshold == 0.65
+    assert CableSegmenter.load(path, threshold=0.4).threshold == 0.4
+    assert shipped.threshold == shipped.header["metadata"].get("threshold", 0.5)
+
+
+def test_the_threshold_is_chosen_on_the_validation_images(shipped, tiny_data):
+    choice = choose_threshold(shipped, tiny_data)
+    assert choice["threshold"] in THRESHOLDS
+    means = choice["mean_iou"]
+    assert means[str(choice["threshold"])] == max(means.values())
 
 
 def test_a_truncated_file_is_refused(weights_file, tmp_path):
@@ -200,3 +270,10 @@ def test_tabgrasp_imports_without_torch_and_models_says_how_to_get_it():
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
     assert "pip install 'tabgrasp[ml]'" in result.stdout
+
+
+def test_the_rgb_skip_network_keeps_the_input_size():
+    torch.manual_seed(0)
+    network = build_network("unet_mnv3s_rgb").eval()
+    with torch.no_grad():
+        assert network(torch.zeros(1, 3, 64, 96)).shape == (1, 1, 64, 96)

@@ -28,19 +28,45 @@ U-Net, full-resolution stem+head   0.743     0.747       0.56 CPU s
 The U-Net beats LR-ASPP by 0.09 (sub-pixel head) to 0.12 (full-resolution head) IoU at the
 same steps. The full-resolution head is 0.02 better per step but 2.7 times dearer; for the
 same compute the sub-pixel head gets 2.7 times the steps, which pay more (not a controlled
-comparison: the shipped run, on 100 scenes, was at 0.80 on the first 16 held-out images
-after 2000 steps, where the full-resolution head's 800-step run scored 0.74; the shipped
+comparison: the first shipped run, on 100 scenes, was at 0.80 on the first 16 held-out
+images after 2000 steps, where the full-resolution head's 800-step run scored 0.74; that
 run's curve there is 0.76 / 0.80 / 0.82 / 0.84 / 0.85 at steps 1000 ... 5000), so the
 sub-pixel head is shipped.
 
 Shipped weights (``weights/cable_seg.pt``; record with curve and per-image IoU in
 ``weights/cable_seg.json``): ``tabgrasp train cable-seg --seed 0 --out
 python/tabgrasp/models/weights/cable_seg.pt`` (100 scenes x 4 poses x 2 cameras = 800
-training images, 5000 steps). Held-out IoU at 640 x 480 with random appearance, 80 images
-of 10 scenes never used in training: mean 0.826, median 0.830 (target 0.85: missed);
-0.853 if the pixels of dark cables (max RGB < 50) are left out of both masks: 69 % of the
-missed cable pixels are black or dark cables on the dark panel or the black background.
-Inference of one 640 x 480 image on this 2-core machine: about 0.06-0.07 s with one torch
+training images, 8000 steps of 8 crops, dark cable pixels weighted 5 times in the BCE, one
+torch thread: 45 min beside other jobs on this 2-core machine). The probability threshold,
+0.7, was chosen on 160 images of 20 validation scenes (``choose_threshold`` in
+:mod:`tabgrasp.models.train`) and is stored with the weights. Held-out IoU at 640 x 480
+with random appearance, 80 images of 10 scenes never used in training nor for any choice:
+mean 0.863, median 0.874 (0.854 / 0.863 at threshold 0.5; target 0.85: met). Dark cable
+pixels (max RGB < 50) are now 54 % of the missed ones (69 % before); with the first
+weights about half of all wrong pixels, missed or extra, lay within one pixel of a cable
+edge.
+
+How it got there (mean / median IoU on the 160 validation images; held-out, only ever
+read for reporting, in brackets):
+
+=============================================================  =============  ===============
+run                                                            validation     (held-out)
+=============================================================  =============  ===============
+first weights: 5000 steps, unweighted BCE + Dice, thr. 0.5     0.820 / 0.830  (0.826 / 0.830)
+  the same with ``flip=True``                                  0.825 / 0.837  (0.832 / 0.840)
+8000 steps, dark cable pixels x5, threshold 0.5                0.850 / 0.855  (0.854 / 0.863)
+  the same, threshold 0.7 (chosen on validation): shipped      0.855 / 0.863  (0.863 / 0.874)
+  the same with ``flip=True``                                  0.860 / 0.872  (0.864 / 0.876)
+  + ``unet_mnv3s_rgb``, edge pixels x3, threshold 0.7          0.853 / 0.869  (0.858 / 0.872)
+=============================================================  =============  ===============
+
+The longer schedule and the dark-pixel weight were changed together (no time for the
+ablation), so their shares of the +0.03 are not known. ``unet_mnv3s_rgb`` (input pixels as
+an extra stride-2 skip, :class:`CableUNet` ``rgb_skip``) with edge weighting did not beat
+the plain network on validation. Mirror-image averaging (``flip=True`` in
+:meth:`CableSegmenter.predict`) adds 0.004-0.005 on validation but doubles the inference
+time, so it is off by default.
+Inference of one 640 x 480 image on this 2-core machine: about 0.06-0.1 s with one torch
 thread; with two threads on a busy machine only with ``OMP_WAIT_POLICY=PASSIVE``
 (otherwise OpenMP's spinning threads make it 1-2 s).
 """
@@ -86,18 +112,29 @@ class CableUNet(nn.Module):
 
     Input ``(B, 3, H, W)`` float (normalised RGB, see :func:`normalize`), H and W multiples
     of 32; output ``(B, 1, H, W)`` logits.
+
+    Parameters
+    ----------
+    rgb_skip : bool
+        Also hand the last (stride-2) decoder block the input pixels themselves, each 2 x 2
+        block as 12 channels (``pixel_unshuffle``): the sub-pixel head then sees the exact
+        full-resolution values it places its edges by, not only the encoder's 16 first-layer
+        features, for about 5 % more compute.
     """
 
     decoder_channels = (64, 48, 32, 24)
 
-    def __init__(self) -> None:
+    def __init__(self, rgb_skip: bool = False) -> None:
         super().__init__()
+        self.rgb_skip = bool(rgb_skip)
         features = torchvision.models.mobilenet_v3_small(weights=None).features
         starts = (0, *_MNV3S_STAGE_ENDS[:-1])
         self.stages = nn.ModuleList(
             nn.Sequential(*features[start:end]) for start, end in zip(starts, _MNV3S_STAGE_ENDS)
         )
-        skips = _MNV3S_STAGE_CHANNELS[:-1][::-1]  # stride 16, 8, 4, 2
+        skips = list(_MNV3S_STAGE_CHANNELS[:-1][::-1])  # stride 16, 8, 4, 2
+        if self.rgb_skip:
+            skips[-1] += 3 * 2 * 2
         ins = (_MNV3S_STAGE_CHANNELS[-1], *self.decoder_channels[:-1])
         self.up_blocks = nn.ModuleList(
             UpBlock(i, s, o) for i, s, o in zip(ins, skips, self.decoder_channels)
@@ -110,6 +147,8 @@ class CableUNet(nn.Module):
         for stage in self.stages:
             y = stage(y)
             skips.append(y)
+        if self.rgb_skip:
+            skips[0] = torch.cat([skips[0], F.pixel_unshuffle(x, 2)], dim=1)
         y = skips.pop()
         for block in self.up_blocks:
             y = block(y, skips.pop())
@@ -129,7 +168,11 @@ class LRASPPWrapper(nn.Module):
         return self.net(x)["out"]
 
 
-ARCHITECTURES = {"unet_mnv3s": CableUNet, "lraspp_mnv3l": LRASPPWrapper}
+ARCHITECTURES = {
+    "unet_mnv3s": CableUNet,
+    "unet_mnv3s_rgb": lambda: CableUNet(rgb_skip=True),
+    "lraspp_mnv3l": LRASPPWrapper,
+}
 
 
 def build_network(architecture: str) -> nn.Module:
@@ -208,6 +251,10 @@ class CableSegmenter:
         Probability above which a pixel is a cable, in (0, 1).
     header : dict, optional
         The weights file header it was loaded from.
+    flip : bool
+        Default of the methods' ``flip``: average the probabilities of the image and of its
+        mirror image (horizontal flip test-time augmentation). Off by default: it doubles
+        the inference time for a small gain (see the module docstring).
 
     Notes
     -----
@@ -220,15 +267,23 @@ class CableSegmenter:
         architecture: str,
         threshold: float = 0.5,
         header: dict | None = None,
+        flip: bool = False,
     ) -> None:
         self.network = network.eval().to(memory_format=torch.channels_last)
         self.architecture = architecture
         self.threshold = _check_threshold(threshold)
         self.header = header or {}
+        self.flip = bool(flip)
 
     @classmethod
-    def load(cls, path: str | Path | None = None, threshold: float = 0.5) -> CableSegmenter:
+    def load(
+        cls, path: str | Path | None = None, threshold: float | None = None, flip: bool = False
+    ) -> CableSegmenter:
         """Load weights written by :meth:`save` (None: the weights shipped with tabgrasp).
+
+        ``threshold`` and ``flip`` are passed to the constructor; a None threshold is the
+        one stored with the weights (chosen on validation scenes by the training, see
+        :func:`tabgrasp.models.train.choose_threshold`), or 0.5 for files without one.
 
         Raises
         ------
@@ -247,7 +302,9 @@ class CableSegmenter:
                 f"weights file {str(path)!r}: its tensors do not fit architecture "
                 f"{header['architecture']!r} ({first_line} ...)"
             ) from None
-        return cls(network, header["architecture"], threshold, header)
+        if threshold is None:
+            threshold = header.get("metadata", {}).get("threshold", 0.5)
+        return cls(network, header["architecture"], threshold, header, flip)
 
     def save(self, path: str | Path, metadata: dict | None = None) -> dict:
         """Write the network to a weights file (:mod:`tabgrasp.models.weights`)."""
@@ -260,42 +317,65 @@ class CableSegmenter:
             metadata=metadata,
         )
 
-    def probabilities_batch(self, images: np.ndarray) -> np.ndarray:
+    def _probabilities(self, x: torch.Tensor, height: int, width: int) -> torch.Tensor:
+        """(B, H, W) probabilities of normalised (B, 3, H, W) images, cropped to H x W."""
+        pad_h, pad_w = -height % SIZE_MULTIPLE, -width % SIZE_MULTIPLE
+        if pad_h or pad_w:  # replicate: a black border would look like background
+            x = F.pad(x, (0, pad_w, 0, pad_h), mode="replicate")
+        logits = self.network(x.contiguous(memory_format=torch.channels_last))
+        return torch.sigmoid(logits[:, 0, :height, :width])
+
+    def probabilities_batch(self, images: np.ndarray, flip: bool | None = None) -> np.ndarray:
         """Cable probability per pixel.
 
         Parameters
         ----------
         images : (B, H, W, 3) uint8 array
             RGB images of one size, H and W in [32, 4096].
+        flip : bool, optional
+            Average with the (flipped back) probabilities of the mirror images; None: the
+            segmenter's default. The image is mirrored before padding, so the padding stays
+            on the right and the sub-pixel head sees a plain image either way.
 
         Returns
         -------
         (B, H, W) float32 array in [0, 1]
         """
         images = _check_images(images, "images", 4)
+        flip = self.flip if flip is None else bool(flip)
         height, width = images.shape[1:3]
-        pad_h, pad_w = -height % SIZE_MULTIPLE, -width % SIZE_MULTIPLE
         out = np.empty(images.shape[:3], dtype=np.float32)
         self.network.eval()
         with torch.inference_mode():
             for start in range(0, len(images), _CHUNK):
                 x = normalize(torch.from_numpy(images[start : start + _CHUNK]))
-                if pad_h or pad_w:  # replicate: a black border would look like background
-                    x = F.pad(x, (0, pad_w, 0, pad_h), mode="replicate")
-                logits = self.network(x.contiguous(memory_format=torch.channels_last))
-                out[start : start + _CHUNK] = torch.sigmoid(logits[:, 0, :height, :width]).numpy()
+                probability = self._probabilities(x, height, width)
+                if flip:
+                    mirrored = self._probabilities(x.flip(-1), height, width).flip(-1)
+                    probability = 0.5 * (probability + mirrored)
+                out[start : start + _CHUNK] = probability.numpy()
         return out
 
-    def probabilities(self, rgb: np.ndarray) -> np.ndarray:
-        """(H, W) float32 cable probability of one (H, W, 3) uint8 RGB image."""
-        return self.probabilities_batch(_check_images(rgb, "rgb", 3)[None])[0]
+    def probabilities(self, rgb: np.ndarray, flip: bool | None = None) -> np.ndarray:
+        """(H, W) float32 cable probability of one (H, W, 3) uint8 RGB image.
 
-    def predict_batch(self, images: np.ndarray, threshold: float | None = None) -> np.ndarray:
-        """(B, H, W) bool cable masks of (B, H, W, 3) uint8 RGB images."""
+        ``flip`` as in :meth:`probabilities_batch`.
+        """
+        return self.probabilities_batch(_check_images(rgb, "rgb", 3)[None], flip)[0]
+
+    def predict_batch(
+        self, images: np.ndarray, threshold: float | None = None, flip: bool | None = None
+    ) -> np.ndarray:
+        """(B, H, W) bool cable masks of (B, H, W, 3) uint8 RGB images.
+
+        ``threshold`` and ``flip`` as in :meth:`predict`.
+        """
         limit = self.threshold if threshold is None else _check_threshold(threshold)
-        return self.probabilities_batch(images) > limit
+        return self.probabilities_batch(images, flip) > limit
 
-    def predict(self, rgb: np.ndarray, threshold: float | None = None) -> np.ndarray:
+    def predict(
+        self, rgb: np.ndarray, threshold: float | None = None, flip: bool | None = None
+    ) -> np.ndarray:
         """(H, W) bool cable mask of one (H, W, 3) uint8 RGB image.
 
         Parameters
@@ -304,6 +384,8 @@ class CableSegmenter:
             H and W in [32, 4096]; any size works (padded internally to a multiple of 32).
         threshold : float, optional
             Overrides the segmenter's threshold for this call.
+        flip : bool, optional
+            Overrides the segmenter's ``flip`` (mirror-image averaging) for this call.
         """
         limit = self.threshold if threshold is None else _check_threshold(threshold)
-        return self.probabilities(rgb) > limit
+        return self.probabilities(rgb, flip) > limit

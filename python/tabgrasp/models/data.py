@@ -11,6 +11,10 @@ Scene seeds
 * Held-out scenes: ``heldout_scene_seed(i)``, from
   ``numpy.random.SeedSequence([CABLE_SEG_TAG, HELDOUT_SPLIT, i])``; the same for every
   training seed, so held-out numbers of different runs compare.
+* Validation scenes: ``validation_scene_seed(i)``, from
+  ``numpy.random.SeedSequence([CABLE_SEG_TAG, VALIDATION_SPLIT, i])``, rendered like the
+  held-out ones: the set on which recipes, thresholds and test-time options are chosen, so
+  that the held-out set stays an unbiased final score.
 
 Both are 63-bit draws from keyed seed sequences; the planning / perception benchmarks
 draw theirs from two-word keys ``SeedSequence([seed, i])`` (:func:`tabgrasp.bench.scene_seed`).
@@ -54,6 +58,7 @@ __all__ = [
     "render_scene_samples",
     "scene_seeds",
     "training_scene_seed",
+    "validation_scene_seed",
 ]
 
 # Per-pixel labels stored in the cache (one uint8 image instead of two masks):
@@ -62,7 +67,7 @@ CABLE = 1  # a cable or its boot: the segmentation target
 BACKGROUND = 2  # nothing rendered: augmentation may paste a background here
 
 CABLE_SEG_TAG = 0x63616253  # "cabS": keys every seed sequence of this data set
-TRAIN_SPLIT, HELDOUT_SPLIT = 1, 2
+TRAIN_SPLIT, HELDOUT_SPLIT, VALIDATION_SPLIT = 1, 2, 3
 # Bump when the rendering or the pose sampling changes: old cache files are then ignored.
 DATA_VERSION = 1
 
@@ -84,22 +89,35 @@ def heldout_scene_seed(index: int) -> int:
     return _seed_from([CABLE_SEG_TAG, HELDOUT_SPLIT, int(index)])
 
 
-def scene_seeds(split: str, seed: int, count: int) -> list[int]:
-    """``count`` scene seeds of a split ("train" or "heldout").
+def validation_scene_seed(index: int) -> int:
+    """Scene seed of the ``index``-th validation (selection) scene; never used in training."""
+    return _seed_from([CABLE_SEG_TAG, VALIDATION_SPLIT, int(index)])
 
-    Raises ValueError if a training seed is also one of the first 10 000 held-out seeds
-    (which would take astronomically bad luck, but is cheap to rule out).
+
+def scene_seeds(split: str, seed: int, count: int) -> list[int]:
+    """``count`` scene seeds of a split ("train", "validation" or "heldout").
+
+    Raises ValueError if a training or validation seed is also one of the first 10 000
+    held-out seeds, or a training seed one of the first 10 000 validation seeds (which would
+    take astronomically bad luck, but is cheap to rule out).
     """
-    if split not in ("train", "heldout"):
-        raise ValueError(f"split must be 'train' or 'heldout', got {split!r}")
+    if split not in ("train", "validation", "heldout"):
+        raise ValueError(f"split must be 'train', 'validation' or 'heldout', got {split!r}")
     if count < 0:
         raise ValueError("count must be non-negative")
     if split == "heldout":
         return [heldout_scene_seed(i) for i in range(count)]
-    seeds = [training_scene_seed(seed, i) for i in range(count)]
     heldout = {heldout_scene_seed(i) for i in range(10_000)}
+    if split == "validation":
+        seeds = [validation_scene_seed(i) for i in range(count)]
+        if heldout.intersection(seeds):
+            raise ValueError("a validation scene seed coincides with a held-out one")
+        return seeds
+    seeds = [training_scene_seed(seed, i) for i in range(count)]
     if heldout.intersection(seeds):
         raise ValueError("a training scene seed coincides with a held-out one")
+    if {validation_scene_seed(i) for i in range(10_000)}.intersection(seeds):
+        raise ValueError("a training scene seed coincides with a validation one")
     return seeds
 
 

@@ -1,9 +1,10 @@
 """Training of the cable segmenter on our own synthetic renders (``tabgrasp train cable-seg``).
 
 :func:`train_cable_segmenter` renders (or loads from the cache) the training and held-out
-scenes (:mod:`tabgrasp.models.data`), trains with :func:`fit` and scores the held-out renders
-at full resolution (:func:`evaluate_iou`). :func:`fit` and :func:`evaluate_iou` take data
-sets, not scenes.
+scenes (:mod:`tabgrasp.models.data`), trains with :func:`fit` and scores the validation and
+held-out renders at full resolution (:func:`evaluate_iou`). Recipes are compared on the
+validation scenes (and the curve during training is theirs); the held-out scenes are only
+scored once, at the end. :func:`fit` and :func:`evaluate_iou` take data sets, not scenes.
 
 Determinism: one seed fixes the scene seeds, the network initialisation
 (``torch.manual_seed``) and every crop and augmentation (one ``numpy.random.Generator``);
@@ -30,13 +31,22 @@ from .augment import CropSampler
 from .cable_seg import ARCHITECTURES, CableSegmenter, build_network, normalize, parameter_count
 from .data import SegmentationData, render_dataset, scene_seeds
 
+# A cable pixel is "dark" when its brightest channel (uint8 RGB, as the network sees the
+# crop) is below this: black cables on the dark panel or the black background, 17 % of the
+# cable pixels of the renders but 69 % of those the first shipped model missed.
+DARK_LEVEL = 50
+
 __all__ = [
+    "DARK_LEVEL",
+    "THRESHOLDS",
     "TrainConfig",
     "bce_dice_loss",
+    "choose_threshold",
     "default_cache_dir",
     "evaluate_iou",
     "fit",
     "mask_iou",
+    "pixel_weights",
     "train_cable_segmenter",
 ]
 
@@ -54,18 +64,31 @@ class TrainConfig:
     n_heldout_scenes, heldout_random_poses : int
         Held-out scenes; each is seen from the perception benchmark's 3 poses plus this many
         random ones.
+    n_validation_scenes : int
+        Validation scenes, rendered like the held-out ones (the same poses); the curve during
+        training and any choice between runs use these, never the held-out scenes.
     steps, batch_size, crop_size : int
         Optimiser steps, crops per step, square crop side (pixels, a multiple of 32).
     learning_rate, weight_decay : float
         AdamW; the rate warms up linearly for ``warmup_steps`` and then follows a cosine to
         1 % of its peak.
+    dark_cable_weight : float
+        Extra binary cross-entropy weight of dark cable pixels (:data:`DARK_LEVEL`): each
+        counts ``1 + dark_cable_weight`` times, so that the rare black-on-black cable
+        pixels, most of the misses, are not drowned by the easy bright ones. 0 disables it.
+    boundary_weight : float
+        Extra binary cross-entropy weight of the pixels on either side of a cable edge
+        (4-neighbourhood and diagonals): about half of the first shipped model's wrong
+        pixels, missed or extra, were within one pixel of an edge. 0 disables it.
     log_every : int
         Steps per point of the training curve (the mean loss over those steps).
     eval_every : int
-        Steps between held-out IoU checks on the first ``eval_images`` held-out images.
+        Steps between validation IoU checks on the first ``eval_images`` validation images.
     threads : int
-        torch CPU threads (2: the whole machine this was made for). On a machine shared with
-        other jobs two threads only help with ``OMP_WAIT_POLICY=PASSIVE`` (the CLI sets it),
+        torch CPU threads. One: on the 2-core machine this was made for, two threads made a
+        training step only 10 % faster (0.24 vs 0.27 s of forward + backward for 8 crops of
+        192 px) while taking the core other jobs run on; two
+        threads only help at all with ``OMP_WAIT_POLICY=PASSIVE`` (the CLI sets it),
         otherwise OpenMP's spinning makes them slower than one.
     """
 
@@ -74,16 +97,19 @@ class TrainConfig:
     poses_per_scene: int = 4
     n_heldout_scenes: int = 10
     heldout_random_poses: int = 1
-    steps: int = 5000
+    n_validation_scenes: int = 20
+    steps: int = 8000
     batch_size: int = 8
     crop_size: int = 192
     learning_rate: float = 2e-3
     weight_decay: float = 1e-4
+    dark_cable_weight: float = 4.0
+    boundary_weight: float = 0.0
     warmup_steps: int = 100
     log_every: int = 50
     eval_every: int = 1000
     eval_images: int = 16
-    threads: int = 2
+    threads: int = 1
 
     def __post_init__(self) -> None:
         if self.architecture not in ARCHITECTURES:
@@ -95,6 +121,10 @@ class TrainConfig:
             raise ValueError("TrainConfig.crop_size must be a positive multiple of 32")
         if not (self.learning_rate > 0 and self.weight_decay >= 0 and self.threads >= 1):
             raise ValueError("TrainConfig: learning_rate > 0, weight_decay >= 0, threads >= 1")
+        if not (self.dark_cable_weight >= 0 and self.boundary_weight >= 0):
+            raise ValueError("TrainConfig: dark_cable_weight and boundary_weight must be >= 0")
+        if self.n_validation_scenes < 0:
+            raise ValueError("TrainConfig.n_validation_scenes must be >= 0")
 
 
 def default_cache_dir() -> Path:
@@ -103,7 +133,9 @@ def default_cache_dir() -> Path:
     return Path(base) / "tabgrasp" / "cable-seg"
 
 
-def bce_dice_loss(logits: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+def bce_dice_loss(
+    logits: torch.Tensor, target: torch.Tensor, weight: torch.Tensor | None = None
+) -> torch.Tensor:
     """Binary cross-entropy plus (1 - soft Dice) over the batch.
 
     BCE alone is dominated by the ~90 % non-cable pixels of a crop; Dice measures the
@@ -113,8 +145,10 @@ def bce_dice_loss(logits: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
     ----------
     logits, target : (B, 1, H, W) tensors
         Raw network output and the 0/1 cable mask.
+    weight : (B, 1, H, W) tensor, optional
+        Per-pixel BCE weights (the Dice term is unweighted).
     """
-    bce = F.binary_cross_entropy_with_logits(logits, target)
+    bce = F.binary_cross_entropy_with_logits(logits, target, weight=weight)
     probability = torch.sigmoid(logits)
     overlap = (probability * target).sum()
     dice = (2.0 * overlap + 1.0) / (probability.sum() + target.sum() + 1.0)
@@ -137,6 +171,29 @@ def evaluate_iou(segmenter: CableSegmenter, data: SegmentationData) -> np.ndarra
         [segmenter.predict_batch(data.images[i : i + 4]) for i in range(0, len(data), 4)]
     )
     return mask_iou(predicted, data.cable_masks)
+
+
+# Candidate probability thresholds of :func:`choose_threshold`.
+THRESHOLDS = tuple(round(0.3 + 0.05 * i, 2) for i in range(11))  # 0.3 ... 0.8
+
+
+def choose_threshold(segmenter: CableSegmenter, validation: SegmentationData) -> dict:
+    """The :data:`THRESHOLDS` entry with the best mean validation IoU.
+
+    Loss weights move the network's calibration (weighting dark cable pixels raises the
+    probabilities of everything dark), so 0.5 need not be the best cut; it is chosen here,
+    on validation scenes, and stored with the weights.
+
+    Returns
+    -------
+    dict
+        ``{"threshold": float, "mean_iou": {threshold: mean validation IoU}}``.
+    """
+    probabilities = segmenter.probabilities_batch(validation.images)
+    truth = validation.cable_masks
+    means = {t: float(mask_iou(probabilities > t, truth).mean()) for t in THRESHOLDS}
+    best = max(THRESHOLDS, key=lambda t: (means[t], -abs(t - 0.5)))  # ties: nearer 0.5
+    return {"threshold": best, "mean_iou": {str(t): means[t] for t in THRESHOLDS}}
 
 
 @contextmanager
@@ -169,12 +226,37 @@ def _to_tensors(images: np.ndarray, masks: np.ndarray) -> tuple[torch.Tensor, to
     return x, y
 
 
+def pixel_weights(
+    images: np.ndarray, masks: np.ndarray, dark_extra: float, boundary_extra: float = 0.0
+) -> torch.Tensor:
+    """``(B, 1, H, W)`` BCE weights: 1, plus ``dark_extra`` on dark cable pixels, plus
+    ``boundary_extra`` on the pixels next to a cable edge.
+
+    Parameters
+    ----------
+    images : (B, H, W, 3) uint8 array
+        The augmented crops (darkness is judged on what the network sees).
+    masks : (B, H, W) bool array
+        Their cable masks.
+    dark_extra, boundary_extra : float
+        See :attr:`TrainConfig.dark_cable_weight` and :attr:`TrainConfig.boundary_weight`.
+    """
+    dark = masks & (images.max(axis=-1) < DARK_LEVEL)
+    weight = 1.0 + dark_extra * torch.from_numpy(dark.astype(np.float32))[:, None]
+    if boundary_extra > 0:
+        cable = torch.from_numpy(masks).float()[:, None]
+        grown = F.max_pool2d(cable, 3, stride=1, padding=1)
+        shrunk = -F.max_pool2d(-cable, 3, stride=1, padding=1)
+        weight = weight + boundary_extra * (grown - shrunk)  # 1 on both sides of an edge
+    return weight
+
+
 def fit(
     network: torch.nn.Module,
     train: SegmentationData,
     config: TrainConfig,
     seed: int,
-    heldout: SegmentationData | None = None,
+    validation: SegmentationData | None = None,
     progress: bool = False,
 ) -> dict:
     """Train ``network`` in place on augmented crops of ``train``.
@@ -188,15 +270,16 @@ def fit(
         ``steps``, ``batch_size``, ``crop_size``, optimiser and logging settings.
     seed : int
         Seeds the crops and augmentations.
-    heldout : SegmentationData, optional
-        Its first ``config.eval_images`` images are scored every ``config.eval_every`` steps.
+    validation : SegmentationData, optional
+        Its first ``config.eval_images`` images are scored every ``config.eval_every`` steps
+        (a validation set: choosing anything on the held-out scenes would bias their score).
     progress : bool
         Show a tqdm bar.
 
     Returns
     -------
     dict
-        ``{"losses": [per step], "curve": [{"step", "loss", "lr"}], "heldout_curve":
+        ``{"losses": [per step], "curve": [{"step", "loss", "lr"}], "validation_curve":
         [{"step", "mean_iou"}], "seconds": float}``.
     """
     from tqdm import tqdm
@@ -210,19 +293,23 @@ def fit(
     network.to(memory_format=torch.channels_last)
     losses: list[float] = []
     curve: list[dict] = []
-    heldout_curve: list[dict] = []
+    validation_curve: list[dict] = []
     eval_data = None
-    if heldout is not None and config.eval_every > 0:
-        count = min(config.eval_images, len(heldout))
+    if validation is not None and config.eval_every > 0:
+        count = min(config.eval_images, len(validation))
         eval_data = SegmentationData(
-            heldout.images[:count], heldout.labels[:count], heldout.scene_seeds[:count]
+            validation.images[:count], validation.labels[:count], validation.scene_seeds[:count]
         )
     start = time.perf_counter()
     bar = tqdm(range(config.steps), desc="training", disable=not progress, unit="step")
     for step in bar:
         network.train()
-        x, y = _to_tensors(*sampler.sample(rng, config.batch_size))
-        loss = bce_dice_loss(network(x), y)
+        images, masks = sampler.sample(rng, config.batch_size)
+        x, y = _to_tensors(images, masks)
+        weight = None
+        if config.dark_cable_weight > 0 or config.boundary_weight > 0:
+            weight = pixel_weights(images, masks, config.dark_cable_weight, config.boundary_weight)
+        loss = bce_dice_loss(network(x), y, weight)
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
         # A few crops are almost all cable or all background: clipping keeps their rare
@@ -238,13 +325,13 @@ def fit(
         if eval_data is not None and ((step + 1) % config.eval_every == 0):
             segmenter = CableSegmenter(network, config.architecture)
             iou = float(evaluate_iou(segmenter, eval_data).mean())
-            heldout_curve.append({"step": step + 1, "mean_iou": iou})
-            bar.write(f"step {step + 1}: held-out IoU {iou:.3f} ({len(eval_data)} images)")
+            validation_curve.append({"step": step + 1, "mean_iou": iou})
+            bar.write(f"step {step + 1}: validation IoU {iou:.3f} ({len(eval_data)} images)")
     network.eval()
     return {
         "losses": losses,
         "curve": curve,
-        "heldout_curve": heldout_curve,
+        "validation_curve": validation_curve,
         "seconds": time.perf_counter() - start,
     }
 
@@ -299,21 +386,52 @@ def train_cable_segmenter(
             progress=progress,
             description="held-out scenes",
         )
+        validation = None
+        if config.n_validation_scenes > 0:
+            validation = render_dataset(
+                scene_seeds("validation", seed, config.n_validation_scenes),
+                config.heldout_random_poses,
+                cache_dir,
+                benchmark_poses=True,
+                progress=progress,
+                description="validation scenes",
+            )
         data_seconds = time.perf_counter() - started
         torch.manual_seed(int(seed))
         network = build_network(config.architecture)
-        history = fit(network, train, config, seed, heldout, progress)
+        history = fit(network, train, config, seed, validation, progress)
         segmenter = CableSegmenter(network, config.architecture)
+        validation_record = None
+        if validation is not None:
+            choice = choose_threshold(segmenter, validation)
+            segmenter.threshold = choice["threshold"]
+            validation_iou = evaluate_iou(segmenter, validation)
+            validation_record = {
+                "images": len(validation),
+                "mean_iou": float(validation_iou.mean()),
+                "median_iou": float(np.median(validation_iou)),
+                "mean_iou_per_threshold": choice["mean_iou"],
+            }
         evaluation_start = time.perf_counter()
         iou = evaluate_iou(segmenter, heldout)
         evaluation_seconds = time.perf_counter() - evaluation_start
+        iou_at_half = iou
+        if segmenter.threshold != 0.5:  # for comparison with records made before the choice
+            iou_at_half = mask_iou(
+                segmenter.probabilities_batch(heldout.images) > 0.5, heldout.cable_masks
+            )
     record = {
         "command": f"tabgrasp train cable-seg --seed {seed} --scenes {config.n_scenes} "
-        f"--steps {config.steps} --architecture {config.architecture} --out {out}",
+        f"--steps {config.steps} --architecture {config.architecture} "
+        f"--dark-cable-weight {config.dark_cable_weight:g} "
+        f"--boundary-weight {config.boundary_weight:g} --threads {config.threads} "
+        f"--out {out}",
         "seed": int(seed),
         "config": asdict(config),
         "parameters": parameter_count(network),
         "train_images": len(train),
+        "threshold": segmenter.threshold,
+        "validation": validation_record,
         "heldout": {
             "scene_seeds": [int(s) for s in heldout_seeds],
             "images": len(heldout),
@@ -323,6 +441,8 @@ def train_cable_segmenter(
             "p10_iou": float(np.percentile(iou, 10)),
             "min_iou": float(iou.min()),
             "benchmark_poses_mean_iou": float(_benchmark_pose_iou(iou, config).mean()),
+            "mean_iou_at_0.5": float(iou_at_half.mean()),
+            "median_iou_at_0.5": float(np.median(iou_at_half)),
         },
         "seconds": {
             "data": data_seconds,
@@ -332,7 +452,7 @@ def train_cable_segmenter(
             "total": time.perf_counter() - started,
         },
         "curve": history["curve"],
-        "heldout_curve": history["heldout_curve"],
+        "validation_curve": history["validation_curve"],
         "environment": {
             "torch": torch.__version__,
             "python": platform.python_version(),
@@ -342,7 +462,7 @@ def train_cable_segmenter(
     }
     segmenter.save(
         out,
-        metadata={k: record[k] for k in ("command", "seed", "config")}
+        metadata={k: record[k] for k in ("command", "seed", "config", "threshold")}
         | {"heldout": {k: v for k, v in record["heldout"].items() if k != "iou_per_image"}},
     )
     out.with_suffix(".json").write_text(json.dumps(record, indent=1) + "\n")
