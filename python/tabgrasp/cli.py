@@ -123,7 +123,8 @@ def train_cable_seg(args: argparse.Namespace) -> int:
     # Before torch starts its OpenMP pool: idle threads sleep instead of spinning, which on
     # a machine shared with other jobs keeps two threads from being slower than one.
     os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
-    from .models.train import TrainConfig, train_cable_segmenter, with_overrides
+    from .models.train import TrainConfig, train_cable_segmenter
+    from .models.training import with_overrides
 
     config = with_overrides(
         TrainConfig(),
@@ -150,7 +151,8 @@ def train_cable_seg(args: argparse.Namespace) -> int:
 def train_keypoints(args: argparse.Namespace) -> int:
     """Generate the pull tab data (if missing) and train the key point network."""
     os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # see train_cable_seg
-    from .models.pulltab_train import PullTabTrainConfig, train_keypoint_model, with_overrides
+    from .models.pulltab_train import PullTabTrainConfig, train_keypoint_model
+    from .models.training import with_overrides
 
     config = with_overrides(
         PullTabTrainConfig(),
@@ -178,8 +180,8 @@ def train_pulltab_seg(args: argparse.Namespace) -> int:
         SEGMENTER_DEFAULTS,
         PullTabTrainConfig,
         train_pulltab_segmenter,
-        with_overrides,
     )
+    from .models.training import with_overrides
 
     config = with_overrides(
         PullTabTrainConfig(**SEGMENTER_DEFAULTS),

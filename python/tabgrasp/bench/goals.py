@@ -19,6 +19,7 @@ tabs the detector was trained on, so detected goals require them.
 from __future__ import annotations
 
 import dataclasses
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -109,8 +110,6 @@ def detect_goals(scene, models, config: PullTabBenchConfig | None = None) -> Goa
     config : PullTabBenchConfig, optional
         Rig pose and detection settings (those of the pull tab benchmark).
     """
-    import time
-
     from ..perception.pulltab import detect_pulltab
 
     if scene.tab_params is None:

@@ -514,11 +514,11 @@ class PerceptionObserver:
     def __init__(self, config: PerceptionConfig, segmenter=None) -> None:
         self.config = config
         self.segmenter = segmenter
-        self._cache: dict[bytes, Perceived] = {}
+        self._cache: dict[tuple[int, bytes], Perceived] = {}
         self.last: Perceived | None = None
 
     def perceived(self, scene) -> Perceived:
-        key = scene.data.qpos.tobytes()
+        key = (scene.seed, scene.data.qpos.tobytes())  # observers serve many scenes
         if key not in self._cache:
             if len(self._cache) > 8:  # bounded: closed-loop runs perceive many states
                 self._cache.clear()

@@ -20,7 +20,7 @@ import numpy as np
 from ..sim import SceneConfig, make_scene
 from .perception import make_observer
 from .stats import wilson_interval
-from .strategies import run_strategy, strategy
+from .strategies import SIMULATOR, run_strategy, strategy
 
 
 def scene_seed(seed: int, index: int) -> int:
@@ -45,7 +45,7 @@ def run_scene(
     _check_goals(goals, config)
     # Models first: torch after a MuJoCo render crashes (see load_pulltab_models).
     goal_source = _goal_source(goals)
-    observer = make_observer(perception)
+    observer = _observer(perception)
     started = time.perf_counter()
     scene = make_scene(seed, config)
     build_time = time.perf_counter() - started
@@ -59,6 +59,8 @@ def run_scene(
     records = []
     for name in planners:
         started = time.perf_counter()
+        if observer is not SIMULATOR:
+            observer.last = None  # shared across scenes: no timings from the scene before
         if planned is None:
             record = _not_found_record(name)
         else:
@@ -96,6 +98,13 @@ def _detected_goals():
     from .goals import DetectedGoals
 
     return DetectedGoals()  # loads the networks once per worker process
+
+
+@functools.lru_cache(maxsize=4)
+def _observer(perception: str | None):
+    """One observer per worker process and perception mode: the learned segmenter is loaded
+    once, not once per scene."""
+    return make_observer(perception)
 
 
 def _goal_source(goals: str):

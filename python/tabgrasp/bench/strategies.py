@@ -281,15 +281,16 @@ def plan_over_cables(
     if not first.found:
         return first  # the caller falls back to the direct plan and counts this one's time
     descent = sampled_line(via, bottom, config.trajectory_step)
-    advance = sampled_line(bottom, scene.pp, config.trajectory_step)[1:] if setback > 0 else []
+    # After a setback, straight forward to p_p (nothing more when there is none).
+    advance = sampled_line(bottom, scene.pp, config.trajectory_step)[1:]
+    advance = advance if setback > 0 else np.empty((0, 3))
+    turns = [bottom, scene.pp] if setback > 0 else [scene.pp]
     final = np.linspace(scene.pp, scene.pf, max(2, len(first.final_segment)))
     return Plan(
         status="found",
         message=f"via the pose above the goal, {setback * 1e3:.0f} mm behind it",
-        waypoints=np.vstack([first.waypoints, bottom, scene.pp])
-        if setback > 0
-        else np.vstack([first.waypoints, scene.pp]),
-        trajectory=np.vstack([first.trajectory, descent[1:], *([advance] if setback else [])]),
+        waypoints=np.vstack([first.waypoints, *turns]),
+        trajectory=np.vstack([first.trajectory, descent[1:], advance]),
         final_segment=final,
         expansions=first.expansions,
         cost=first.cost + float(via[2] - bottom[2]) + setback,

@@ -82,7 +82,7 @@ from torch import nn
 from torch.nn import functional as F
 
 from .blocks import UpBlock
-from .weights import load_weights, save_weights
+from .weights import load_state_strict, load_weights, save_weights
 
 __all__ = [
     "ARCHITECTURES",
@@ -294,14 +294,7 @@ class CableSegmenter:
         path = SHIPPED_WEIGHTS if path is None else Path(path)
         state_dict, header = load_weights(path, task=TASK, architectures=tuple(ARCHITECTURES))
         network = build_network(header["architecture"])
-        try:
-            network.load_state_dict(state_dict, strict=True)
-        except RuntimeError as error:
-            first_line = str(error).splitlines()[0]
-            raise ValueError(
-                f"weights file {str(path)!r}: its tensors do not fit architecture "
-                f"{header['architecture']!r} ({first_line} ...)"
-            ) from None
+        load_state_strict(network, state_dict, path, header["architecture"])
         if threshold is None:
             threshold = header.get("metadata", {}).get("threshold", 0.5)
         return cls(network, header["architecture"], threshold, header, flip)

@@ -21,7 +21,7 @@ from torch import nn
 
 from .pulltab_nets import KEYPOINT_ARCHITECTURES, build_keypoint_network, frozen_for_inference
 from .roi import ROI_SIZE, roi_from_boxes, roi_to_crop, sample_to_roi
-from .weights import load_weights, save_weights
+from .weights import load_state_strict, load_weights, save_weights
 
 __all__ = [
     "KEYPOINT_TASK",
@@ -168,7 +168,7 @@ class KeypointDetector:
             path, task=KEYPOINT_TASK, architectures=tuple(KEYPOINT_ARCHITECTURES)
         )
         network = build_keypoint_network(header["architecture"])
-        _load_state(network, state_dict, path, header["architecture"])
+        load_state_strict(network, state_dict, path, header["architecture"])
         return cls(network, header["architecture"], header, True, flip_average)
 
     def save(self, path: str | Path, metadata: dict | None = None) -> dict:
@@ -232,14 +232,3 @@ class KeypointDetector:
             keypoints = roi_to_crop(positions, origin, scale)
             spread = spread / scale[:, None]
         return keypoints.double().numpy(), spread.double().numpy()
-
-
-def _load_state(network: nn.Module, state_dict: dict, path: Path, architecture: str) -> None:
-    try:
-        network.load_state_dict(state_dict, strict=True)
-    except RuntimeError as error:
-        first_line = str(error).splitlines()[0]
-        raise ValueError(
-            f"weights file {str(path)!r}: its tensors do not fit architecture "
-            f"{architecture!r} ({first_line} ...)"
-        ) from None

@@ -32,7 +32,7 @@ from .keypoints import normalise_rgb
 from .prompt_checks import check_box
 from .pulltab_nets import SEGMENTER_ARCHITECTURES, build_segmenter_network, frozen_for_inference
 from .roi import ROI_SIZE, crop_to_roi, roi_from_boxes, sample_from_roi, sample_to_roi
-from .weights import load_weights, save_weights
+from .weights import load_state_strict, load_weights, save_weights
 
 __all__ = [
     "BLOB_SIGMA",
@@ -212,13 +212,7 @@ class PullTabSegmenter:
             path, task=SEGMENTER_TASK, architectures=tuple(SEGMENTER_ARCHITECTURES)
         )
         network = build_segmenter_network(header["architecture"])
-        try:
-            network.load_state_dict(state_dict, strict=True)
-        except RuntimeError as error:
-            raise ValueError(
-                f"weights file {str(path)!r}: its tensors do not fit architecture "
-                f"{header['architecture']!r} ({str(error).splitlines()[0]} ...)"
-            ) from None
+        load_state_strict(network, state_dict, path, header["architecture"])
         return cls(network, header["architecture"], threshold, header, optimize=True)
 
     def save(self, path: str | Path, metadata: dict | None = None) -> dict:

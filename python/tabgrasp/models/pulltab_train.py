@@ -30,12 +30,10 @@ the same seed, data and machine reproduce the weights.
 from __future__ import annotations
 
 import json
-import math
 import os
 import platform
 import time
-from contextlib import contextmanager
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
@@ -54,6 +52,7 @@ from .pulltab_nets import (
 )
 from .pulltab_seg import PullTabSegmenter, segmenter_inputs
 from .roi import sample_to_roi
+from .training import deterministic_torch, mask_iou, warmup_cosine
 
 __all__ = [
     "PullTabArrays",
@@ -343,29 +342,6 @@ def training_prompts(
 
 
 # ====================================================================== training loops
-@contextmanager
-def _deterministic_torch(threads: int):
-    previous_threads = torch.get_num_threads()
-    previous_deterministic = torch.are_deterministic_algorithms_enabled()
-    torch.set_num_threads(threads)
-    torch.use_deterministic_algorithms(True, warn_only=True)
-    try:
-        yield
-    finally:
-        torch.set_num_threads(previous_threads)
-        torch.use_deterministic_algorithms(previous_deterministic)
-
-
-def _schedule(config: PullTabTrainConfig):
-    def factor(step: int) -> float:
-        if step < config.warmup_steps:
-            return (step + 1) / config.warmup_steps
-        progress = (step - config.warmup_steps) / max(1, config.steps - config.warmup_steps)
-        return 0.01 + 0.99 * 0.5 * (1.0 + math.cos(math.pi * min(1.0, progress)))
-
-    return factor
-
-
 def _keypoint_step(network, samples: list[dict], seed: int, step: int, config) -> torch.Tensor:
     batch = _stack(samples)
     rng = np.random.default_rng([_BATCH_TAG, seed, step, 2])
@@ -400,7 +376,9 @@ def _fit(
     optimizer = torch.optim.AdamW(
         network.parameters(), lr=config.learning_rate, weight_decay=config.weight_decay
     )
-    scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, _schedule(config))
+    scheduler = torch.optim.lr_scheduler.LambdaLR(
+        optimizer, warmup_cosine(config.warmup_steps, config.steps)
+    )
     losses: list[float] = []
     curve: list[dict] = []
     heldout_curve: list[dict] = []
@@ -540,13 +518,6 @@ def evaluate_keypoints(
     return {"all": _error_summary(errors), "centred": _error_summary(errors[centred])}
 
 
-def mask_iou(predicted: np.ndarray, truth: np.ndarray) -> np.ndarray:
-    """(N,) IoU of (N, H, W) bool masks; 1 where both are empty."""
-    intersection = (predicted & truth).sum(axis=(1, 2))
-    union = (predicted | truth).sum(axis=(1, 2))
-    return np.where(union > 0, intersection / np.maximum(union, 1), 1.0)
-
-
 def evaluate_segmenter(
     segmenter: PullTabSegmenter, data: PullTabArrays, limit: int | None = None, chunk: int = 32
 ) -> dict:
@@ -659,42 +630,22 @@ def train_keypoint_model(
     dict
         The record: command, config, data, timings, curve, held-out errors (px).
     """
-    seed = _check_seed(seed)
     config = PullTabTrainConfig() if config is None else config
     if not config.is_keypoints:
         raise ValueError(f"{config.architecture!r} is not a key point architecture")
-    started = time.perf_counter()
-    data, heldout, data_dir, heldout_dir = _load_data(seed, config, data_dir, heldout_dir, progress)
-    data_seconds = time.perf_counter() - started
-    with _deterministic_torch(config.threads):
-        torch.manual_seed(seed)
-        network = build_keypoint_network(config.architecture)
-        history = fit_keypoints(network, data, config, seed, heldout, progress)
-        detector = KeypointDetector(network, config.architecture)
-        evaluation_start = time.perf_counter()
-        scores = evaluate_keypoints(detector, heldout)
-        evaluation_seconds = time.perf_counter() - evaluation_start
-    record = {
-        "command": f"tabgrasp train keypoints --seed {seed} --architecture {config.architecture} "
-        f"--n {config.n_samples} --steps {config.steps} --out {out}",
-        "seed": seed,
-        "config": asdict(config),
-        "parameters": sum(p.numel() for p in network.parameters()),
-        "data": _data_record(data, heldout, data_dir, heldout_dir),
-        "heldout": scores,
-        "seconds": {
-            "data": data_seconds,
-            "training": history["seconds"],
-            "training_cpu": history["cpu_seconds"],
-            "evaluation": evaluation_seconds,
-            "total": time.perf_counter() - started,
-        },
-        "curve": history["curve"],
-        "heldout_curve": history["heldout_curve"],
-        "environment": _environment(config.threads),
-    }
-    _write(detector, out, record)
-    return record
+    return _train(
+        "keypoints",
+        seed,
+        config,
+        out,
+        data_dir,
+        heldout_dir,
+        progress,
+        build=build_keypoint_network,
+        fit=fit_keypoints,
+        wrap=KeypointDetector,
+        evaluate=evaluate_keypoints,
+    )
 
 
 def train_pulltab_segmenter(
@@ -706,23 +657,58 @@ def train_pulltab_segmenter(
     progress: bool = True,
 ) -> dict:
     """Like :func:`train_keypoint_model`, for the promptable tab segmenter (IoU scores)."""
-    seed = _check_seed(seed)
     config = PullTabTrainConfig(**SEGMENTER_DEFAULTS) if config is None else config
     if config.is_keypoints:
         raise ValueError(f"{config.architecture!r} is not a segmenter architecture")
+    return _train(
+        "pulltab-seg",
+        seed,
+        config,
+        out,
+        data_dir,
+        heldout_dir,
+        progress,
+        build=build_segmenter_network,
+        fit=fit_segmenter,
+        wrap=PullTabSegmenter,
+        evaluate=evaluate_segmenter,
+    )
+
+
+def _train(
+    command: str,
+    seed: int,
+    config: PullTabTrainConfig,
+    out,
+    data_dir,
+    heldout_dir,
+    progress: bool,
+    *,
+    build,
+    fit,
+    wrap,
+    evaluate,
+) -> dict:
+    """The run both entry points share: data, training, held-out scores, record, weights.
+
+    ``build(architecture)`` makes the network, ``fit(network, data, config, seed, heldout,
+    progress)`` trains it, ``wrap(network, architecture)`` makes the model that ``evaluate``
+    scores and that is written to ``out``; ``command`` names the CLI subcommand.
+    """
+    seed = _check_seed(seed)
     started = time.perf_counter()
     data, heldout, data_dir, heldout_dir = _load_data(seed, config, data_dir, heldout_dir, progress)
     data_seconds = time.perf_counter() - started
-    with _deterministic_torch(config.threads):
+    with deterministic_torch(config.threads):
         torch.manual_seed(seed)
-        network = build_segmenter_network(config.architecture)
-        history = fit_segmenter(network, data, config, seed, heldout, progress)
-        segmenter = PullTabSegmenter(network, config.architecture)
+        network = build(config.architecture)
+        history = fit(network, data, config, seed, heldout, progress)
+        model = wrap(network, config.architecture)
         evaluation_start = time.perf_counter()
-        scores = evaluate_segmenter(segmenter, heldout)
+        scores = evaluate(model, heldout)
         evaluation_seconds = time.perf_counter() - evaluation_start
     record = {
-        "command": f"tabgrasp train pulltab-seg --seed {seed} --architecture "
+        "command": f"tabgrasp train {command} --seed {seed} --architecture "
         f"{config.architecture} --n {config.n_samples} --steps {config.steps} --out {out}",
         "seed": seed,
         "config": asdict(config),
@@ -740,7 +726,7 @@ def train_pulltab_segmenter(
         "heldout_curve": history["heldout_curve"],
         "environment": _environment(config.threads),
     }
-    _write(segmenter, out, record)
+    _write(model, out, record)
     return record
 
 
@@ -751,8 +737,3 @@ def _write(model, out: str | Path, record: dict) -> None:
     metadata["heldout_scene_seeds"] = record["data"]["heldout"]["scene_seeds"]
     model.save(out, metadata=metadata)
     out.with_suffix(".json").write_text(json.dumps(record, indent=1) + "\n")
-
-
-def with_overrides(config: PullTabTrainConfig, **overrides) -> PullTabTrainConfig:
-    """``config`` with the given fields replaced; None values are ignored."""
-    return replace(config, **{k: v for k, v in overrides.items() if v is not None})

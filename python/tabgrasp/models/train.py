@@ -15,12 +15,10 @@ thread count, so the same seed on the same machine and torch build reproduces th
 from __future__ import annotations
 
 import json
-import math
 import os
 import platform
 import time
-from contextlib import contextmanager
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
@@ -30,6 +28,7 @@ from torch.nn import functional as F
 from .augment import CropSampler
 from .cable_seg import ARCHITECTURES, CableSegmenter, build_network, normalize, parameter_count
 from .data import SegmentationData, render_dataset, scene_seeds
+from .training import deterministic_torch, mask_iou, warmup_cosine
 
 # A cable pixel is "dark" when its brightest channel (uint8 RGB, as the network sees the
 # crop) is below this: black cables on the dark panel or the black background, 17 % of the
@@ -155,16 +154,6 @@ def bce_dice_loss(
     return bce + (1.0 - dice)
 
 
-def mask_iou(predicted: np.ndarray, truth: np.ndarray) -> np.ndarray:
-    """Per-image intersection over union of ``(N, H, W)`` bool masks; 1 where both are empty."""
-    predicted, truth = np.asarray(predicted, bool), np.asarray(truth, bool)
-    if predicted.shape != truth.shape or predicted.ndim != 3:
-        raise ValueError("predicted and truth must be (N, H, W) masks of one shape")
-    intersection = (predicted & truth).sum(axis=(1, 2))
-    union = (predicted | truth).sum(axis=(1, 2))
-    return np.where(union > 0, intersection / np.maximum(union, 1), 1.0)
-
-
 def evaluate_iou(segmenter: CableSegmenter, data: SegmentationData) -> np.ndarray:
     """(N,) IoU of the segmenter's full-resolution masks against ``data``'s cable masks."""
     predicted = np.concatenate(
@@ -194,30 +183,6 @@ def choose_threshold(segmenter: CableSegmenter, validation: SegmentationData) ->
     means = {t: float(mask_iou(probabilities > t, truth).mean()) for t in THRESHOLDS}
     best = max(THRESHOLDS, key=lambda t: (means[t], -abs(t - 0.5)))  # ties: nearer 0.5
     return {"threshold": best, "mean_iou": {str(t): means[t] for t in THRESHOLDS}}
-
-
-@contextmanager
-def _deterministic_torch(threads: int):
-    """Fixed thread count and deterministic kernels for the duration of a run."""
-    previous_threads = torch.get_num_threads()
-    previous_deterministic = torch.are_deterministic_algorithms_enabled()
-    torch.set_num_threads(threads)
-    torch.use_deterministic_algorithms(True, warn_only=True)
-    try:
-        yield
-    finally:
-        torch.set_num_threads(previous_threads)
-        torch.use_deterministic_algorithms(previous_deterministic)
-
-
-def _schedule(config: TrainConfig):
-    def factor(step: int) -> float:
-        if step < config.warmup_steps:
-            return (step + 1) / config.warmup_steps
-        progress = (step - config.warmup_steps) / max(1, config.steps - config.warmup_steps)
-        return 0.01 + 0.99 * 0.5 * (1.0 + math.cos(math.pi * min(1.0, progress)))
-
-    return factor
 
 
 def _to_tensors(images: np.ndarray, masks: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
@@ -289,7 +254,9 @@ def fit(
     optimizer = torch.optim.AdamW(
         network.parameters(), lr=config.learning_rate, weight_decay=config.weight_decay
     )
-    scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, _schedule(config))
+    scheduler = torch.optim.lr_scheduler.LambdaLR(
+        optimizer, warmup_cosine(config.warmup_steps, config.steps)
+    )
     network.to(memory_format=torch.channels_last)
     losses: list[float] = []
     curve: list[dict] = []
@@ -369,7 +336,7 @@ def train_cable_segmenter(
     cache_dir = default_cache_dir() if cache_dir is None else Path(cache_dir)
     out = Path(out)
     started = time.perf_counter()
-    with _deterministic_torch(config.threads):
+    with deterministic_torch(config.threads):
         train = render_dataset(
             scene_seeds("train", seed, config.n_scenes),
             config.poses_per_scene,
@@ -473,8 +440,3 @@ def _benchmark_pose_iou(iou: np.ndarray, config: TrainConfig) -> np.ndarray:
     """The held-out IoUs of the perception benchmark's own 3 poses (6 images per scene)."""
     per_scene = 2 * (3 + config.heldout_random_poses)
     return iou.reshape(-1, per_scene)[:, :6].ravel()
-
-
-def with_overrides(config: TrainConfig, **overrides) -> TrainConfig:
-    """``config`` with the given fields replaced; None values are ignored."""
-    return replace(config, **{k: v for k, v in overrides.items() if v is not None})

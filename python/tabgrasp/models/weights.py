@@ -27,7 +27,7 @@ from typing import Any
 
 import torch
 
-__all__ = ["FORMAT_VERSION", "MAGIC", "load_weights", "save_weights"]
+__all__ = ["FORMAT_VERSION", "MAGIC", "load_state_strict", "load_weights", "save_weights"]
 
 MAGIC = b"TABGRASP-WEIGHTS\n"
 FORMAT_VERSION = 1
@@ -170,3 +170,24 @@ def load_weights(
     if shapes != header["tensors"]:
         raise ValueError(f"{where} is inconsistent: its tensors differ from its header's list")
     return state_dict, header
+
+
+def load_state_strict(
+    network: torch.nn.Module, state_dict: dict, path: str | Path, architecture: str
+) -> None:
+    """Load ``state_dict`` into ``network``, every tensor matching.
+
+    Raises
+    ------
+    ValueError
+        The tensors do not fit the architecture the file's header names (torch's own
+        message is a RuntimeError that does not say which file).
+    """
+    try:
+        network.load_state_dict(state_dict, strict=True)
+    except RuntimeError as error:
+        first_line = str(error).splitlines()[0]
+        raise ValueError(
+            f"weights file {str(path)!r}: its tensors do not fit architecture "
+            f"{architecture!r} ({first_line} ...)"
+        ) from None
