@@ -160,6 +160,7 @@ def train_keypoints(args: argparse.Namespace) -> int:
         n_samples=args.n,
         steps=args.steps,
         threads=args.threads,
+        segmenter_mask_fraction=args.segmenter_masks,
     )
     record = train_keypoint_model(
         args.seed, config, args.out, args.data, args.heldout_data, progress=not args.quiet
@@ -167,7 +168,8 @@ def train_keypoints(args: argparse.Namespace) -> int:
     scores = record["heldout"]
     print(
         f"held-out key point error (true masks): median {scores['all']['median_px']:.2f} px, "
-        f"centred {scores['centred']['median_px']:.2f} px; training "
+        f"centred {scores['centred']['median_px']:.2f} px; segmenter masks: median "
+        f"{scores['segmenter_masks']['all']['median_px']:.2f} px; training "
         f"{record['seconds']['training'] / 60:.1f} min; weights {args.out}"
     )
     return 0
@@ -357,6 +359,12 @@ def main(argv: list[str] | None = None) -> int:
         sub.add_argument("--heldout-data", type=Path, help="held-out data set dir")
         sub.add_argument("--out", type=Path, default=Path("results/pulltab_models") / default_out)
         sub.add_argument("--quiet", action="store_true", help="no progress bars")
+        if name == "keypoints":
+            sub.add_argument(
+                "--segmenter-masks",
+                type=float,
+                help="share of input masks from the shipped segmenter (default: as shipped, 0.5)",
+            )
         sub.set_defaults(run=run)
 
     args = parser.parse_args(argv)

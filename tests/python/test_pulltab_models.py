@@ -28,6 +28,7 @@ from tabgrasp.models.pulltab_train import (  # noqa: E402
     fit_segmenter,
     jitter_masks,
     mask_iou,
+    segmenter_masks,
 )
 from tabgrasp.models.roi import (  # noqa: E402
     crop_to_roi,
@@ -195,6 +196,34 @@ def test_a_few_training_steps_run_and_repeat_exactly(heldout):
     assert history["seconds"] > 0
 
 
+def test_key_point_training_reads_the_segmenters_masks_when_asked(heldout, segmenter):
+    """Fraction 1: every input mask is the segmenter's, so the run differs from fraction 0
+    (true masks) and still repeats exactly."""
+    runs = {}
+    for fraction in (0.0, 1.0, 1.0):
+        config = PullTabTrainConfig(
+            steps=2, batch_size=4, warmup_steps=1, eval_every=0, segmenter_mask_fraction=fraction
+        )
+        torch.manual_seed(0)
+        network = build_keypoint_network("heatmap_mnv3s")
+        fit_keypoints(network, heldout, config, seed=5, segmenter=segmenter)
+        runs.setdefault(fraction, []).append(
+            torch.cat([p.detach().flatten() for p in network.parameters()])
+        )
+    assert torch.equal(runs[1.0][0], runs[1.0][1])
+    assert not torch.equal(runs[0.0][0], runs[1.0][0])
+    with pytest.raises(ValueError, match="segmenter_mask_fraction"):
+        PullTabTrainConfig(segmenter_mask_fraction=1.5)
+
+
+def test_segmenter_masks_answer_the_training_prompts(heldout, segmenter):
+    samples = [heldout.sample(i) for i in range(4)]
+    masks = segmenter_masks(segmenter, samples, seed=3, step=7)
+    assert masks.shape == (4, *heldout.mask.shape[1:]) and masks.dtype == torch.bool
+    # The segmenter's masks of the tab overlap the true tab (truth: the simulator's mask).
+    assert np.median(mask_iou(masks.numpy(), heldout.mask[:4])) > 0.6
+
+
 # ---------------------------------------------------------------------------- shipped models
 def test_shipped_key_points_land_on_the_projected_key_points(detector, heldout):
     """True masks in: the error is the key point network's alone (truth: projection)."""
@@ -202,6 +231,12 @@ def test_shipped_key_points_land_on_the_projected_key_points(detector, heldout):
     assert detector.architecture == "heatmap_mnv3s"
     assert scores["all"]["median_px"] < 2.0
     assert scores["centred"]["median_px"] < 1.5
+
+
+def test_shipped_key_points_on_the_segmenters_masks(detector, segmenter, heldout):
+    """What detection feeds them: the segmenter's masks of the first prompt."""
+    scores = evaluate_keypoints(detector, heldout, segmenter=segmenter)
+    assert scores["segmenter_masks"]["all"]["median_px"] < 2.5
 
 
 def test_shipped_segmenter_finds_the_tab_with_both_prompts(segmenter, heldout):

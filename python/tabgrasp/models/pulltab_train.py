@@ -14,9 +14,13 @@ times as often as the others. Each gets the data set's augmentation
 (:func:`tabgrasp.data.dataset.augment_sample`: shift, flip, colour jitter, occlusions,
 noise) with its own generator ``default_rng([seed, step, slot])``.
 
-* Key points: the ground-truth mask is then grown or shrunk by up to 2 px (the segmenter's
-  masks are not pixel exact) and the network reads RGB + mask in the prompt box's ROI. The
-  loss is the L1 distance in crop pixels over the key points that stayed inside the crop.
+* Key points: the network reads RGB + a mask in the prompt box's ROI. For a fraction
+  ``segmenter_mask_fraction`` of the samples that mask is what the shipped tab segmenter
+  answers to the sample's prompt (first or noisy refined, as below) on the augmented
+  image: the masks the network gets at detection time, with their typical errors (ends
+  cut short, a neighbour's edge), which it learns to see past. For the others it is the
+  ground-truth mask grown or shrunk by up to 2 px. The loss is the L1 distance in crop
+  pixels over the key points that stayed inside the crop.
 * Segmentation: half the samples carry the data set's first prompt (box and the nominal
   background point), half the refined prompt of :func:`tabgrasp.data.refined_prompt`
   computed from the true key points plus Gaussian noise of 0-3 px (what a first detection
@@ -29,6 +33,7 @@ the same seed, data and machine reproduce the weights.
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import platform
@@ -91,6 +96,11 @@ class PullTabTrainConfig:
         Shift augmentation, pixels.
     mask_jitter_px : int
         Key points only: the largest growth / shrinkage of the input mask.
+    segmenter_mask_fraction : float
+        Key points only: share of the samples whose input mask comes from the tab segmenter
+        (``segmenter_weights``) instead of the jittered true mask; 0 turns it off.
+    segmenter_weights : str or None
+        Key points only: the segmenter weights file (None: the shipped one).
     log_every, eval_every, eval_samples : int
         Curve points; held-out checks every ``eval_every`` steps on ``eval_samples``
         samples (0: none during training).
@@ -101,7 +111,7 @@ class PullTabTrainConfig:
     architecture: str = "heatmap_mnv3s"
     n_samples: int = 10000
     n_heldout: int = 2000
-    steps: int = 3000
+    steps: int = 8000
     batch_size: int = 32
     learning_rate: float = 2e-3
     weight_decay: float = 1e-4
@@ -109,6 +119,8 @@ class PullTabTrainConfig:
     centred_weight: float = 3.0
     max_shift: int = 8
     mask_jitter_px: int = 2
+    segmenter_mask_fraction: float = 0.5
+    segmenter_weights: str | None = None
     log_every: int = 50
     eval_every: int = 1000
     eval_samples: int = 500
@@ -125,6 +137,8 @@ class PullTabTrainConfig:
             raise ValueError("PullTabTrainConfig: learning_rate, centred_weight > 0")
         if self.max_shift < 0 or self.mask_jitter_px < 0 or self.eval_every < 0:
             raise ValueError("PullTabTrainConfig: max_shift, mask_jitter_px, eval_every >= 0")
+        if not 0.0 <= self.segmenter_mask_fraction <= 1.0:
+            raise ValueError("PullTabTrainConfig.segmenter_mask_fraction must be in [0, 1]")
 
     @property
     def is_keypoints(self) -> bool:
@@ -342,11 +356,31 @@ def training_prompts(
 
 
 # ====================================================================== training loops
-def _keypoint_step(network, samples: list[dict], seed: int, step: int, config) -> torch.Tensor:
+def segmenter_masks(segmenter, samples: list[dict], seed: int, step: int) -> torch.Tensor:
+    """The segmenter's masks of augmented samples, prompted as in :func:`training_prompts`.
+
+    Returns
+    -------
+    (B, S, S) bool tensor
+    """
+    boxes, points, labels = training_prompts(samples, seed, step)
+    images = np.stack([s["image"] for s in samples])
+    images = np.clip(np.rint(images * 255.0), 0, 255).astype(np.uint8)
+    return torch.from_numpy(segmenter.segment_batch(images, boxes, points, labels))
+
+
+def _keypoint_step(
+    network, samples: list[dict], seed: int, step: int, config, segmenter=None
+) -> torch.Tensor:
     batch = _stack(samples)
     rng = np.random.default_rng([_BATCH_TAG, seed, step, 2])
     radii = rng.integers(-config.mask_jitter_px, config.mask_jitter_px + 1, size=len(samples))
     masks = jitter_masks(batch["mask"], torch.from_numpy(radii))
+    if segmenter is not None and config.segmenter_mask_fraction > 0:
+        chosen = np.flatnonzero(rng.uniform(size=len(samples)) < config.segmenter_mask_fraction)
+        if chosen.size:
+            picked = [samples[i] for i in chosen]
+            masks[torch.from_numpy(chosen)] = segmenter_masks(segmenter, picked, seed, step)
     x, origin, scale = keypoint_inputs(batch["image"], masks, batch["prompt_box"])
     positions, _ = network.keypoints(x)
     predicted = origin[:, None] + positions / scale[:, None, None]
@@ -368,11 +402,14 @@ def _fit(
     seed: int,
     evaluate,
     progress: bool,
+    step_loss,
 ) -> dict:
-    """The optimiser loop shared by both models; ``evaluate(network) -> dict`` for checks."""
+    """The optimiser loop shared by both models; ``evaluate(network) -> dict`` for checks.
+
+    ``step_loss(network, samples, seed, step, config)`` is one batch's loss.
+    """
     from tqdm import tqdm
 
-    step_loss = _keypoint_step if config.is_keypoints else _segmenter_step
     optimizer = torch.optim.AdamW(
         network.parameters(), lr=config.learning_rate, weight_decay=config.weight_decay
     )
@@ -423,6 +460,7 @@ def fit_keypoints(
     seed: int,
     heldout: PullTabArrays | None = None,
     progress: bool = False,
+    segmenter: PullTabSegmenter | None = None,
 ) -> dict:
     """Train a key point network in place.
 
@@ -437,6 +475,9 @@ def fit_keypoints(
     heldout : PullTabArrays, optional
         Scored every ``config.eval_every`` steps (its first ``config.eval_samples``).
     progress : bool
+    segmenter : PullTabSegmenter, optional
+        Answers the prompts of ``config.segmenter_mask_fraction`` of the samples (None: every
+        input mask is a jittered true mask).
 
     Returns
     -------
@@ -456,7 +497,10 @@ def fit_keypoints(
                 "centred_mean_px": summary["centred"]["mean_px"],
             }
 
-    return _fit(network, data, config, seed, evaluate, progress)
+    def step_loss(net, samples, seed, step, config):
+        return _keypoint_step(net, samples, seed, step, config, segmenter)
+
+    return _fit(network, data, config, seed, evaluate, progress, step_loss)
 
 
 def fit_segmenter(
@@ -477,7 +521,7 @@ def fit_segmenter(
             )
             return {k: summary[k]["mean_iou"] for k in ("first", "refined")}
 
-    return _fit(network, data, config, seed, evaluate, progress)
+    return _fit(network, data, config, seed, evaluate, progress, _segmenter_step)
 
 
 # ====================================================================== evaluation
@@ -496,24 +540,49 @@ def _error_summary(errors: np.ndarray) -> dict:
 
 
 def evaluate_keypoints(
-    detector: KeypointDetector, data: PullTabArrays, limit: int | None = None, chunk: int = 64
+    detector: KeypointDetector,
+    data: PullTabArrays,
+    limit: int | None = None,
+    chunk: int = 64,
+    segmenter: PullTabSegmenter | None = None,
 ) -> dict:
-    """Pixel errors of ``detector`` on (the first ``limit``) held-out samples, true masks.
+    """Pixel errors of ``detector`` on (the first ``limit``) held-out samples.
+
+    The masks are the true ones, and with ``segmenter`` also the segmenter's answers to the
+    first prompt (what detection feeds the key points).
 
     Returns
     -------
     dict
-        ``all`` and ``centred``: samples, mean / median / p95 error (px) and per key point.
+        ``all`` and ``centred``: samples, mean / median / p95 error (px) and per key point,
+        true masks; ``segmenter_masks`` the same two with the segmenter's masks.
     """
     count = len(data) if limit is None else min(limit, len(data))
+    scores = _keypoint_scores(detector, data, data.mask[:count], count, chunk)
+    if segmenter is not None:
+        masks = np.concatenate(
+            [
+                segmenter.segment_batch(
+                    data.image[a : min(a + chunk, count)],
+                    data.prompt_box[a : min(a + chunk, count)].astype(np.float64),
+                    list(data.prompt_points[a : min(a + chunk, count)]),
+                    [np.zeros(1, dtype=np.int64)] * (min(a + chunk, count) - a),
+                )
+                for a in range(0, count, chunk)
+            ]
+        )
+        scores["segmenter_masks"] = _keypoint_scores(detector, data, masks, count, chunk)
+    return scores
+
+
+def _keypoint_scores(detector, data: PullTabArrays, masks: np.ndarray, count: int, chunk: int):
     parts = []
     for start in range(0, count, chunk):
         window = slice(start, min(start + chunk, count))
         parts.append(
-            detector.predict(data.image[window], data.mask[window], data.prompt_box[window])[0]
+            detector.predict(data.image[window], masks[window], data.prompt_box[window])[0]
         )
-    predicted = np.concatenate(parts)
-    errors = np.linalg.norm(predicted - data.keypoints[:count], axis=-1)
+    errors = np.linalg.norm(np.concatenate(parts) - data.keypoints[:count], axis=-1)
     centred = data.centred[:count]
     return {"all": _error_summary(errors), "centred": _error_summary(errors[centred])}
 
@@ -633,6 +702,7 @@ def train_keypoint_model(
     config = PullTabTrainConfig() if config is None else config
     if not config.is_keypoints:
         raise ValueError(f"{config.architecture!r} is not a key point architecture")
+    segmenter = PullTabSegmenter.load(config.segmenter_weights)
     return _train(
         "keypoints",
         seed,
@@ -642,10 +712,23 @@ def train_keypoint_model(
         heldout_dir,
         progress,
         build=build_keypoint_network,
-        fit=fit_keypoints,
+        fit=functools.partial(
+            fit_keypoints, segmenter=segmenter if config.segmenter_mask_fraction > 0 else None
+        ),
         wrap=KeypointDetector,
-        evaluate=evaluate_keypoints,
+        evaluate=functools.partial(evaluate_keypoints, segmenter=segmenter),
+        extra={"segmenter": _weights_identity(segmenter)},
     )
+
+
+def _weights_identity(model) -> dict:
+    """Enough of a weights header to tell which file a run used."""
+    header = model.header
+    return {
+        "architecture": header.get("architecture"),
+        "payload_sha256": header.get("payload_sha256"),
+        "command": header.get("metadata", {}).get("command"),
+    }
 
 
 def train_pulltab_segmenter(
@@ -688,6 +771,7 @@ def _train(
     fit,
     wrap,
     evaluate,
+    extra: dict | None = None,
 ) -> dict:
     """The run both entry points share: data, training, held-out scores, record, weights.
 
@@ -725,6 +809,7 @@ def _train(
         "curve": history["curve"],
         "heldout_curve": history["heldout_curve"],
         "environment": _environment(config.threads),
+        **(extra or {}),
     }
     _write(model, out, record)
     return record
