@@ -6,6 +6,7 @@ written out here, and a held-out benchmark scene.
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 
@@ -161,6 +162,14 @@ def test_benchmark_runs_and_summarises(tmp_path):
     assert summary["tabs"] == 2
     assert set(summary["error_3d_mm"]) == {"k1", "k2", "k3", "k4", "k5", "all"}
     assert (tmp_path / "summary.json").is_file() and (tmp_path / "detections.png").is_file()
+    # The per-axis split is of the same error vectors as the norms.
+    rows = [r for r in json.loads((tmp_path / "tabs.json").read_text()) if r["found"]]
+    xyz = np.array([r["error_3d_xyz_mm"] for r in rows])
+    norms = np.array([r["error_3d_mm"] for r in rows])
+    np.testing.assert_allclose(np.linalg.norm(xyz, axis=-1), norms, atol=2e-5)
+    assert summary["error_3d_axes_mm"]["k5"]["median_abs"] == pytest.approx(
+        np.median(np.abs(xyz[:, 4]), axis=0), abs=1e-4
+    )
     truth = run_pulltabs(
         1,
         BENCH_SEED + 1,

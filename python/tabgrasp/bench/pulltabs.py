@@ -16,7 +16,9 @@ Metrics (only here is the simulator's truth read):
   the first prompt and after refinement;
 * segmentation IoU of the first and refined masks against the tab's own pixels;
 * 3D key point error (mm) of the triangulated points, per key point, median and p95, for
-  the refined points and for the first-prompt points triangulated the same way;
+  the refined points and for the first-prompt points triangulated the same way; and split
+  over the world axes (x across, y along the view: the depth the stereo pair measures,
+  z up), median of the absolute value and mean (bias);
 * failures: tabs not found, key points rejected by the reprojection check;
 * time per tab: :func:`detect_pulltab` wall time (networks + triangulation, no rendering).
 
@@ -185,9 +187,10 @@ def _tab_record(scene, tab: int, views, detection, seconds: float) -> dict:
         .tolist(),
     )
     if detection.found:
-        error_3d = 1e3 * np.linalg.norm(detection.keypoints - truth, axis=1)
+        error_xyz = 1e3 * (detection.keypoints - truth)
         record.update(
-            error_3d_mm=error_3d.round(5).tolist(),
+            error_3d_mm=np.linalg.norm(error_xyz, axis=1).round(5).tolist(),
+            error_3d_xyz_mm=error_xyz.round(5).tolist(),
             ok=detection.ok.tolist(),
             confidence=detection.confidence.round(4).tolist(),
             reprojection_error_px=np.asarray(detection.reprojection_error).round(4).tolist(),
@@ -277,6 +280,21 @@ def _group(rows: list[dict]) -> dict:
     }
 
 
+def _per_axis(found: list[dict]) -> dict:
+    """Per key point and world axis (x across, y along the view, z up): median |error| and
+    mean error (the bias), mm. Along y is what the stereo disparity measures."""
+    if not found:
+        return {}
+    xyz = np.array([r["error_3d_xyz_mm"] for r in found], dtype=float)  # (N, 5, 3)
+    return {
+        name: {
+            "median_abs": np.median(np.abs(xyz[:, k]), axis=0).round(4).tolist(),
+            "mean": xyz[:, k].mean(axis=0).round(4).tolist(),
+        }
+        for k, name in enumerate(KEYPOINT_NAMES)
+    }
+
+
 def summarize_pulltabs(rows: list[dict]) -> dict:
     """The summary of per-tab records (see the module docstring)."""
     found = [r for r in rows if r["found"]]
@@ -305,6 +323,7 @@ def summarize_pulltabs(rows: list[dict]) -> dict:
             name: _percentiles(accepted_errors[:, k]) for k, name in enumerate(KEYPOINT_NAMES)
         }
         | {"all": _percentiles(accepted_errors.ravel())},
+        "error_3d_axes_mm": _per_axis(found),
         "time_per_tab_ms": _percentiles(1e3 * seconds),
         "cpu_time_per_tab_ms": _percentiles(1e3 * np.array([r["cpu_seconds"] for r in rows])),
         "groups": {
