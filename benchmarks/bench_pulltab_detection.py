@@ -1,0 +1,99 @@
+"""Wall time of one pull tab detection (segment, key points, refine, triangulate), quiet.
+
+``tabgrasp bench pulltabs`` times every detection too, but between renders and beside
+whatever else runs; this renders a few tabs first, then times only
+:func:`tabgrasp.perception.detect_pulltab` on them, repeated, with one torch thread (the
+fastest setting, see its docstring), for the four combinations of refinement and mirror
+averaging. Median and p95 in ms, as JSON.
+
+    .venv/bin/python benchmarks/bench_pulltab_detection.py --scenes 3 --repeats 4 \
+        --out results/pulltab-detection-timing.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from tabgrasp.perception.pulltab import DetectionConfig, detect_pulltab, load_pulltab_models
+
+_TABS_PER_SCENE = 4
+_WARMUP = 3  # the first calls trace and freeze the networks
+
+
+def render_tabs(n_scenes: int, seed: int) -> list[tuple]:
+    """(images, cameras, hinge) of the first tabs of benchmark scenes, as the bench looks."""
+    from tabgrasp.bench import pulltabs as bench
+    from tabgrasp.bench.planning import scene_seed
+    from tabgrasp.data.pulltabs import port_hinge
+    from tabgrasp.sim import SceneConfig, make_scene, random_appearance
+
+    config = bench.PullTabBenchConfig()
+    shots = []
+    for index in range(n_scenes):
+        scene = make_scene(scene_seed(seed, index), SceneConfig(tab_model="parametric"))
+        tab_rgb = np.array([t.rgb for t in scene.tab_params])
+        rng = np.random.default_rng([bench._APPEARANCE_TAG, seed, index])
+        for column in scene.occupied_ports[:_TABS_PER_SCENE]:
+            hinge = port_hinge(scene, column)
+            appearance = random_appearance(
+                int(rng.integers(2**31)), scene.n_cables, keep_target_red=False
+            )
+            appearance = dataclasses.replace(appearance, tab_rgb=tab_rgb)
+            views = bench.look_at_port(scene, hinge, config, appearance)
+            shots.append((np.stack([v.rgb for v in views]), [v.camera for v in views], hinge))
+    return shots
+
+
+def time_detections(shots: list[tuple], repeats: int) -> dict:
+    import torch
+
+    torch.set_num_threads(1)
+    segmenter, keypoints = load_pulltab_models()
+    for shot in shots[:_WARMUP]:
+        detect_pulltab(*shot, segmenter, keypoints)
+    results = {}
+    for refine in (True, False):
+        for flip in (True, False):
+            keypoints.flip_average = flip
+            config = DetectionConfig(refine=refine)
+            seconds = []
+            for _ in range(repeats):
+                for shot in shots:
+                    started = time.perf_counter()
+                    detect_pulltab(*shot, segmenter, keypoints, config)
+                    seconds.append(time.perf_counter() - started)
+            milliseconds = 1e3 * np.array(seconds)
+            results[f"refine={refine},flip_average={flip}"] = {
+                "n": len(seconds),
+                "median_ms": float(np.median(milliseconds)),
+                "p95_ms": float(np.percentile(milliseconds, 95)),
+            }
+    return results
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenes", type=int, default=3)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--repeats", type=int, default=4)
+    parser.add_argument("--out", type=Path, default=Path("results/pulltab-detection-timing.json"))
+    args = parser.parse_args()
+    if not 1 <= args.scenes <= 100 or not 1 <= args.repeats <= 100:
+        raise SystemExit("--scenes and --repeats must be in [1, 100]")
+    load_pulltab_models()  # before the first render (see there)
+    results = time_detections(render_tabs(args.scenes, args.seed), args.repeats)
+    for name, row in results.items():
+        print(f"{name}: median {row['median_ms']:.1f} ms, p95 {row['p95_ms']:.1f} ms")
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    record = {"scenes": args.scenes, "seed": args.seed, "torch_threads": 1, "results": results}
+    args.out.write_text(json.dumps(record, indent=1) + "\n")
+
+
+if __name__ == "__main__":
+    main()
