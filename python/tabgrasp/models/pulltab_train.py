@@ -560,19 +560,27 @@ def evaluate_keypoints(
     count = len(data) if limit is None else min(limit, len(data))
     scores = _keypoint_scores(detector, data, data.mask[:count], count, chunk)
     if segmenter is not None:
-        masks = np.concatenate(
-            [
-                segmenter.segment_batch(
-                    data.image[a : min(a + chunk, count)],
-                    data.prompt_box[a : min(a + chunk, count)].astype(np.float64),
-                    list(data.prompt_points[a : min(a + chunk, count)]),
-                    [np.zeros(1, dtype=np.int64)] * (min(a + chunk, count) - a),
-                )
-                for a in range(0, count, chunk)
-            ]
-        )
+        points = list(data.prompt_points[:count])
+        labels = [np.zeros(1, dtype=np.int64)] * count
+        masks = _segment_samples(segmenter, data, count, points, labels)
         scores["segmenter_masks"] = _keypoint_scores(detector, data, masks, count, chunk)
     return scores
+
+
+def _segment_samples(segmenter, data: PullTabArrays, count: int, points, labels, chunk: int = 32):
+    """(count, S, S) masks of the first ``count`` samples for per-sample prompt points."""
+    boxes = data.prompt_box[:count].astype(np.float64)
+    return np.concatenate(
+        [
+            segmenter.segment_batch(
+                data.image[a : min(a + chunk, count)],
+                boxes[a : a + chunk],
+                points[a : a + chunk],
+                labels[a : a + chunk],
+            )
+            for a in range(0, count, chunk)
+        ]
+    )
 
 
 def _keypoint_scores(detector, data: PullTabArrays, masks: np.ndarray, count: int, chunk: int):
@@ -607,17 +615,7 @@ def evaluate_segmenter(
     }
     results = {}
     for kind, (points, labels) in prompts.items():
-        masks = np.concatenate(
-            [
-                segmenter.segment_batch(
-                    data.image[a : min(a + chunk, count)],
-                    boxes[a : a + chunk],
-                    points[a : a + chunk],
-                    labels[a : a + chunk],
-                )
-                for a in range(0, count, chunk)
-            ]
-        )
+        masks = _segment_samples(segmenter, data, count, points, labels, chunk)
         iou = mask_iou(masks, data.mask[:count])
         centred = data.centred[:count]
         results[kind] = {
