@@ -13,7 +13,6 @@ averaging. Median and p95 in ms, as JSON.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import time
 from pathlib import Path
@@ -28,26 +27,14 @@ _WARMUP = 3  # the first calls trace and freeze the networks
 
 def render_tabs(n_scenes: int, seed: int) -> list[tuple]:
     """(images, cameras, hinge) of the first tabs of benchmark scenes, as the bench looks."""
-    from tabgrasp.bench import pulltabs as bench
-    from tabgrasp.bench.planning import scene_seed
-    from tabgrasp.data.pulltabs import port_hinge
-    from tabgrasp.sim import SceneConfig, make_scene, random_appearance
+    from tabgrasp.bench.pulltabs import PullTabBenchConfig, benchmark_views
 
-    config = bench.PullTabBenchConfig()
-    shots = []
-    for index in range(n_scenes):
-        scene = make_scene(scene_seed(seed, index), SceneConfig(tab_model="parametric"))
-        tab_rgb = np.array([t.rgb for t in scene.tab_params])
-        rng = np.random.default_rng([bench._APPEARANCE_TAG, seed, index])
-        for column in scene.occupied_ports[:_TABS_PER_SCENE]:
-            hinge = port_hinge(scene, column)
-            appearance = random_appearance(
-                int(rng.integers(2**31)), scene.n_cables, keep_target_red=False
-            )
-            appearance = dataclasses.replace(appearance, tab_rgb=tab_rgb)
-            views = bench.look_at_port(scene, hinge, config, appearance)
-            shots.append((np.stack([v.rgb for v in views]), [v.camera for v in views], hinge))
-    return shots
+    config = PullTabBenchConfig()
+    return [
+        (np.stack([v.rgb for v in views]), [v.camera for v in views], hinge)
+        for index in range(n_scenes)
+        for _, _, hinge, views in benchmark_views(index, seed, config, _TABS_PER_SCENE)
+    ]
 
 
 def time_detections(shots: list[tuple], repeats: int) -> dict:

@@ -43,7 +43,13 @@ from ..sim.pulltab import KEYPOINT_NAMES
 from ..sim.render import TAB_COLORS
 from .planning import scene_seed
 
-__all__ = ["PullTabBenchConfig", "TruthSegmenter", "run_pulltabs", "summarize_pulltabs"]
+__all__ = [
+    "PullTabBenchConfig",
+    "TruthSegmenter",
+    "benchmark_views",
+    "run_pulltabs",
+    "summarize_pulltabs",
+]
 
 NOMINAL_TIP = np.array([0.0, -0.0375, 0.0])  # hinge -> tip of a mid-length (37.5 mm) tab
 STRONG_BEND_DEG = 20.0
@@ -208,21 +214,32 @@ def look_at_port(scene, hinge: np.ndarray, config: PullTabBenchConfig, appearanc
     return views
 
 
-def _scene_tabs(index: int, seed: int, config: PullTabBenchConfig, models, panels: list):
-    """Detect every tab of one benchmark scene; returns the per-tab records."""
-    seed_i = scene_seed(seed, index)
-    scene = make_scene(seed_i, SceneConfig(tab_model="parametric"))
-    segmenter, keypoint_model = models
+def benchmark_views(index: int, seed: int, config: PullTabBenchConfig, max_tabs: int | None):
+    """The views the benchmark takes of benchmark scene ``index``, port by port.
+
+    Yields
+    ------
+    scene, tab, hinge, views
+        The scene, the tab's index, its port's hinge and the rendered views (each port with
+        its own appearance drawn from the benchmark's stream).
+    """
+    scene = make_scene(scene_seed(seed, index), SceneConfig(tab_model="parametric"))
     tab_rgb = np.array([t.rgb for t in scene.tab_params])
     rng = np.random.default_rng([_APPEARANCE_TAG, seed, index])
-    records = []
-    for tab, column in enumerate(scene.occupied_ports[: config.max_tabs_per_scene]):
+    for tab, column in enumerate(scene.occupied_ports[:max_tabs]):
         hinge = port_hinge(scene, column)
         appearance = dataclasses.replace(
             random_appearance(int(rng.integers(2**31)), scene.n_cables, keep_target_red=False),
             tab_rgb=tab_rgb,
         )
-        views = look_at_port(scene, hinge, config, appearance)
+        yield scene, tab, hinge, look_at_port(scene, hinge, config, appearance)
+
+
+def _scene_tabs(index: int, seed: int, config: PullTabBenchConfig, models, panels: list):
+    """Detect every tab of one benchmark scene; returns the per-tab records."""
+    segmenter, keypoint_model = models
+    records = []
+    for scene, tab, hinge, views in benchmark_views(index, seed, config, config.max_tabs_per_scene):
         if config.masks == "truth":
             crop_masks = _truth_crop_masks(views, tab, hinge, config.detection.crop_size)
             segmenter.set_crops(crop_masks if crop_masks is not None else np.zeros((0, 1, 1)))
@@ -235,7 +252,7 @@ def _scene_tabs(index: int, seed: int, config: PullTabBenchConfig, models, panel
         record = _tab_record(scene, tab, views, detection, seconds)
         # Wall time depends on whoever else uses the CPU; process time (all threads) less so.
         record["cpu_seconds"] = time.process_time() - cpu_started
-        record.update(scene_index=index, scene_seed=seed_i)
+        record.update(scene_index=index, scene_seed=scene.seed)
         records.append(record)
         if len(panels) < _PANELS and (len(panels) < _PANELS // 2 or record["black"]):
             panels.append((views[0].rgb, detection, scene.keypoints[tab], views[0].camera, record))
