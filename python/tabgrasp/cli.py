@@ -191,6 +191,7 @@ def train_pulltab_seg(args: argparse.Namespace) -> int:
         n_samples=args.n,
         steps=args.steps,
         threads=args.threads,
+        dark_edge_weight=args.dark_edge_weight,
     )
     record = train_pulltab_segmenter(
         args.seed, config, args.out, args.data, args.heldout_data, progress=not args.quiet
@@ -364,6 +365,12 @@ def main(argv: list[str] | None = None) -> int:
                 "--segmenter-masks",
                 type=float,
                 help="share of input masks from the shipped segmenter (default: as shipped, 0.5)",
+            )
+        else:
+            sub.add_argument(
+                "--dark-edge-weight",
+                type=float,
+                help="extra BCE weight of dark pixels at the tab's outline (default: as shipped)",
             )
         sub.set_defaults(run=run)
 

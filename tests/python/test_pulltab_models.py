@@ -21,8 +21,10 @@ from tabgrasp.models.pulltab_nets import (  # noqa: E402
 )
 from tabgrasp.models.pulltab_seg import PullTabSegmenter, prompt_channels  # noqa: E402
 from tabgrasp.models.pulltab_train import (  # noqa: E402
+    DARK_EDGE_RADIUS_PX,
     PullTabArrays,
     PullTabTrainConfig,
+    dark_edge_weights,
     evaluate_keypoints,
     fit_keypoints,
     fit_segmenter,
@@ -116,6 +118,41 @@ def test_mask_jitter_grows_and_shrinks_by_whole_pixels():
     masks[:, 8:12, 5:15] = True
     out = jitter_masks(masks, torch.tensor([1, -1, 0]))
     assert out[0].sum() == 6 * 12 and out[1].sum() == 2 * 8 and torch.equal(out[2], masks[2])
+
+
+def test_dark_edge_weights_cover_the_dark_pixels_near_the_outline():
+    """Truth: SciPy's binary dilation and erosion by the same square."""
+    ndimage = pytest.importorskip("scipy.ndimage")
+    masks = np.zeros((1, 30, 40), dtype=bool)
+    masks[0, 10:20, 8:30] = True
+    images = np.full((1, 3, 30, 40), 0.8, dtype=np.float32)
+    images[..., :, :20] = 10 / 255  # the left half is dark
+    weights = dark_edge_weights(torch.from_numpy(images), torch.from_numpy(masks), 4.0)
+    square = np.ones((2 * DARK_EDGE_RADIUS_PX + 1,) * 2, dtype=bool)
+    band = ndimage.binary_dilation(masks[0], square) & ~ndimage.binary_erosion(masks[0], square)
+    dark = np.zeros((30, 40), dtype=bool)
+    dark[:, :20] = True
+    np.testing.assert_array_equal(weights[0, 0].numpy(), np.where(band & dark, 5.0, 1.0))
+
+
+def test_dark_edge_weight_changes_the_segmenter_run_and_repeats(heldout):
+    runs = []
+    for weight in (0.0, 4.0, 4.0):
+        config = PullTabTrainConfig(
+            architecture="promptseg_mnv3s",
+            steps=2,
+            batch_size=4,
+            warmup_steps=1,
+            eval_every=0,
+            dark_edge_weight=weight,
+        )
+        torch.manual_seed(0)
+        network = build_segmenter_network("promptseg_mnv3s")
+        fit_segmenter(network, heldout, config, 5)
+        runs.append(torch.cat([p.detach().flatten() for p in network.parameters()]))
+    assert torch.equal(runs[1], runs[2]) and not torch.equal(runs[0], runs[1])
+    with pytest.raises(ValueError, match="dark_edge_weight"):
+        PullTabTrainConfig(dark_edge_weight=-1.0)
 
 
 # ---------------------------------------------------------------------------- weights files

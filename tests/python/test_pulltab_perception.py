@@ -170,6 +170,12 @@ def test_benchmark_runs_and_summarises(tmp_path):
     assert summary["error_3d_axes_mm"]["k5"]["median_abs"] == pytest.approx(
         np.median(np.abs(xyz[:, 4]), axis=0), abs=1e-4
     )
+    # Every mask is in exactly one of the style groups.
+    groups = summary["groups"]
+    assert (
+        groups["loop"]["iou_refined"]["n"] + groups["solid"]["iou_refined"]["n"]
+        == (summary["iou_refined"]["n"])
+    )
     truth = run_pulltabs(
         1,
         BENCH_SEED + 1,

@@ -283,12 +283,17 @@ def _per_keypoint(rows: list[dict], key: str, axis_views: bool) -> dict:
     return table
 
 
+def _refined_ious(rows: list[dict]) -> np.ndarray:
+    return np.concatenate([r["iou_refined"] for r in rows if "iou_refined" in r] or [[]])
+
+
 def _group(rows: list[dict]) -> dict:
-    """3D and 2D errors of a subset of tabs."""
+    """3D and 2D errors and the refined masks' IoU of a subset of tabs."""
     found = [r for r in rows if r["found"]]
     return {
         "tabs": len(rows),
         "found": len(found),
+        "iou_refined": _percentiles(_refined_ious(rows)),
         "error_3d_mm": _per_keypoint(found, "error_3d_mm", False),
         "error_3d_first_mm": _per_keypoint(
             [r for r in rows if "error_3d_first_mm" in r], "error_3d_first_mm", False

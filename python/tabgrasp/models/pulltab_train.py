@@ -57,11 +57,13 @@ from .pulltab_nets import (
 )
 from .pulltab_seg import PullTabSegmenter, segmenter_inputs
 from .roi import sample_to_roi
-from .training import deterministic_torch, mask_iou, warmup_cosine
+from .training import DARK_LEVEL, deterministic_torch, mask_iou, warmup_cosine
 
 __all__ = [
+    "DARK_EDGE_RADIUS_PX",
     "PullTabArrays",
     "PullTabTrainConfig",
+    "dark_edge_weights",
     "default_data_dir",
     "ensure_dataset",
     "evaluate_keypoints",
@@ -75,6 +77,9 @@ __all__ = [
 _FIELDS = ("image", "mask", "keypoints", "prompt_box", "prompt_points", "visible", "centred")
 _BATCH_TAG = 0x6B707473  # "kpts": keys the batch draws
 _REFINED_NOISE_PX = 3.0
+# Crop pixels either side of the tab's outline that dark_edge_weight reaches (the misses of
+# the first shipped segmenter on black tabs lay within a few pixels of the outline).
+DARK_EDGE_RADIUS_PX = 3
 
 
 @dataclass(frozen=True)
@@ -101,6 +106,11 @@ class PullTabTrainConfig:
         (``segmenter_weights``) instead of the jittered true mask; 0 turns it off.
     segmenter_weights : str or None
         Key points only: the segmenter weights file (None: the shipped one).
+    dark_edge_weight : float
+        Segmenter only: extra BCE weight of the dark pixels (brightest channel below
+        :data:`~tabgrasp.models.training.DARK_LEVEL`) within ``DARK_EDGE_RADIUS_PX`` of the tab's
+        outline, inside or out: each counts ``1 + dark_edge_weight`` times. That is where a
+        black tab meets the black panel and where most of the segmenter's misses lay.
     log_every, eval_every, eval_samples : int
         Curve points; held-out checks every ``eval_every`` steps on ``eval_samples``
         samples (0: none during training).
@@ -121,6 +131,7 @@ class PullTabTrainConfig:
     mask_jitter_px: int = 2
     segmenter_mask_fraction: float = 0.5
     segmenter_weights: str | None = None
+    dark_edge_weight: float = 0.0
     log_every: int = 50
     eval_every: int = 1000
     eval_samples: int = 500
@@ -137,6 +148,8 @@ class PullTabTrainConfig:
             raise ValueError("PullTabTrainConfig: learning_rate, centred_weight > 0")
         if self.max_shift < 0 or self.mask_jitter_px < 0 or self.eval_every < 0:
             raise ValueError("PullTabTrainConfig: max_shift, mask_jitter_px, eval_every >= 0")
+        if not self.dark_edge_weight >= 0:
+            raise ValueError("PullTabTrainConfig.dark_edge_weight must be >= 0")
         if not 0.0 <= self.segmenter_mask_fraction <= 1.0:
             raise ValueError("PullTabTrainConfig.segmenter_mask_fraction must be in [0, 1]")
 
@@ -145,13 +158,14 @@ class PullTabTrainConfig:
         return self.architecture in KEYPOINT_ARCHITECTURES
 
 
-# The shipped segmenter: one thread, since it trained beside the key point run; the thread
-# count changes the order of float sums, so it is part of the recipe that reproduces it.
+# The shipped segmenter. The thread count changes the order of float sums, so it is part of
+# the recipe that reproduces it.
 SEGMENTER_DEFAULTS = {
     "architecture": "promptseg_mnv3s",
-    "steps": 2500,
+    "steps": 6000,
     "batch_size": 24,
-    "threads": 1,
+    "dark_edge_weight": 4.0,
+    "threads": 2,
 }
 
 
@@ -313,18 +327,46 @@ def keypoint_loss(predicted: torch.Tensor, truth: torch.Tensor, crop_size: int) 
     return (distance * inside).sum() / inside.sum().clamp_min(1.0)
 
 
-def bce_dice_loss(logits: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+def bce_dice_loss(
+    logits: torch.Tensor, target: torch.Tensor, weight: torch.Tensor | None = None
+) -> torch.Tensor:
     """BCE plus (1 - soft Dice): Dice weighs the small tab against the ROI's background.
 
     Parameters
     ----------
     logits, target : (B, 1, H, W) tensors; ``target`` in [0, 1]
+    weight : (B, 1, H, W) tensor, optional
+        Per-pixel BCE weights (the BCE stays a mean over pixels).
     """
-    bce = F.binary_cross_entropy_with_logits(logits, target)
+    bce = F.binary_cross_entropy_with_logits(logits, target, weight=weight)
     probability = torch.sigmoid(logits)
     overlap = (probability * target).sum(dim=(1, 2, 3))
     dice = (2.0 * overlap + 1.0) / (probability.sum(dim=(1, 2, 3)) + target.sum(dim=(1, 2, 3)) + 1)
     return bce + (1.0 - dice).mean()
+
+
+def dark_edge_weights(images: torch.Tensor, masks: torch.Tensor, extra: float) -> torch.Tensor:
+    """Per-pixel BCE weights: 1, plus ``extra`` on dark pixels near the tab's outline.
+
+    Parameters
+    ----------
+    images : (B, 3, H, W) float tensor in [0, 1]
+        The augmented crops (darkness is judged on what the network sees).
+    masks : (B, H, W) bool tensor
+        Their tab masks.
+    extra : float
+        See :attr:`PullTabTrainConfig.dark_edge_weight`.
+
+    Returns
+    -------
+    (B, 1, H, W) float tensor
+    """
+    tab = masks.float()[:, None]
+    size = 2 * DARK_EDGE_RADIUS_PX + 1
+    grown = F.max_pool2d(tab, size, stride=1, padding=DARK_EDGE_RADIUS_PX)
+    shrunk = -F.max_pool2d(-tab, size, stride=1, padding=DARK_EDGE_RADIUS_PX)
+    dark = (images.amax(dim=1, keepdim=True) * 255.0 < DARK_LEVEL).float()
+    return 1.0 + extra * dark * (grown - shrunk)
 
 
 # ====================================================================== prompts for training
@@ -392,7 +434,11 @@ def _segmenter_step(network, samples: list[dict], seed: int, step: int, config) 
     boxes, points, labels = training_prompts(samples, seed, step)
     x, origin, scale = segmenter_inputs(batch["image"], boxes, points, labels)
     target = sample_to_roi(batch["mask"].float()[:, None], origin, scale)
-    return bce_dice_loss(network(x), target)
+    weight = None
+    if config.dark_edge_weight > 0:
+        pixel_weight = dark_edge_weights(batch["image"], batch["mask"], config.dark_edge_weight)
+        weight = sample_to_roi(pixel_weight, origin, scale)
+    return bce_dice_loss(network(x), target, weight)
 
 
 def _fit(

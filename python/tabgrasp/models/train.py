@@ -28,12 +28,7 @@ from torch.nn import functional as F
 from .augment import CropSampler
 from .cable_seg import ARCHITECTURES, CableSegmenter, build_network, normalize, parameter_count
 from .data import SegmentationData, render_dataset, scene_seeds
-from .training import deterministic_torch, mask_iou, warmup_cosine
-
-# A cable pixel is "dark" when its brightest channel (uint8 RGB, as the network sees the
-# crop) is below this: black cables on the dark panel or the black background, 17 % of the
-# cable pixels of the renders but 69 % of those the first shipped model missed.
-DARK_LEVEL = 50
+from .training import DARK_LEVEL, deterministic_torch, mask_iou, warmup_cosine
 
 __all__ = [
     "DARK_LEVEL",

@@ -16,9 +16,14 @@ from typing import TypeVar
 import numpy as np
 import torch
 
-__all__ = ["deterministic_torch", "mask_iou", "warmup_cosine", "with_overrides"]
+__all__ = ["DARK_LEVEL", "deterministic_torch", "mask_iou", "warmup_cosine", "with_overrides"]
 
 Config = TypeVar("Config")
+
+# A pixel is "dark" when its brightest channel (uint8 RGB, as the network sees the crop) is
+# below this: black cables or tabs on the dark panel or the black background. For the cables
+# 17 % of the cable pixels of the renders but 69 % of those the first shipped model missed.
+DARK_LEVEL = 50
 
 
 @contextmanager
