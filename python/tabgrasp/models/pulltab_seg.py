@@ -14,8 +14,11 @@
 The mask logits are resampled back onto the image grid and thresholded.
 
 The shipped weights (``weights/pulltab_seg.pt``) come from ``tabgrasp train pulltab-seg
---seed 0``, trained with both the first prompt and the refined prompt (record:
-``weights/pulltab_seg.json``).
+--seed 0``, trained with both the first prompt and the refined prompt, 6,000 steps of 24 on two
+threads, dark pixels at the tab's outline weighted 5 times in the BCE (record:
+``weights/pulltab_seg.json``; 47 min on the 2 CPU cores). Held-out IoU (2,000 samples), first
+/ refined prompt: 0.882 / 0.890 mean, 0.926 / 0.928 median (the weights before, 2,500 steps
+unweighted: 0.849 / 0.863 mean). The longer schedule and the weight changed together.
 """
 
 from __future__ import annotations
