@@ -24,7 +24,8 @@ noise) with its own generator ``default_rng([seed, step, slot])``.
 * Segmentation: half the samples carry the data set's first prompt (box and the nominal
   background point), half the refined prompt of :func:`tabgrasp.data.refined_prompt`
   computed from the true key points plus Gaussian noise of 0-3 px (what a first detection
-  gives). The loss is BCE + soft Dice against the true mask in the ROI.
+  gives). The loss is BCE + soft Dice against the true mask in the ROI, the BCE weighting the
+  dark pixels at the tab's outline ``1 + dark_edge_weight`` times (:func:`dark_edge_weights`).
 
 Determinism: ``torch.manual_seed(seed)`` initialises the network, every draw above is keyed by
 the seed, training runs in one process with deterministic kernels and a fixed thread count:
