@@ -172,10 +172,8 @@ def test_benchmark_runs_and_summarises(tmp_path):
     )
     # Every mask is in exactly one of the style groups.
     groups = summary["groups"]
-    assert (
-        groups["loop"]["iou_refined"]["n"] + groups["solid"]["iou_refined"]["n"]
-        == (summary["iou_refined"]["n"])
-    )
+    style_masks = groups["loop"]["iou_refined"]["n"] + groups["solid"]["iou_refined"]["n"]
+    assert style_masks == summary["iou_refined"]["n"]
     truth = run_pulltabs(
         1,
         BENCH_SEED + 1,

@@ -283,8 +283,9 @@ def _per_keypoint(rows: list[dict], key: str, axis_views: bool) -> dict:
     return table
 
 
-def _refined_ious(rows: list[dict]) -> np.ndarray:
-    return np.concatenate([r["iou_refined"] for r in rows if "iou_refined" in r] or [[]])
+def _ious(rows: list[dict], key: str) -> np.ndarray:
+    """Every view's IoU under ``key`` ('iou_first' or 'iou_refined') of the tabs that have one."""
+    return np.concatenate([r[key] for r in rows if key in r] or [[]])
 
 
 def _group(rows: list[dict]) -> dict:
@@ -293,7 +294,7 @@ def _group(rows: list[dict]) -> dict:
     return {
         "tabs": len(rows),
         "found": len(found),
-        "iou_refined": _percentiles(_refined_ious(rows)),
+        "iou_refined": _percentiles(_ious(rows, "iou_refined")),
         "error_3d_mm": _per_keypoint(found, "error_3d_mm", False),
         "error_3d_first_mm": _per_keypoint(
             [r for r in rows if "error_3d_first_mm" in r], "error_3d_first_mm", False
@@ -322,10 +323,6 @@ def summarize_pulltabs(rows: list[dict]) -> dict:
     found = [r for r in rows if r["found"]]
     accepted = np.array([r["ok"] for r in found], dtype=bool).reshape(-1, 5)
     seconds = np.array([r["seconds"] for r in rows])
-    ious = {
-        k: np.concatenate([r[k] for r in rows if k in r] or [[]])
-        for k in ("iou_first", "iou_refined")
-    }
     errors_3d = np.array([r["error_3d_mm"] for r in found]).reshape(-1, 5)
     accepted_errors = np.where(accepted, errors_3d, np.nan)
     return {
@@ -337,8 +334,8 @@ def summarize_pulltabs(rows: list[dict]) -> dict:
         "tabs_with_a_rejected_keypoint": int((~accepted).any(axis=1).sum()),
         "error_2d_first_px": _per_keypoint(rows, "error_2d_first_px", True),
         "error_2d_refined_px": _per_keypoint(rows, "error_2d_refined_px", True),
-        "iou_first": _percentiles(ious["iou_first"]),
-        "iou_refined": _percentiles(ious["iou_refined"]),
+        "iou_first": _percentiles(_ious(rows, "iou_first")),
+        "iou_refined": _percentiles(_ious(rows, "iou_refined")),
         "error_3d_first_mm": _per_keypoint(rows, "error_3d_first_mm", False),
         "error_3d_mm": _per_keypoint(found, "error_3d_mm", False),
         "error_3d_accepted_mm": {
