@@ -7,7 +7,10 @@ fastest setting, see its docstring), for the four combinations of refinement and
 averaging. Median and p95 in ms, as JSON.
 
     .venv/bin/python benchmarks/bench_pulltab_detection.py --scenes 3 --repeats 4 \
-        --out results/pulltab-detection-timing.json
+        --extra-height 0.05 --out results/pulltab-detection-timing.json
+
+With ``--extra-height`` the same tabs are also timed seen from a second rig pose (four views
+in one detection, robust merge).
 """
 
 from __future__ import annotations
@@ -25,11 +28,12 @@ _TABS_PER_SCENE = 4
 _WARMUP = 3  # the first calls trace and freeze the networks
 
 
-def render_tabs(n_scenes: int, seed: int) -> list[tuple]:
-    """(images, cameras, hinge) of the first tabs of benchmark scenes, as the bench looks."""
+def render_tabs(n_scenes: int, seed: int, extra_heights: tuple[float, ...] = ()) -> list[tuple]:
+    """(images, cameras, hinge) of the first tabs of benchmark scenes, as the bench looks
+    (with ``extra_heights``: from those rig poses too, 2 more views each)."""
     from tabgrasp.bench.pulltabs import PullTabBenchConfig, benchmark_views
 
-    config = PullTabBenchConfig()
+    config = PullTabBenchConfig(extra_heights=extra_heights)
     return [
         (np.stack([v.rgb for v in views]), [v.camera for v in views], hinge)
         for index in range(n_scenes)
@@ -37,7 +41,7 @@ def render_tabs(n_scenes: int, seed: int) -> list[tuple]:
     ]
 
 
-def time_detections(shots: list[tuple], repeats: int) -> dict:
+def time_detections(shots: list[tuple], repeats: int, prefix: str = "") -> dict:
     import torch
 
     torch.set_num_threads(1)
@@ -56,7 +60,7 @@ def time_detections(shots: list[tuple], repeats: int) -> dict:
                     detect_pulltab(*shot, segmenter, keypoints, config)
                     seconds.append(time.perf_counter() - started)
             milliseconds = 1e3 * np.array(seconds)
-            results[f"refine={refine},flip_average={flip}"] = {
+            results[f"{prefix}refine={refine},flip_average={flip}"] = {
                 "n": len(seconds),
                 "median_ms": float(np.median(milliseconds)),
                 "p95_ms": float(np.percentile(milliseconds, 95)),
@@ -69,12 +73,22 @@ def main() -> None:
     parser.add_argument("--scenes", type=int, default=3)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--repeats", type=int, default=4)
+    parser.add_argument(
+        "--extra-height",
+        type=float,
+        action="append",
+        help="also time detections with a second rig pose at this height (m); repeatable",
+    )
     parser.add_argument("--out", type=Path, default=Path("results/pulltab-detection-timing.json"))
     args = parser.parse_args()
     if not 1 <= args.scenes <= 100 or not 1 <= args.repeats <= 100:
         raise SystemExit("--scenes and --repeats must be in [1, 100]")
     load_pulltab_models()  # before the first render (see there)
     results = time_detections(render_tabs(args.scenes, args.seed), args.repeats)
+    if args.extra_height:
+        extra = tuple(args.extra_height)
+        shots = render_tabs(args.scenes, args.seed, extra)
+        results.update(time_detections(shots, args.repeats, f"extra_heights={list(extra)},"))
     for name, row in results.items():
         print(f"{name}: median {row['median_ms']:.1f} ms, p95 {row['p95_ms']:.1f} ms")
     args.out.parent.mkdir(parents=True, exist_ok=True)

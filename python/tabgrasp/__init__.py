@@ -17,7 +17,13 @@ from .planning import (
 )
 from .spline import CubicSpline3
 from .tracing import TracedCable, Tracing, trace_cables
-from .triangulation import STATUS_NAMES, Triangulation, triangulate
+from .triangulation import (
+    STATUS_NAMES,
+    RobustTriangulation,
+    Triangulation,
+    triangulate,
+    triangulate_robust,
+)
 
 __version__ = "0.1.0"
 
@@ -28,6 +34,7 @@ __all__ = [
     "PLAN_STATUSES",
     "Plan",
     "PlannerConfig",
+    "RobustTriangulation",
     "STATUS_NAMES",
     "TracedCable",
     "Tracing",
@@ -39,4 +46,5 @@ __all__ = [
     "select_target_cable",
     "trace_cables",
     "triangulate",
+    "triangulate_robust",
 ]

@@ -217,6 +217,7 @@ def bench_pulltabs(args: argparse.Namespace) -> int:
         distance=args.distance,
         height=args.height,
         extra_heights=tuple(args.extra_height or ()),
+        second_look_below=args.second_look_below,
         masks=args.masks,
         flip_average=not args.no_flip_average,
     )
@@ -263,9 +264,10 @@ def main(argv: list[str] | None = None) -> int:
     )
     planning.add_argument(
         "--goals",
-        choices=["truth", "detected"],
+        choices=["truth", "detected", "detected-two-poses", "detected-second-look"],
         default="truth",
-        help="p_p, p_f from the simulator or the detected pull tab (needs --tabs parametric)",
+        help="p_p, p_f from the simulator or the detected pull tab, seen from one rig pose, "
+        "two, or a second only when unsure (needs --tabs parametric)",
     )
     planning.add_argument(
         "--tabs",
@@ -295,6 +297,12 @@ def main(argv: list[str] | None = None) -> int:
         type=float,
         action="append",
         help="one more rig pose at this height (m), its pair joins the detection; repeatable",
+    )
+    pulltabs_bench.add_argument(
+        "--second-look-below",
+        type=float,
+        help="take the --extra-height poses only when the first look's k1, k2 or k5 "
+        "confidence is below this",
     )
     pulltabs_bench.add_argument(
         "--no-flip-average", action="store_true", help="key points of the crop alone"

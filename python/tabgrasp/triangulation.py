@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -99,4 +100,117 @@ def triangulate(
         ok=status == 0,
         status=status,
         linear_points=linear,
+    )
+
+
+@dataclass(frozen=True)
+class RobustTriangulation(Triangulation):
+    """Result of :func:`triangulate_robust`: a :class:`Triangulation` plus the views used.
+
+    Attributes
+    ----------
+    inliers : numpy.ndarray of bool, shape (N, V)
+        The views each point was triangulated from (the consensus set).
+    """
+
+    inliers: np.ndarray = None
+
+
+def triangulate_robust(
+    cameras: Sequence[Camera],
+    pixels: ArrayLike,
+    *,
+    inlier_px: float = 3.0,
+    max_iterations: int = 10,
+    min_ray_angle: float = 1e-3,
+) -> RobustTriangulation:
+    """Triangulate N points seen in V >= 2 views, ignoring the views that disagree.
+
+    Least squares over every view lets one wrong observation (a key point network's miss in
+    one image) pull the point. Here each point is first triangulated from every pair of
+    views; the pair whose point the views agree with best (MSAC: the sum over all views of
+    the squared reprojection error, each capped at ``inlier_px``) wins, and the point is
+    triangulated again from the views within ``inlier_px`` of it. With two views this is
+    :func:`triangulate` (both views, or the pair's point when they disagree).
+
+    Parameters
+    ----------
+    cameras : sequence of Camera, length V
+    pixels : array_like, shape (V, N, 2)
+        ``pixels[v, i]`` is point i observed in view v.
+    inlier_px : float
+        Reprojection error (pixels) below which a view agrees with a point.
+    max_iterations, min_ray_angle
+        As in :func:`triangulate`.
+
+    Returns
+    -------
+    RobustTriangulation
+        ``reprojection_error`` is in every view (the outliers' large). A point no two views
+        agree on is triangulated from all views, as :func:`triangulate` would, and flagged
+        (``ok`` False, no ``inliers``).
+    """
+    cameras = list(cameras)
+    pixels = as_array(pixels, "pixels", shape=(None, None, 2))
+    if len(cameras) < 2 or pixels.shape[0] != len(cameras):
+        raise ValueError("triangulate_robust needs V >= 2 cameras and (V, N, 2) pixels")
+    if not (np.isfinite(inlier_px) and inlier_px > 0):
+        raise ValueError("inlier_px must be positive")
+    views, count = pixels.shape[:2]
+    best_cost = np.full(count, np.inf)
+    best_inliers = np.zeros((count, views), dtype=bool)
+    for pair in itertools.combinations(range(views), 2):
+        pair_result = triangulate(
+            [cameras[v] for v in pair],
+            pixels[list(pair)],
+            max_iterations=max_iterations,
+            min_ray_angle=min_ray_angle,
+        )
+        errors = _reprojection_errors(cameras, pixels, pair_result.points)
+        cost = np.minimum(errors, inlier_px).__pow__(2).sum(axis=1)
+        better = pair_result.ok & (cost < best_cost)
+        best_cost[better] = cost[better]
+        best_inliers[better] = errors[better] < inlier_px
+    return _refit_on_inliers(cameras, pixels, best_inliers, max_iterations, min_ray_angle)
+
+
+def _reprojection_errors(cameras, pixels: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """(N, V) pixel errors of world points in every view; inf behind a camera."""
+    errors = np.full((points.shape[0], len(cameras)), np.inf)
+    homogeneous = np.c_[points, np.ones(len(points))]
+    for v, camera in enumerate(cameras):
+        projected = homogeneous @ camera.projection_matrix.T
+        depth = projected[:, 2]  # K's last row is (0, 0, 1): the depth in the camera
+        with np.errstate(divide="ignore", invalid="ignore"):
+            distance = np.linalg.norm(projected[:, :2] / depth[:, None] - pixels[v], axis=1)
+        errors[:, v] = np.where(depth > 0, distance, np.inf)
+    return errors
+
+
+def _refit_on_inliers(cameras, pixels, inliers, max_iterations, min_ray_angle):
+    """Triangulate each point from its inliers; without two, from all views, flagged."""
+    fallback = triangulate(
+        cameras, pixels, max_iterations=max_iterations, min_ray_angle=min_ray_angle
+    )
+    points = fallback.points.copy()
+    linear = fallback.linear_points.copy()
+    status = fallback.status.copy()
+    agreed = inliers.sum(axis=1) >= 2
+    for i in np.flatnonzero(agreed & ~inliers.all(axis=1)):
+        used = np.flatnonzero(inliers[i])
+        result = triangulate(
+            [cameras[v] for v in used],
+            pixels[used, i : i + 1],
+            max_iterations=max_iterations,
+            min_ray_angle=min_ray_angle,
+        )
+        points[i], linear[i] = result.points[0], result.linear_points[0]
+        status[i] = result.status[0]
+    return RobustTriangulation(
+        points=points,
+        reprojection_error=_reprojection_errors(cameras, pixels, points),
+        ok=(status == 0) & agreed,
+        status=status,
+        linear_points=linear,
+        inliers=inliers,
     )

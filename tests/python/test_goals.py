@@ -59,8 +59,23 @@ def test_scene_with_goals_plans_on_the_estimate_and_is_judged_on_the_truth(scene
 def test_detected_goals_need_parametric_tabs():
     with pytest.raises(ValueError, match="parametric"):
         run_planning(1, 0, ["paper"], goals="detected", progress=False)
+    with pytest.raises(ValueError, match="parametric"):
+        run_planning(1, 0, ["paper"], goals="detected-two-poses", progress=False)
     with pytest.raises(ValueError, match="goals"):
         run_planning(1, 0, ["paper"], config=PARAMETRIC, goals="seen", progress=False)
+
+
+@pytest.mark.skipif(torchvision is None, reason="needs torch + torchvision")
+def test_two_pose_goals_look_from_the_second_height_too():
+    from tabgrasp.bench.planning import SECOND_LOOK_BELOW, SECOND_LOOK_HEIGHT, _goal_source
+
+    assert _goal_source("detected").config.extra_heights == ()
+    assert _goal_source("detected-two-poses").config.extra_heights == (SECOND_LOOK_HEIGHT,)
+    assert _goal_source("detected-two-poses").config.second_look_below is None
+    unsure_only = _goal_source("detected-second-look").config
+    assert unsure_only.extra_heights == (SECOND_LOOK_HEIGHT,)
+    assert unsure_only.second_look_below == SECOND_LOOK_BELOW
+    assert _goal_source("truth") is None
 
 
 @pytest.mark.skipif(torchvision is None, reason="needs torch + torchvision")

@@ -97,6 +97,91 @@ def test_refined_prompt_is_the_papers_rule(scene):
     np.testing.assert_allclose(tab.keypoints_2d[0], keypoints + origin)
 
 
+class PerViewKeypoints:
+    """Returns given crop key points, one (5, 2) set per view, for both passes."""
+
+    def __init__(self, per_view: np.ndarray) -> None:
+        self.per_view = per_view
+
+    def predict(self, crops, masks, boxes):
+        assert len(crops) == len(self.per_view)
+        return self.per_view.copy(), np.ones((len(crops), 5))
+
+
+def test_a_second_pose_outvotes_one_views_miss(scene):
+    """Four views (two rig poses): a tip 8 px off in one view is left out, not averaged."""
+    from tabgrasp.data.prompts import first_prompt
+    from tabgrasp.data.pulltabs import crop_origin
+
+    tab_index = scene.target_cable
+    hinge = port_hinge(scene, scene.occupied_ports[tab_index])
+    views = [
+        view
+        for height in (0.03, 0.05)
+        for view in scene.render(gantry_pose(hinge + NOMINAL_TIP, 0.2, (0.0, height)))
+    ]
+    cameras = [v.camera for v in views]
+    truth = scene.keypoints[tab_index]
+    origins = [crop_origin(first_prompt(c, hinge).box, 160, c.width, c.height) for c in cameras]
+    crop_pixels = np.stack([c.project(truth) - o for c, o in zip(cameras, origins)])
+    crop_pixels[2, 4] += (8.0, 0.0)  # the upper pair's left view misses the tip
+    images = np.stack([v.rgb for v in views])
+    tab = detect_pulltab(
+        images, cameras, hinge, RecordingSegmenter(), PerViewKeypoints(crop_pixels)
+    )
+    assert tab.ok.all()
+    np.testing.assert_array_equal(tab.inliers[4], [True, True, False, True])
+    assert tab.inliers[:4].all()
+    assert np.linalg.norm(tab.keypoints - truth, axis=1).max() < 1e-4
+    assert tab.reprojection_error[4, 2] > 7.0
+    # the stereo pair alone cannot tell: a horizontal miss there is a depth error
+    pair = detect_pulltab(
+        images[2:], cameras[2:], hinge, RecordingSegmenter(), PerViewKeypoints(crop_pixels[2:])
+    )
+    assert pair.ok[4] and np.linalg.norm(pair.keypoints[4] - truth[4]) > 1e-3
+    assert tab.confidence[4] < tab.confidence[0]  # a view left out costs confidence
+
+
+class PoseOrderKeypoints:
+    """Crop key points for the views in the order a look takes them: the first n rows."""
+
+    def __init__(self, per_view: np.ndarray) -> None:
+        self.per_view = per_view
+
+    def predict(self, crops, masks, boxes):
+        return self.per_view[: len(crops)].copy(), np.ones((len(crops), 5))
+
+
+@pytest.mark.parametrize("first_view_wrong", [False, True])
+def test_second_look_only_when_the_first_is_unsure(scene, first_view_wrong):
+    from tabgrasp.bench.pulltabs import PullTabBenchConfig, look_and_detect
+    from tabgrasp.data.prompts import first_prompt
+    from tabgrasp.data.pulltabs import crop_origin
+
+    tab_index = scene.target_cable
+    hinge = port_hinge(scene, scene.occupied_ports[tab_index])
+    config = PullTabBenchConfig(extra_heights=(0.05,), second_look_below=0.1)
+    cameras = [
+        camera
+        for height in (config.height, 0.05)
+        for camera in StereoRig().cameras(gantry_pose(hinge + NOMINAL_TIP, 0.2, (0.0, height)))
+    ]
+    truth = scene.keypoints[tab_index]
+    origins = [crop_origin(first_prompt(c, hinge).box, 160, c.width, c.height) for c in cameras]
+    crop_pixels = np.stack([c.project(truth) - o for c, o in zip(cameras, origins)])
+    if first_view_wrong:
+        crop_pixels[1] += (0.0, 10.0)  # the right view 10 px low: the pair disagrees
+    models = (RecordingSegmenter(), PoseOrderKeypoints(crop_pixels))
+    look = look_and_detect(scene, hinge, config, None, models)
+    assert look.poses == (2 if first_view_wrong else 1)
+    assert len(look.views) == 2 * look.poses
+    assert look.detection.ok.all() and look.seconds > 0
+    assert np.linalg.norm(look.detection.keypoints - truth, axis=1).max() < 1e-4
+    assert look.detection.inliers[:, 1].all() != first_view_wrong
+    always = look_and_detect(scene, hinge, PullTabBenchConfig(extra_heights=(0.05,)), None, models)
+    assert always.poses == 2 and len(always.views) == 4
+
+
 def test_no_tab_in_view_is_reported_not_raised(scene):
     hinge, pose = rig_pose(scene, 0)
     views = scene.render(pose)

@@ -78,3 +78,54 @@ def test_point_behind_cameras_is_flagged(ring_cameras):
 def test_bad_inputs_raise(ring_cameras, n_cameras, pixels, message):
     with pytest.raises(ValueError, match=message):
         tabgrasp.triangulate(ring_cameras[:n_cameras], pixels)
+
+
+def test_robust_ignores_one_wrong_view(ring_cameras, rng):
+    points = rng.uniform(-0.05, 0.05, size=(50, 3))
+    pixels = observe(ring_cameras, points)
+    wrong_view = rng.integers(0, len(ring_cameras), size=50)
+    pixels[wrong_view, np.arange(50)] += rng.choice([-1, 1], size=(50, 2)) * rng.uniform(
+        6, 20, size=(50, 2)
+    )
+    robust = tabgrasp.triangulate_robust(ring_cameras, pixels, inlier_px=2.0)
+    assert robust.ok.all()
+    np.testing.assert_allclose(robust.points, points, atol=1e-9)
+    expected_inliers = np.ones((50, 6), dtype=bool)
+    expected_inliers[np.arange(50), wrong_view] = False
+    np.testing.assert_array_equal(robust.inliers, expected_inliers)
+    # the outlier's own error is reported; least squares is pulled by it
+    assert (robust.reprojection_error[np.arange(50), wrong_view] > 6).all()
+    plain = tabgrasp.triangulate(ring_cameras, pixels)
+    assert np.linalg.norm(plain.points - points, axis=1).min() > 1e-5
+
+
+def test_robust_on_agreeing_views_is_least_squares(ring_cameras, rng):
+    points = rng.uniform(-0.05, 0.05, size=(40, 3))
+    pixels = observe(ring_cameras, points) + rng.normal(0.0, 0.3, size=(6, 40, 2))
+    robust = tabgrasp.triangulate_robust(ring_cameras, pixels, inlier_px=5.0)
+    plain = tabgrasp.triangulate(ring_cameras, pixels)
+    assert robust.inliers.all()
+    np.testing.assert_allclose(robust.points, plain.points, atol=1e-9)
+
+
+def test_robust_without_two_agreeing_views_falls_back_and_flags(ring_cameras):
+    pair = ring_cameras[:2]
+    pixels = observe(pair, np.zeros((1, 3)))
+    # of two shifts, the one further off the epipolar line: no pair point fits both views
+    shifted = [pixels + np.array([[[0, 0]], [[d, 30.0]]]) for d in (30.0, -30.0)]
+    plain = [tabgrasp.triangulate(pair, p) for p in shifted]
+    worst = int(np.argmax([p.reprojection_error.max() for p in plain]))
+    assert plain[worst].reprojection_error.max() > 2.0
+    robust = tabgrasp.triangulate_robust(pair, shifted[worst], inlier_px=1.0)
+    assert not robust.ok[0] and not robust.inliers.any()
+    np.testing.assert_allclose(robust.points, plain[worst].points, atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [({"inlier_px": 0.0}, "inlier_px"), ({"inlier_px": float("nan")}, "inlier_px")],
+)
+def test_robust_bad_inputs_raise(ring_cameras, kwargs, message):
+    pixels = observe(ring_cameras, np.zeros((1, 3)))
+    with pytest.raises(ValueError, match=message):
+        tabgrasp.triangulate_robust(ring_cameras, pixels, **kwargs)

@@ -9,6 +9,10 @@ In detected mode the robot looks at the target port first, as the pull tab bench
   ``Scene``), the crop centred on that ``p_p``;
 * the detected k5 for the paper's choice of the target cable.
 
+``--goals detected-two-poses`` adds a second stereo pair 5 cm above the first rig pose to
+every detection, ``--goals detected-second-look`` only when the first detection is unsure
+(:func:`tabgrasp.bench.pulltabs.look_and_detect`).
+
 The success check still reads the truth: the tip must end within 1 mm of the *true* ``p_p``
 with no obstacle cable above the gripper, so a key point error counts against the run. The
 start ``p_0`` stays the scene's (a free pose in front of the cables by the scene's rule).
@@ -19,14 +23,13 @@ tabs the detector was trained on, so detected goals require them.
 from __future__ import annotations
 
 import dataclasses
-import time
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..data.pulltabs import port_hinge
 from ..sim import random_appearance
-from .pulltabs import PullTabBenchConfig, look_at_port
+from .pulltabs import PullTabBenchConfig, look_and_detect
 
 __all__ = [
     "DetectedGoals",
@@ -110,8 +113,6 @@ def detect_goals(scene, models, config: PullTabBenchConfig | None = None) -> Goa
     config : PullTabBenchConfig, optional
         Rig pose and detection settings (those of the pull tab benchmark).
     """
-    from ..perception.pulltab import detect_pulltab
-
     if scene.tab_params is None:
         raise ValueError(
             "detected goals need a scene with parametric tabs (tab_model='parametric')"
@@ -126,18 +127,8 @@ def detect_goals(scene, models, config: PullTabBenchConfig | None = None) -> Goa
         ),
         tab_rgb=np.array([tab.rgb for tab in scene.tab_params]),
     )
-    views = look_at_port(scene, hinge, config, appearance)
-    segmenter, keypoint_model = models
-    started = time.perf_counter()
-    detection = detect_pulltab(
-        np.stack([view.rgb for view in views]),
-        [view.camera for view in views],
-        hinge,
-        segmenter,
-        keypoint_model,
-        config.detection,
-    )
-    seconds = time.perf_counter() - started
+    look = look_and_detect(scene, hinge, config, appearance, models)
+    detection, seconds = look.detection, look.seconds
     truth = scene.keypoints[scene.target_cable]
     needed = detection.found and bool(detection.ok[[0, 1, 4]].all())
     if not needed:

@@ -80,24 +80,35 @@ def run_scene(
     return records
 
 
-GOAL_SOURCES = ("truth", "detected")
+SECOND_LOOK_HEIGHT = 0.05  # m above the nominal tip: the second rig pose
+SECOND_LOOK_BELOW = 0.1  # k1, k2 or k5 confidence under which detected-second-look looks again
+# goals -> (extra rig heights, second look only below this confidence; None: always)
+_GOAL_LOOKS = {
+    "detected": ((), None),
+    "detected-two-poses": ((SECOND_LOOK_HEIGHT,), None),
+    "detected-second-look": ((SECOND_LOOK_HEIGHT,), SECOND_LOOK_BELOW),
+}
+GOAL_SOURCES = ("truth", *_GOAL_LOOKS)
 
 
 def _check_goals(goals: str, config: SceneConfig | None) -> None:
     if goals not in GOAL_SOURCES:
         raise ValueError(f"goals must be one of {GOAL_SOURCES}, got {goals!r}")
-    if goals == "detected" and (config is None or config.tab_model != "parametric"):
+    if goals != "truth" and (config is None or config.tab_model != "parametric"):
         raise ValueError(
-            "goals='detected' needs scenes with parametric tabs (the detector's training "
+            f"goals={goals!r} needs scenes with parametric tabs (the detector's training "
             "data): SceneConfig(tab_model='parametric'), on the CLI --tabs parametric"
         )
 
 
-@functools.lru_cache(maxsize=1)
-def _detected_goals():
+@functools.lru_cache(maxsize=len(_GOAL_LOOKS))
+def _detected_goals(goals: str):
     from .goals import DetectedGoals
+    from .pulltabs import PullTabBenchConfig
 
-    return DetectedGoals()  # loads the networks once per worker process
+    extra_heights, below = _GOAL_LOOKS[goals]
+    # loads the networks once per worker process
+    return DetectedGoals(PullTabBenchConfig(extra_heights=extra_heights, second_look_below=below))
 
 
 @functools.lru_cache(maxsize=4)
@@ -108,7 +119,7 @@ def _observer(perception: str | None):
 
 
 def _goal_source(goals: str):
-    return _detected_goals() if goals == "detected" else None
+    return None if goals == "truth" else _detected_goals(goals)
 
 
 def _not_found_record(name: str) -> dict:
@@ -163,8 +174,12 @@ def run_planning(
         Plan on perceived cables: ``local``, ``global``, ``local-learned``, ``global-learned``
         (None: the simulator's cable clouds).
     goals : str
-        ``truth`` (the simulator's key points) or ``detected`` (p_p, p_f from the detected
-        pull tab; needs ``config.tab_model == "parametric"``), see :mod:`tabgrasp.bench.goals`.
+        ``truth`` (the simulator's key points), ``detected`` (p_p, p_f from the pull tab
+        detected in one stereo pair; needs ``config.tab_model == "parametric"``) or
+        ``detected-two-poses`` (a second pair from ``SECOND_LOOK_HEIGHT`` above the nominal
+        tip joins the detection) or ``detected-second-look`` (that second pair only when the
+        first detection's k1, k2 or k5 confidence is below ``SECOND_LOOK_BELOW``), see
+        :mod:`tabgrasp.bench.goals`.
 
     Returns
     -------

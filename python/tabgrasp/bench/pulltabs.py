@@ -37,7 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from ..data.pulltabs import port_hinge
-from ..perception.pulltab import DetectionConfig, detect_pulltab
+from ..perception.pulltab import DetectionConfig, PullTab, detect_pulltab
 from ..sim import SceneConfig, StereoRig, gantry_pose, make_scene, random_appearance
 from ..sim.pulltab import KEYPOINT_NAMES
 from ..sim.render import TAB_COLORS
@@ -46,7 +46,12 @@ from .planning import scene_seed
 __all__ = [
     "PullTabBenchConfig",
     "TruthSegmenter",
+    "Look",
+    "benchmark_ports",
     "benchmark_views",
+    "is_unsure",
+    "look_and_detect",
+    "render_poses",
     "run_pulltabs",
     "summarize_pulltabs",
 ]
@@ -73,6 +78,9 @@ class PullTabBenchConfig:
         the first one in a single detection (4 views for one extra pose): a vertical baseline
         next to the rig's horizontal one, at the cost of one more render and twice the
         network work.
+    second_look_below : float or None
+        Take the ``extra_heights`` poses only when the first pose's detection is unsure: no
+        tab, or a confidence of k1, k2 or k5 below this (None: always take them).
     masks : str
         ``"learned"`` (the segmenter) or ``"truth"`` (the simulator's tab mask as the
         segmentation: isolates the key point error).
@@ -88,6 +96,7 @@ class PullTabBenchConfig:
     distance: float = 0.2
     height: float = 0.03
     extra_heights: tuple[float, ...] = ()
+    second_look_below: float | None = None
     masks: str = "learned"
     max_tabs_per_scene: int | None = None
     flip_average: bool = True
@@ -99,6 +108,8 @@ class PullTabBenchConfig:
             raise ValueError("PullTabBenchConfig.distance must be in [0.1, 0.5] m")
         if not all(abs(h) <= 0.1 for h in (self.height, *self.extra_heights)):
             raise ValueError("PullTabBenchConfig.height and extra_heights must be within 0.1 m")
+        if self.second_look_below is not None and not 0.0 < self.second_look_below <= 1.0:
+            raise ValueError("PullTabBenchConfig.second_look_below must be in (0, 1] or None")
         if self.masks not in ("learned", "truth"):
             raise ValueError("PullTabBenchConfig.masks must be 'learned' or 'truth'")
         if self.max_tabs_per_scene is not None and int(self.max_tabs_per_scene) < 1:
@@ -204,54 +215,132 @@ def _tab_record(scene, tab: int, views, detection, seconds: float) -> dict:
     return record
 
 
-def look_at_port(scene, hinge: np.ndarray, config: PullTabBenchConfig, appearance) -> list:
-    """The views the robot takes of one port: the rig in front of the nominal tip at
-    ``config.height`` and at each of ``config.extra_heights`` (2 views per pose)."""
+def render_poses(scene, hinge, config: PullTabBenchConfig, heights, appearance) -> list:
+    """The stereo pairs of the rig in front of the port's nominal tip at ``heights`` (m)."""
     views = []
-    for height in (config.height, *config.extra_heights):
+    for height in heights:
         pose = gantry_pose(hinge + NOMINAL_TIP, config.distance, (0.0, float(height)))
         views.extend(scene.render(pose, config.rig, appearance))
     return views
 
 
-def benchmark_views(index: int, seed: int, config: PullTabBenchConfig, max_tabs: int | None):
-    """The views the benchmark takes of benchmark scene ``index``, port by port.
+def look_at_port(scene, hinge: np.ndarray, config: PullTabBenchConfig, appearance) -> list:
+    """The views the robot takes of one port: the rig in front of the nominal tip at
+    ``config.height`` and at each of ``config.extra_heights`` (2 views per pose)."""
+    return render_poses(scene, hinge, config, (config.height, *config.extra_heights), appearance)
+
+
+@dataclass
+class Look:
+    """What :func:`look_and_detect` saw: the views used, the detection, the poses taken and
+    the wall and process time of the detections (rendering excluded)."""
+
+    views: list
+    detection: PullTab
+    poses: int
+    seconds: float
+    cpu_seconds: float
+
+
+def is_unsure(detection: PullTab, below: float) -> bool:
+    """No tab found, or the confidence of k1, k2 or k5 (the planner's goals) below ``below``."""
+    return not detection.found or float(np.min(detection.confidence[[0, 1, 4]])) < below
+
+
+def look_and_detect(
+    scene, hinge, config: PullTabBenchConfig, appearance, models, before_detection=None
+) -> Look:
+    """Look at one port as the robot would and detect its tab.
+
+    From ``config.height`` first; the ``config.extra_heights`` poses join always, or, with
+    ``config.second_look_below``, only when that first detection :func:`is_unsure`; then all
+    views are detected together (robust merge, :func:`tabgrasp.triangulate_robust`).
+
+    Parameters
+    ----------
+    scene, hinge, config, appearance
+        The scene, the port's hinge (3,), the rig poses, the render's appearance.
+    models : tuple
+        ``(segmenter, keypoint_model)``.
+    before_detection : callable, optional
+        Called with the views before each detection (the truth-mask segmenter's hook).
+    """
+    segmenter, keypoint_model = models
+    spent = np.zeros(2)  # wall, process seconds
+
+    def detect(views):
+        if before_detection is not None:
+            before_detection(views)
+        started = np.array([time.perf_counter(), time.process_time()])
+        images = np.stack([view.rgb for view in views])
+        cameras = [view.camera for view in views]
+        found = detect_pulltab(images, cameras, hinge, segmenter, keypoint_model, config.detection)
+        spent[:] += np.array([time.perf_counter(), time.process_time()]) - started
+        return found
+
+    def look(views, poses):
+        detection = detect(views)
+        return Look(views, detection, poses, float(spent[0]), float(spent[1]))
+
+    extra = tuple(config.extra_heights)
+    if extra and config.second_look_below is None:
+        return look(look_at_port(scene, hinge, config, appearance), 1 + len(extra))
+    views = render_poses(scene, hinge, config, (config.height,), appearance)
+    first = look(views, 1)
+    if not extra or not is_unsure(first.detection, config.second_look_below):
+        return first
+    views = views + render_poses(scene, hinge, config, extra, appearance)
+    return look(views, 1 + len(extra))
+
+
+def benchmark_ports(index: int, seed: int, max_tabs: int | None):
+    """The ports of benchmark scene ``index`` as the robot meets them, one after another.
 
     Yields
     ------
-    scene, tab, hinge, views
-        The scene, the tab's index, its port's hinge and the rendered views (each port with
-        its own appearance drawn from the benchmark's stream).
+    scene, tab, hinge, appearance
+        The scene, the tab's index, its port's hinge and the appearance of this port's look
+        (each port its own, drawn from the benchmark's stream).
     """
     scene = make_scene(scene_seed(seed, index), SceneConfig(tab_model="parametric"))
     tab_rgb = np.array([t.rgb for t in scene.tab_params])
     rng = np.random.default_rng([_APPEARANCE_TAG, seed, index])
     for tab, column in enumerate(scene.occupied_ports[:max_tabs]):
-        hinge = port_hinge(scene, column)
         appearance = dataclasses.replace(
             random_appearance(int(rng.integers(2**31)), scene.n_cables, keep_target_red=False),
             tab_rgb=tab_rgb,
         )
+        yield scene, tab, port_hinge(scene, column), appearance
+
+
+def benchmark_views(index: int, seed: int, config: PullTabBenchConfig, max_tabs: int | None):
+    """:func:`benchmark_ports` with each port's views (:func:`look_at_port`).
+
+    Yields
+    ------
+    scene, tab, hinge, views
+    """
+    for scene, tab, hinge, appearance in benchmark_ports(index, seed, max_tabs):
         yield scene, tab, hinge, look_at_port(scene, hinge, config, appearance)
 
 
 def _scene_tabs(index: int, seed: int, config: PullTabBenchConfig, models, panels: list):
     """Detect every tab of one benchmark scene; returns the per-tab records."""
-    segmenter, keypoint_model = models
+    segmenter = models[0]
     records = []
-    for scene, tab, hinge, views in benchmark_views(index, seed, config, config.max_tabs_per_scene):
-        if config.masks == "truth":
+    for scene, tab, hinge, appearance in benchmark_ports(index, seed, config.max_tabs_per_scene):
+
+        def set_true_masks(views, tab=tab, hinge=hinge):
             crop_masks = _truth_crop_masks(views, tab, hinge, config.detection.crop_size)
             segmenter.set_crops(crop_masks if crop_masks is not None else np.zeros((0, 1, 1)))
-        images = np.stack([view.rgb for view in views])
-        started, cpu_started = time.perf_counter(), time.process_time()
-        detection = detect_pulltab(
-            images, [v.camera for v in views], hinge, segmenter, keypoint_model, config.detection
-        )
-        seconds = time.perf_counter() - started
-        record = _tab_record(scene, tab, views, detection, seconds)
+
+        hook = set_true_masks if config.masks == "truth" else None
+        look = look_and_detect(scene, hinge, config, appearance, models, hook)
+        views, detection = look.views, look.detection
+        record = _tab_record(scene, tab, views, detection, look.seconds)
+        record["poses"] = look.poses
         # Wall time depends on whoever else uses the CPU; process time (all threads) less so.
-        record["cpu_seconds"] = time.process_time() - cpu_started
+        record["cpu_seconds"] = look.cpu_seconds
         record.update(scene_index=index, scene_seed=scene.seed)
         records.append(record)
         if len(panels) < _PANELS and (len(panels) < _PANELS // 2 or record["black"]):
@@ -332,6 +421,7 @@ def summarize_pulltabs(rows: list[dict]) -> dict:
         "failures": sorted({r["failure"] for r in rows if r["failure"]}),
         "rejected_keypoints": int((~accepted).sum()),
         "tabs_with_a_rejected_keypoint": int((~accepted).any(axis=1).sum()),
+        "tabs_seen_from_more_poses": sum(r.get("poses", 1) > 1 for r in rows),
         "error_2d_first_px": _per_keypoint(rows, "error_2d_first_px", True),
         "error_2d_refined_px": _per_keypoint(rows, "error_2d_refined_px", True),
         "iou_first": _percentiles(_ious(rows, "iou_first")),
@@ -435,6 +525,7 @@ def run_pulltabs(
             "distance": config.distance,
             "height": config.height,
             "extra_heights": list(config.extra_heights),
+            "second_look_below": config.second_look_below,
             "masks": config.masks,
             "max_tabs_per_scene": config.max_tabs_per_scene,
             "flip_average": config.flip_average,

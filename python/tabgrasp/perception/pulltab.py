@@ -14,9 +14,12 @@ switch model and calibration):
    centre of k1..k4, foreground at the midpoints of k3-k5 and k4-k5, the box kept), segment
    again, key points again.
 
-The refined key points of the two views are triangulated (:func:`tabgrasp.triangulate`);
-a point whose reprojection error exceeds ``max_reprojection_px`` in a view is rejected
-(``ok`` False, confidence 0): the two views disagree about where it is.
+The refined key points of all views are triangulated (:func:`tabgrasp.triangulate_robust`):
+from a stereo pair, a point whose reprojection error exceeds ``max_reprojection_px`` in a
+view is rejected (``ok`` False, confidence 0): the two views disagree about where it is.
+With more views (another rig pose) each point is triangulated from the views that agree
+within ``max_reprojection_px``, so one view's miss does not pull it; it is rejected only
+when no two views agree.
 """
 
 from __future__ import annotations
@@ -33,12 +36,13 @@ import numpy as np
 from ..camera import Camera
 from ..data.prompts import first_prompt, refined_prompt
 from ..data.pulltabs import crop_origin
-from ..triangulation import triangulate
+from ..triangulation import triangulate_robust
 
 __all__ = [
     "DetectionConfig",
     "PullTab",
     "detect_pulltab",
+    "keypoint_confidence",
     "load_pulltab_models",
 ]
 
@@ -57,8 +61,8 @@ class DetectionConfig:
     min_mask_pixels : int
         Fewer segmented pixels in a view than this: no tab found.
     max_reprojection_px : float
-        A triangulated key point whose reprojection error exceeds this in any view is
-        rejected.
+        Pixels: a view agrees with a triangulated key point within this; a point no two
+        views agree on is rejected.
     refine : bool
         Run the refinement pass (False stops after the first prompt; for measuring it).
     """
@@ -91,7 +95,10 @@ class PullTab:
         In [0, 1]: 0 for rejected points; decreases with the reprojection error and the
         key point network's spread.
     ok : (5,) bool array
-        Triangulated and within ``max_reprojection_px`` in every view.
+        Triangulated from at least two views that agree within ``max_reprojection_px``.
+    inliers : (5, V) bool array
+        The views each point was triangulated from (all of them unless some disagree:
+        :func:`tabgrasp.triangulate_robust`).
     reprojection_error : (5, V) array
         Pixels, per point and view.
     keypoints_2d : (V, 5, 2) array
@@ -123,6 +130,7 @@ class PullTab:
     prompts: list = field(default_factory=list)
     crop_origins: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), dtype=int))
     spread: np.ndarray = field(default_factory=lambda: np.zeros((0, 5)))
+    inliers: np.ndarray = field(default_factory=lambda: np.zeros((5, 0), dtype=bool))
     failure: str | None = None
     seconds: dict = field(default_factory=dict)
 
@@ -216,6 +224,7 @@ def _not_found(views: int, reason: str, **known) -> PullTab:
         confidence=np.zeros(5),
         ok=np.zeros(5, dtype=bool),
         reprojection_error=np.full((5, views), np.nan),
+        inliers=np.zeros((5, views), dtype=bool),
         keypoints_2d=known.pop("keypoints_2d", nan),
         first_keypoints_2d=known.pop("first_keypoints_2d", nan),
         failure=reason,
@@ -254,11 +263,31 @@ def _crops_and_prompts(images, cameras, hinge, config):
     return (np.stack(crops), prompts, np.array(origins)), None
 
 
-def _confidence(errors: np.ndarray, spread: np.ndarray, ok: np.ndarray) -> np.ndarray:
-    # Heuristic in [0, 1]: views that disagree (reprojection) or a flat heatmap lower it.
-    worst = np.nan_to_num(errors.max(axis=1), nan=np.inf)
-    agreement = np.exp(-0.5 * (worst / _REPROJECTION_SCALE_PX) ** 2)
-    sharpness = np.exp(-0.5 * (spread.mean(axis=0) / _SPREAD_SCALE_PX) ** 2)
+def keypoint_confidence(errors, spread, inliers, ok) -> np.ndarray:
+    """The per-point confidence of :class:`PullTab`: a heuristic in [0, 1].
+
+    Views that disagree (reprojection error, 1 px scale) or a flat heatmap (spread, 3 px
+    scale) lower it; a view the robust merge left out costs through the share of views used.
+
+    Parameters
+    ----------
+    errors : (5, V) array
+        Reprojection error, pixels.
+    spread : (V, 5) array
+        Key point network spread, pixels.
+    inliers : (5, V) bool array
+        Views each point was triangulated from.
+    ok : (5,) bool array
+        Accepted points (the others get 0).
+
+    Returns
+    -------
+    (5,) array
+    """
+    worst = np.where(inliers, np.nan_to_num(errors, nan=np.inf), 0.0).max(axis=1)
+    agreement = np.exp(-0.5 * (worst / _REPROJECTION_SCALE_PX) ** 2) * inliers.mean(axis=1)
+    used_spread = np.where(inliers.T, spread, 0.0).sum(axis=0) / np.maximum(inliers.sum(1), 1)
+    sharpness = np.exp(-0.5 * (used_spread / _SPREAD_SCALE_PX) ** 2)
     return np.where(ok, agreement * sharpness, 0.0)
 
 
@@ -334,15 +363,17 @@ def detect_pulltab(
     if (masks.sum(axis=(1, 2)) < config.min_mask_pixels).any():
         known["seconds"] = {"total": time.perf_counter() - started}
         return _not_found(len(cameras), "a view shows no tab pixels", **known)
-    result = triangulate(cameras, known["keypoints_2d"])
+    result = triangulate_robust(
+        cameras, known["keypoints_2d"], inlier_px=config.max_reprojection_px
+    )
     errors = np.asarray(result.reprojection_error)
-    ok = result.ok & (np.nan_to_num(errors, nan=np.inf) <= config.max_reprojection_px).all(axis=1)
     finished = time.perf_counter()
     return PullTab(
         found=True,
         keypoints=np.asarray(result.points),
-        confidence=_confidence(errors, spread, ok),
-        ok=ok,
+        confidence=keypoint_confidence(errors, spread, result.inliers, result.ok),
+        ok=result.ok,
+        inliers=result.inliers,
         reprojection_error=errors,
         failure=None,
         seconds={

@@ -1,0 +1,236 @@
+"""Where should the rig stand to see a pull tab, and how should several looks be merged?
+
+``tabgrasp bench pulltabs`` looks at every tab from one rig pose (0.2 m in front of the
+nominal tip, 3 cm above it). This renders each tab of the benchmark scenes from several
+candidate poses (working distance, height), runs :func:`tabgrasp.perception.detect_pulltab`
+on each pose's stereo pair alone, and then, from the stored 2D key points, triangulates every
+candidate *strategy* side by side on the same tabs and images:
+
+* one pose: its own pair (``pair``: what ``detect_pulltab`` returns; ``first``: the key
+  points of the first prompt; ``mean``: the mean of the first and the refined key points);
+* two or three poses, least squares over all their views (``lsq``; ``mean`` the same on the
+  mean key points);
+* a second look (``second-look<c``): the first pose's pair, and both poses (robust merge)
+  only for the tabs whose k1, k2 or k5 confidence from the first is below ``c``, as
+  ``tabgrasp bench pulltabs --second-look-below c`` does;
+* two or three poses, the robust merge (``robust``, :func:`tabgrasp.triangulate_robust`, what
+  ``detect_pulltab`` does with more than two views): per key point the views that agree
+  within ``--inlier-px`` (the detector's ``max_reprojection_px``, 3 px).
+
+Per strategy: 3D error per key point (median, p95, mm) and the share of k5 within 0.9 mm.
+``summary.json`` (and ``views.npz``, every tab's 2D key points and cameras, for offline
+reanalysis) go to ``--out``.
+
+    .venv/bin/python benchmarks/bench_pulltab_poses.py --scenes 30 --seed 1 \
+        --out results/pulltab-poses-30-s1
+    .venv/bin/python benchmarks/bench_pulltab_poses.py --reuse --out results/pulltab-poses-30-s1
+
+Seed 1 chooses (its scenes are not the 30 of ``bench pulltabs --seed 0``); seed 0 reports.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+from pathlib import Path
+
+import numpy as np
+
+from tabgrasp.perception.pulltab import detect_pulltab, load_pulltab_models
+
+# (name, working distance m, height above the nominal tip m)
+POSES = (
+    ("d20z3", 0.20, 0.03),  # the benchmark's pose
+    ("d20z5", 0.20, 0.05),
+    ("d18z4", 0.18, 0.04),
+    ("d16z3", 0.16, 0.03),
+    ("d16z5", 0.16, 0.05),
+)  # level with the tip (z0) the tab is seen edge on: measured much worse, left out
+
+
+def collect(n_scenes: int, seed: int, poses=POSES) -> dict:
+    """Render every tab from every pose and detect it per pose; arrays keyed by name."""
+    import torch
+    from tqdm import tqdm
+
+    from tabgrasp.bench.pulltabs import NOMINAL_TIP, PullTabBenchConfig, benchmark_ports
+    from tabgrasp.sim import gantry_pose
+
+    torch.set_num_threads(1)
+    segmenter, keypoint_model = load_pulltab_models()
+    config = PullTabBenchConfig()
+    keys = ("truth", "K", "T", "pixels", "first_pixels", "spread", "found", "meta")
+    rows = {k: [] for k in keys}
+    for index in tqdm(range(n_scenes), desc="scenes"):
+        for scene, tab, hinge, appearance in benchmark_ports(index, seed, None):
+            views = []  # every pose under the port's one appearance
+            for _, distance, height in poses:
+                pose = gantry_pose(hinge + NOMINAL_TIP, distance, (0.0, height))
+                views.extend(scene.render(pose, config.rig, appearance))
+            rows["truth"].append(scene.keypoints[tab])
+            cameras = [v.camera for v in views]
+            rows["K"].append([c.K for c in cameras])
+            rows["T"].append([c.T_world_camera for c in cameras])
+            pixels, first_pixels, spreads, found = [], [], [], []
+            for first in range(0, len(views), 2):  # each pose's pair alone, as shipped
+                pair = views[first : first + 2]
+                detection = detect_pulltab(
+                    np.stack([v.rgb for v in pair]),
+                    cameras[first : first + 2],
+                    hinge,
+                    segmenter,
+                    keypoint_model,
+                    config.detection,
+                )
+                pixels.extend(detection.keypoints_2d)
+                first_pixels.extend(detection.first_keypoints_2d)
+                spread = np.full((2, 5), np.nan)
+                if detection.spread.shape == (2, 5):
+                    spread = detection.spread
+                spreads.extend(spread)
+                found.append(detection.found)
+            rows["pixels"].append(pixels)
+            rows["first_pixels"].append(first_pixels)
+            rows["spread"].append(spreads)
+            rows["found"].append(found)
+            params = scene.tab_params[tab]
+            port = int(scene.occupied_ports[tab])
+            rows["meta"].append([index, tab, port, params.style == "solid", params.bend_deg])
+    return {k: np.array(v, dtype=float) for k, v in rows.items()}
+
+
+def _cameras(data: dict, tab: int, views) -> list:
+    from tabgrasp import Camera
+
+    return [Camera(data["K"][tab, v], data["T"][tab, v], 640, 480) for v in views]
+
+
+def evaluate(data: dict, strategy: tuple[str, tuple[int, ...]], inlier_px: float) -> dict:
+    """3D errors (mm) of one strategy: (rule, pose indices).
+
+    Rules: ``pair`` / ``lsq`` least squares over the poses' views, ``robust``
+    :func:`~tabgrasp.triangulation.triangulate_robust`, ``first`` least squares on the key
+    points of the first prompt, ``mean`` on the mean of the first and refined key points.
+    """
+    from tabgrasp.triangulation import triangulate, triangulate_robust
+
+    rule, pose_indices = strategy
+    views = [2 * p + side for p in pose_indices for side in (0, 1)]
+    errors, lost, second_looks = [], 0, 0
+    for tab in range(len(data["truth"])):
+        if not all(data["found"][tab, p] for p in pose_indices):
+            lost += 1
+            continue
+        cameras = _cameras(data, tab, views)
+        pixels = data["pixels"][tab, views]
+        if rule == "first":
+            pixels = data["first_pixels"][tab, views]
+        elif rule == "mean":
+            pixels = 0.5 * (pixels + data["first_pixels"][tab, views])
+        if rule.startswith("second-look"):
+            points, looked = _second_look(data, tab, pose_indices, float(rule.split("<")[1]))
+            second_looks += looked
+        elif rule == "robust":
+            points = triangulate_robust(cameras, pixels, inlier_px=inlier_px).points
+        else:
+            points = triangulate(cameras, pixels).points
+        errors.append(1e3 * np.linalg.norm(points - data["truth"][tab], axis=1))
+    errors = np.array(errors)
+    return {
+        "tabs": len(errors),
+        "not_found": lost,
+        "median_mm": np.nanmedian(errors, axis=0).round(3).tolist(),
+        "p95_mm": np.nanpercentile(errors, 95, axis=0).round(3).tolist(),
+        "all_median_mm": round(float(np.nanmedian(errors)), 3),
+        "all_p95_mm": round(float(np.nanpercentile(errors, 95)), 3),
+        "k5_within_0.9mm": round(float(np.mean(errors[:, 4] < 0.9)), 4),
+        "unresolved_points": int(np.isnan(errors).sum()),
+        "second_looks": second_looks,
+    }
+
+
+def _second_look(data: dict, tab: int, pose_indices, below: float, inlier_px: float = 3.0):
+    """What ``look_and_detect`` does with ``second_look_below``: the first pose's pair, and
+    all poses (robust merge) only when its k1, k2 or k5 confidence is below ``below``."""
+    from tabgrasp.perception.pulltab import keypoint_confidence
+    from tabgrasp.triangulation import triangulate_robust
+
+    first = [2 * pose_indices[0], 2 * pose_indices[0] + 1]
+    result = triangulate_robust(
+        _cameras(data, tab, first), data["pixels"][tab, first], inlier_px=inlier_px
+    )
+    confidence = keypoint_confidence(
+        result.reprojection_error, data["spread"][tab, first], result.inliers, result.ok
+    )
+    if confidence[[0, 1, 4]].min() >= below:
+        return result.points, 0
+    views = [2 * p + side for p in pose_indices for side in (0, 1)]
+    pixels = data["pixels"][tab, views]
+    merged = triangulate_robust(_cameras(data, tab, views), pixels, inlier_px=inlier_px)
+    return merged.points, 1
+
+
+def strategies(n_poses: int) -> list:
+    single = [(rule, (p,)) for p in range(n_poses) for rule in ("pair", "first", "mean")]
+    pairs = [
+        (rule, combo)
+        for combo in itertools.combinations(range(n_poses), 2)
+        for rule in ("lsq", "robust", "mean")
+    ]
+    triples = [
+        (rule, (0, *combo))  # the benchmark's pose and two more
+        for combo in itertools.combinations(range(1, n_poses), 2)
+        for rule in ("lsq", "robust")
+    ]
+    second_looks = [
+        (f"second-look<{below}", (0, p)) for p in range(1, n_poses) for below in (0.1, 0.2)
+    ]
+    return single + pairs + triples + second_looks
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenes", type=int, default=30)
+    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--inlier-px", type=float, default=3.0)
+    parser.add_argument("--out", type=Path, default=Path("results/pulltab-poses"))
+    parser.add_argument("--reuse", action="store_true", help="evaluate the stored views.npz")
+    args = parser.parse_args()
+    if not 1 <= args.scenes <= 1000:
+        raise SystemExit("--scenes must be in [1, 1000]")
+    args.out.mkdir(parents=True, exist_ok=True)
+    stored = args.out / "views.npz"
+    if args.reuse:
+        data = dict(np.load(stored))
+        data.setdefault("first_pixels", data["pixels"])  # stored before the first prompt's
+    else:
+        load_pulltab_models()  # before the first render
+        data = collect(args.scenes, args.seed)
+        np.savez_compressed(stored, **data)
+    names = [name for name, _, _ in POSES]
+    results = []
+    for strategy in strategies(len(POSES)):
+        row = evaluate(data, strategy, args.inlier_px)
+        row["strategy"] = f"{strategy[0]}:" + "+".join(names[p] for p in strategy[1])
+        results.append(row)
+        print(
+            f"{row['strategy']:28s} k5 {row['median_mm'][4]:.2f}/{row['p95_mm'][4]:.2f} "
+            f"all {row['all_median_mm']:.2f}/{row['all_p95_mm']:.2f} "
+            f"k1 {row['median_mm'][0]:.2f}/{row['p95_mm'][0]:.2f} "
+            f"k3 {row['median_mm'][2]:.2f}/{row['p95_mm'][2]:.2f} "
+            f"<0.9 {row['k5_within_0.9mm']:.3f} lost {row['not_found']} "
+            f"second looks {row['second_looks']}"
+        )
+    summary = {
+        "poses": [dict(zip(("name", "distance_m", "height_m"), p)) for p in POSES],
+        "inlier_px": args.inlier_px,
+        "seed": args.seed,
+        "scenes": args.scenes,
+        "strategies": results,
+    }
+    (args.out / "summary.json").write_text(json.dumps(summary, indent=2))
+
+
+if __name__ == "__main__":
+    main()
