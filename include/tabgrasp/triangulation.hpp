@@ -3,6 +3,7 @@
 #pragma once
 
 #include <Eigen/Cholesky>
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -135,6 +136,57 @@ bool refinePoint(const std::vector<PinholeCamera<Scalar>>& cameras,
   return true;
 }
 
+/// Reusable per-point buffers (V entries each), so the point loop allocates nothing.
+template <typename Scalar>
+struct PointScratch {
+  std::vector<Vector3<Scalar>> normalized, directions;
+  explicit PointScratch(std::size_t views) : normalized(views), directions(views) {}
+};
+
+/// Linear solution, then refinement, of one point from the given views.
+template <typename Scalar>
+TriangulationStatus solvePoint(const std::vector<PinholeCamera<Scalar>>& cameras,
+                               const std::vector<Eigen::Matrix<Scalar, 3, 4>>& extrinsics,
+                               const std::vector<Eigen::Matrix<Scalar, 2, 1>>& observed,
+                               const TriangulationOptions<Scalar>& options,
+                               PointScratch<Scalar>& scratch, Vector3<Scalar>* linear,
+                               Vector3<Scalar>* point) {
+  for (std::size_t v = 0; v < cameras.size(); ++v) {
+    scratch.normalized[v] =
+        cameras[v].K_inverse() * Vector3<Scalar>(observed[v].x(), observed[v].y(), 1);
+  }
+  bool ill_conditioned = false;
+  *point = linearTriangulation(cameras, extrinsics, scratch.normalized, &ill_conditioned);
+  *linear = *point;
+  if (raysNearlyParallel(cameras, scratch.normalized, options.min_ray_angle, scratch.directions)) {
+    return TriangulationStatus::kParallelRays;
+  }
+  if (ill_conditioned || !point->allFinite()) return TriangulationStatus::kIllConditioned;
+  if (!refinePoint(cameras, observed, options, point)) return TriangulationStatus::kBehindCamera;
+  return TriangulationStatus::kOk;
+}
+
+template <typename Scalar>
+std::vector<Eigen::Matrix<Scalar, 3, 4>> extrinsicsOf(
+    const std::vector<PinholeCamera<Scalar>>& cameras) {
+  std::vector<Eigen::Matrix<Scalar, 3, 4>> extrinsics(cameras.size());
+  for (std::size_t v = 0; v < cameras.size(); ++v) {
+    extrinsics[v] << cameras[v].R_camera_world(), cameras[v].t_camera_world();
+  }
+  return extrinsics;
+}
+
+template <typename Scalar, typename Derived>
+void checkTriangulationInput(std::size_t n_views, const Eigen::MatrixBase<Derived>& pixels,
+                             const TriangulationOptions<Scalar>& options) {
+  require(n_views >= 2, "triangulation needs at least two views");
+  require(pixels.cols() == 2, "pixels must have 2 columns");
+  require(pixels.rows() % static_cast<Eigen::Index>(n_views) == 0,
+          "pixel rows must be a multiple of the view count");
+  requireFinite(pixels, "pixels");
+  require(options.max_iterations >= 0, "max_iterations must be non-negative");
+}
+
 }  // namespace detail
 
 /// Triangulates N points seen in V >= 2 views.
@@ -143,18 +195,10 @@ template <typename Scalar, typename Derived>
 TriangulationResult<Scalar> triangulate(const std::vector<PinholeCamera<Scalar>>& cameras,
                                         const Eigen::MatrixBase<Derived>& pixels,
                                         const TriangulationOptions<Scalar>& options = {}) {
+  detail::checkTriangulationInput(cameras.size(), pixels, options);
   const Eigen::Index n_views = static_cast<Eigen::Index>(cameras.size());
-  detail::require(n_views >= 2, "triangulation needs at least two views");
-  detail::require(pixels.cols() == 2, "pixels must have 2 columns");
-  detail::require(pixels.rows() % n_views == 0, "pixel rows must be a multiple of the view count");
-  detail::requireFinite(pixels, "pixels");
-  detail::require(options.max_iterations >= 0, "max_iterations must be non-negative");
   const Eigen::Index n_points = pixels.rows() / n_views;
-
-  std::vector<Eigen::Matrix<Scalar, 3, 4>> extrinsics(n_views);
-  for (Eigen::Index v = 0; v < n_views; ++v) {
-    extrinsics[v] << cameras[v].R_camera_world(), cameras[v].t_camera_world();
-  }
+  const auto extrinsics = detail::extrinsicsOf(cameras);
 
   TriangulationResult<Scalar> result;
   result.points.resize(n_points, 3);
@@ -162,25 +206,106 @@ TriangulationResult<Scalar> triangulate(const std::vector<PinholeCamera<Scalar>>
   result.reprojection_error.resize(n_points, n_views);
   result.status.assign(n_points, TriangulationStatus::kOk);
 
-  std::vector<Vector3<Scalar>> normalized(n_views), directions(n_views);
+  detail::PointScratch<Scalar> scratch(cameras.size());
   std::vector<Eigen::Matrix<Scalar, 2, 1>> observed(n_views);
+  Vector3<Scalar> point, linear;
   for (Eigen::Index i = 0; i < n_points; ++i) {
     for (Eigen::Index v = 0; v < n_views; ++v) {
       observed[v] = pixels.row(v * n_points + i).transpose();
-      normalized[v] = cameras[v].K_inverse() * Vector3<Scalar>(observed[v].x(), observed[v].y(), 1);
     }
-    bool ill_conditioned = false;
-    Vector3<Scalar> point =
-        detail::linearTriangulation(cameras, extrinsics, normalized, &ill_conditioned);
-    result.linear_points.row(i) = point.transpose();
-    TriangulationStatus& status = result.status[i];
-    if (detail::raysNearlyParallel(cameras, normalized, options.min_ray_angle, directions)) {
-      status = TriangulationStatus::kParallelRays;
-    } else if (ill_conditioned || !point.allFinite()) {
-      status = TriangulationStatus::kIllConditioned;
-    } else if (!detail::refinePoint(cameras, observed, options, &point)) {
-      status = TriangulationStatus::kBehindCamera;
+    result.status[i] =
+        detail::solvePoint(cameras, extrinsics, observed, options, scratch, &linear, &point);
+    result.linear_points.row(i) = linear.transpose();
+    result.points.row(i) = point.transpose();
+    for (Eigen::Index v = 0; v < n_views; ++v) {
+      result.reprojection_error(i, v) = (cameras[v].projectPoint(point) - observed[v]).norm();
     }
+  }
+  return result;
+}
+
+/// triangulateRobust's result: the consensus views of each point beside the usual fields.
+template <typename Scalar>
+struct RobustTriangulationResult : TriangulationResult<Scalar> {
+  /// (N, V): the views point i was triangulated from; none when no two views agree.
+  Eigen::Matrix<bool, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> inliers;
+  /// Triangulated and agreed on by at least two views.
+  bool ok(Eigen::Index i) const {
+    return TriangulationResult<Scalar>::ok(i) && inliers.row(i).count() >= 2;
+  }
+};
+
+/// Triangulates N points seen in V >= 2 views, leaving out the views that disagree.
+///
+/// Least squares over every view lets one wrong observation pull the point. Here each point
+/// is solved from every pair of views; the pair whose point all views agree with best
+/// (MSAC: the sum of squared reprojection errors, each capped at inlier_px) wins, and the
+/// point is solved again from the views within inlier_px of it. A point no two views agree
+/// on keeps the all-view solution (that of triangulate) and no inliers. O(V^2) solves per
+/// point: meant for a handful of views.
+template <typename Scalar, typename Derived>
+RobustTriangulationResult<Scalar> triangulateRobust(
+    const std::vector<PinholeCamera<Scalar>>& cameras, const Eigen::MatrixBase<Derived>& pixels,
+    Scalar inlier_px, const TriangulationOptions<Scalar>& options = {}) {
+  detail::require(std::isfinite(inlier_px) && inlier_px > Scalar(0), "inlier_px must be positive");
+  RobustTriangulationResult<Scalar> result;
+  static_cast<TriangulationResult<Scalar>&>(result) = triangulate(cameras, pixels, options);
+  const Eigen::Index n_views = static_cast<Eigen::Index>(cameras.size());
+  const Eigen::Index n_points = pixels.rows() / n_views;
+  result.inliers.setConstant(n_points, n_views, false);
+  const auto extrinsics = detail::extrinsicsOf(cameras);
+
+  std::vector<PinholeCamera<Scalar>> pair_cameras(2, cameras[0]), used_cameras;
+  std::vector<Eigen::Matrix<Scalar, 3, 4>> pair_extrinsics(2), used_extrinsics;
+  std::vector<Eigen::Matrix<Scalar, 2, 1>> observed(n_views), pair_observed(2), used_observed;
+  detail::PointScratch<Scalar> pair_scratch(2), used_scratch(cameras.size());
+  std::vector<Scalar> errors(n_views);
+  Vector3<Scalar> point, linear;
+  const Scalar infinity = std::numeric_limits<Scalar>::infinity();
+  auto reprojection = [&](const Vector3<Scalar>& candidate, Eigen::Index v) {
+    if (!(cameras[v].toCamera(candidate).z() > Scalar(0))) return infinity;
+    return (cameras[v].projectPoint(candidate) - observed[v]).norm();
+  };
+  for (Eigen::Index i = 0; i < n_points; ++i) {
+    for (Eigen::Index v = 0; v < n_views; ++v) {
+      observed[v] = pixels.row(v * n_points + i).transpose();
+    }
+    Scalar best_cost = infinity;
+    for (Eigen::Index a = 0; a < n_views; ++a) {
+      for (Eigen::Index b = a + 1; b < n_views; ++b) {
+        pair_cameras = {cameras[a], cameras[b]};
+        pair_extrinsics = {extrinsics[a], extrinsics[b]};
+        pair_observed = {observed[a], observed[b]};
+        if (detail::solvePoint(pair_cameras, pair_extrinsics, pair_observed, options, pair_scratch,
+                               &linear, &point) != TriangulationStatus::kOk) {
+          continue;
+        }
+        Scalar cost = 0;
+        for (Eigen::Index v = 0; v < n_views; ++v) {
+          errors[v] = reprojection(point, v);
+          cost += std::min(errors[v], inlier_px) * std::min(errors[v], inlier_px);
+        }
+        if (!(cost < best_cost)) continue;
+        best_cost = cost;
+        for (Eigen::Index v = 0; v < n_views; ++v) result.inliers(i, v) = errors[v] < inlier_px;
+      }
+    }
+    const Eigen::Index agreeing = result.inliers.row(i).count();
+    if (agreeing < 2) {
+      result.inliers.row(i).setConstant(false);  // keep triangulate's all-view solution
+      continue;
+    }
+    if (agreeing == n_views) continue;  // every view agrees: the all-view solution it is
+    used_cameras.clear(), used_extrinsics.clear(), used_observed.clear();
+    for (Eigen::Index v = 0; v < n_views; ++v) {
+      if (!result.inliers(i, v)) continue;
+      used_cameras.push_back(cameras[v]);
+      used_extrinsics.push_back(extrinsics[v]);
+      used_observed.push_back(observed[v]);
+    }
+    result.status[i] = detail::solvePoint(used_cameras, used_extrinsics, used_observed, options,
+                                          used_scratch, &linear, &point);
+    result.linear_points.row(i) = linear.transpose();
     result.points.row(i) = point.transpose();
     for (Eigen::Index v = 0; v < n_views; ++v) {
       result.reprojection_error(i, v) = (cameras[v].projectPoint(point) - observed[v]).norm();

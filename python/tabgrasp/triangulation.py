@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -42,6 +41,25 @@ class Triangulation:
     linear_points: np.ndarray
 
 
+def _checked(cameras, pixels, max_iterations, min_ray_angle) -> tuple[list, np.ndarray]:
+    """The cameras as a list and the (V * N, 2) view-major pixels, or ValueError."""
+    cameras = list(cameras)
+    if len(cameras) < 2:
+        raise ValueError(f"triangulation needs at least two cameras, got {len(cameras)}")
+    if not all(isinstance(camera, Camera) for camera in cameras):
+        raise ValueError("cameras must be tabgrasp.Camera objects")
+    pixels = as_array(pixels, "pixels", shape=(None, None, 2))
+    if pixels.shape[0] != len(cameras):
+        raise ValueError(
+            f"pixels has {pixels.shape[0]} views but {len(cameras)} cameras were given"
+        )
+    if int(max_iterations) != max_iterations or max_iterations < 0:
+        raise ValueError("max_iterations must be a non-negative integer")
+    if not np.isfinite(min_ray_angle) or min_ray_angle < 0:
+        raise ValueError("min_ray_angle must be finite and non-negative")
+    return cameras, pixels.reshape(-1, 2)
+
+
 def triangulate(
     cameras: Sequence[Camera],
     pixels: ArrayLike,
@@ -69,21 +87,7 @@ def triangulate(
     -------
     Triangulation
     """
-    cameras = list(cameras)
-    if len(cameras) < 2:
-        raise ValueError(f"triangulation needs at least two cameras, got {len(cameras)}")
-    if not all(isinstance(camera, Camera) for camera in cameras):
-        raise ValueError("cameras must be tabgrasp.Camera objects")
-    pixels = as_array(pixels, "pixels", shape=(None, None, 2))
-    if pixels.shape[0] != len(cameras):
-        raise ValueError(
-            f"pixels has {pixels.shape[0]} views but {len(cameras)} cameras were given"
-        )
-    if int(max_iterations) != max_iterations or max_iterations < 0:
-        raise ValueError("max_iterations must be a non-negative integer")
-    if not np.isfinite(min_ray_angle) or min_ray_angle < 0:
-        raise ValueError("min_ray_angle must be finite and non-negative")
-    stacked = pixels.reshape(-1, 2)
+    cameras, stacked = _checked(cameras, pixels, max_iterations, min_ray_angle)
     points, errors, status, linear = _core.triangulate(
         [camera._native for camera in cameras], stacked, int(max_iterations), float(min_ray_angle)
     )
@@ -130,8 +134,9 @@ def triangulate_robust(
     one image) pull the point. Here each point is first triangulated from every pair of
     views; the pair whose point the views agree with best (MSAC: the sum over all views of
     the squared reprojection error, each capped at ``inlier_px``) wins, and the point is
-    triangulated again from the views within ``inlier_px`` of it. With two views this is
-    :func:`triangulate` (both views, or the pair's point when they disagree).
+    triangulated again from the views within ``inlier_px`` of it (C++:
+    ``tabgrasp::triangulateRobust``). With two views this is :func:`triangulate`, the point
+    flagged when the two disagree by ``inlier_px`` or more.
 
     Parameters
     ----------
@@ -150,66 +155,22 @@ def triangulate_robust(
         agree on is triangulated from all views, as :func:`triangulate` would, and flagged
         (``ok`` False, no ``inliers``).
     """
-    cameras = list(cameras)
-    pixels = as_array(pixels, "pixels", shape=(None, None, 2))
-    if len(cameras) < 2 or pixels.shape[0] != len(cameras):
-        raise ValueError("triangulate_robust needs V >= 2 cameras and (V, N, 2) pixels")
+    cameras, stacked = _checked(cameras, pixels, max_iterations, min_ray_angle)
     if not (np.isfinite(inlier_px) and inlier_px > 0):
         raise ValueError("inlier_px must be positive")
-    views, count = pixels.shape[:2]
-    best_cost = np.full(count, np.inf)
-    best_inliers = np.zeros((count, views), dtype=bool)
-    for pair in itertools.combinations(range(views), 2):
-        pair_result = triangulate(
-            [cameras[v] for v in pair],
-            pixels[list(pair)],
-            max_iterations=max_iterations,
-            min_ray_angle=min_ray_angle,
-        )
-        errors = _reprojection_errors(cameras, pixels, pair_result.points)
-        cost = np.minimum(errors, inlier_px).__pow__(2).sum(axis=1)
-        better = pair_result.ok & (cost < best_cost)
-        best_cost[better] = cost[better]
-        best_inliers[better] = errors[better] < inlier_px
-    return _refit_on_inliers(cameras, pixels, best_inliers, max_iterations, min_ray_angle)
-
-
-def _reprojection_errors(cameras, pixels: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """(N, V) pixel errors of world points in every view; inf behind a camera."""
-    errors = np.full((points.shape[0], len(cameras)), np.inf)
-    homogeneous = np.c_[points, np.ones(len(points))]
-    for v, camera in enumerate(cameras):
-        projected = homogeneous @ camera.projection_matrix.T
-        depth = projected[:, 2]  # K's last row is (0, 0, 1): the depth in the camera
-        with np.errstate(divide="ignore", invalid="ignore"):
-            distance = np.linalg.norm(projected[:, :2] / depth[:, None] - pixels[v], axis=1)
-        errors[:, v] = np.where(depth > 0, distance, np.inf)
-    return errors
-
-
-def _refit_on_inliers(cameras, pixels, inliers, max_iterations, min_ray_angle):
-    """Triangulate each point from its inliers; without two, from all views, flagged."""
-    fallback = triangulate(
-        cameras, pixels, max_iterations=max_iterations, min_ray_angle=min_ray_angle
+    points, errors, status, linear, inliers = _core.triangulate_robust(
+        [camera._native for camera in cameras],
+        stacked,
+        float(inlier_px),
+        int(max_iterations),
+        float(min_ray_angle),
     )
-    points = fallback.points.copy()
-    linear = fallback.linear_points.copy()
-    status = fallback.status.copy()
-    agreed = inliers.sum(axis=1) >= 2
-    for i in np.flatnonzero(agreed & ~inliers.all(axis=1)):
-        used = np.flatnonzero(inliers[i])
-        result = triangulate(
-            [cameras[v] for v in used],
-            pixels[used, i : i + 1],
-            max_iterations=max_iterations,
-            min_ray_angle=min_ray_angle,
-        )
-        points[i], linear[i] = result.points[0], result.linear_points[0]
-        status[i] = result.status[0]
+    inliers = np.asarray(inliers, dtype=bool)
+    status = np.asarray(status, dtype=np.uint8)
     return RobustTriangulation(
         points=points,
-        reprojection_error=_reprojection_errors(cameras, pixels, points),
-        ok=(status == 0) & agreed,
+        reprojection_error=errors,
+        ok=(status == 0) & (inliers.sum(axis=1) >= 2),
         status=status,
         linear_points=linear,
         inliers=inliers,

@@ -65,3 +65,58 @@ TEST(Triangulation, FlagsParallelRaysAndRejectsOneView) {
   bad(0, 0) = std::numeric_limits<double>::quiet_NaN();
   EXPECT_THROW(triangulate<double>({camera, camera}, bad), std::invalid_argument);
 }
+
+TEST(TriangulationRobust, LeavesOutTheOneWrongView) {
+  const auto cameras = fixtures::ringCameras(5);
+  const Points3<double> points = fixtures::randomPoints(60, 0.05, 3);
+  Points2<double> pixels = observe(cameras, points);
+  const Eigen::Index n = points.rows();
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const Eigen::Index wrong = i % 5;  // a different view misses each point, by 6-14 px
+    pixels.row(wrong * n + i) += Eigen::RowVector2d(6.0 + (i % 9), -6.0);
+  }
+  const auto robust = triangulateRobust(cameras, pixels, 2.0);
+  const auto plain = triangulate(cameras, pixels);
+  for (Eigen::Index i = 0; i < n; ++i) {
+    EXPECT_TRUE(robust.ok(i));
+    EXPECT_LT((robust.points.row(i) - points.row(i)).norm(), 1e-9);
+    EXPECT_GT((plain.points.row(i) - points.row(i)).norm(), 1e-5);  // least squares is pulled
+    for (Eigen::Index v = 0; v < 5; ++v) EXPECT_EQ(robust.inliers(i, v), v != i % 5);
+    EXPECT_GT(robust.reprojection_error(i, i % 5), 5.0);
+  }
+}
+
+TEST(TriangulationRobust, AgreeingViewsGiveTheLeastSquaresPoint) {
+  const auto cameras = fixtures::ringCameras(4);
+  const Points3<double> points = fixtures::randomPoints(40, 0.05, 8);
+  Points2<double> pixels = observe(cameras, points);
+  std::mt19937 generator(2);
+  std::normal_distribution<double> noise(0.0, 0.3);
+  for (int i = 0; i < pixels.rows(); ++i)
+    pixels.row(i) += Eigen::RowVector2d(noise(generator), noise(generator));
+  const auto robust = triangulateRobust(cameras, pixels, 5.0);
+  const auto plain = triangulate(cameras, pixels);
+  EXPECT_TRUE(robust.inliers.all());
+  EXPECT_LT((robust.points - plain.points).cwiseAbs().maxCoeff(), 1e-12);
+}
+
+TEST(TriangulationRobust, TwoViewsThatDisagreeAreFlaggedNotDropped) {
+  const auto cameras = fixtures::ringCameras(2);
+  const Points3<double> point = Points3<double>::Zero(1, 3);
+  Points2<double> pixels = observe(cameras, point);
+  const auto agreeing = triangulateRobust(cameras, pixels, 1.0);
+  EXPECT_TRUE(agreeing.ok(0));
+  // Shift one view across its epipolar line (either diagonal: take the worse fit).
+  Points2<double> shifted = pixels, other = pixels;
+  shifted.row(1) += Eigen::RowVector2d(30, 30);
+  other.row(1) += Eigen::RowVector2d(-30, 30);
+  if (triangulate(cameras, other).reprojection_error.maxCoeff() >
+      triangulate(cameras, shifted).reprojection_error.maxCoeff()) {
+    shifted = other;
+  }
+  const auto robust = triangulateRobust(cameras, shifted, 1.0);
+  EXPECT_FALSE(robust.ok(0));
+  EXPECT_EQ(robust.inliers.count(), 0);
+  EXPECT_LT((robust.points - triangulate(cameras, shifted).points).norm(), 1e-12);
+  EXPECT_THROW(triangulateRobust(cameras, shifted, 0.0), std::invalid_argument);
+}
