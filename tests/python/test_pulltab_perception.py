@@ -240,7 +240,7 @@ def test_detection_on_a_held_out_scene_finds_the_tip_within_a_few_mm(scene):
 
 @pytest.mark.skipif(torchvision is None, reason="needs torch and torchvision")
 def test_benchmark_runs_and_summarises(tmp_path):
-    from tabgrasp.bench.pulltabs import PullTabBenchConfig, run_pulltabs
+    from tabgrasp.bench.pulltabs import PullTabBenchConfig, run_pulltabs, summarize_pulltabs
 
     config = PullTabBenchConfig(max_tabs_per_scene=2)
     summary = run_pulltabs(1, BENCH_SEED + 1, tmp_path, config, progress=False)
@@ -255,6 +255,15 @@ def test_benchmark_runs_and_summarises(tmp_path):
     assert summary["error_3d_axes_mm"]["k5"]["median_abs"] == pytest.approx(
         np.median(np.abs(xyz[:, 4]), axis=0), abs=1e-4
     )
+    # A tab that got a second look has four views beside the others' two (a fixed bug: the
+    # summary stacked the per-view errors and failed on mixed view counts).
+    second = dict(rows[0], poses=2)
+    for key in ("error_2d_first_px", "error_2d_refined_px", "iou_first", "iou_refined"):
+        second[key] = rows[0][key] * 2
+    mixed = summarize_pulltabs(rows + [second])
+    assert mixed["error_2d_refined_px"]["k5"]["n"] == 2 * len(rows) + 4
+    assert mixed["iou_refined"]["n"] == 2 * len(rows) + 4
+    assert mixed["tabs_seen_from_more_poses"] == 1
     # Every mask is in exactly one of the style groups.
     groups = summary["groups"]
     style_masks = groups["loop"]["iou_refined"]["n"] + groups["solid"]["iou_refined"]["n"]

@@ -364,9 +364,8 @@ def _per_keypoint(rows: list[dict], key: str, axis_views: bool) -> dict:
     values = [np.asarray(r[key], dtype=float) for r in rows if key in r]
     if not values:
         return {}
-    array = np.stack(values)  # (N, V, 5) or (N, 5)
-    if axis_views:
-        array = array.reshape(-1, 5)
+    # (N, 5), or per view (V, 5) each, V differing where only some tabs got a second look
+    array = np.concatenate(values) if axis_views else np.stack(values)
     table = {name: _percentiles(array[:, k]) for k, name in enumerate(KEYPOINT_NAMES)}
     table["all"] = _percentiles(array.ravel())
     return table
