@@ -17,6 +17,13 @@ Points2<Scalar> observe(const std::vector<PinholeCamera<Scalar>>& cameras,
   }
   return pixels;
 }
+
+void addNoise(Points2<double>& pixels, double sigma, unsigned seed) {
+  std::mt19937 generator(seed);
+  std::normal_distribution<double> noise(0.0, sigma);
+  for (int i = 0; i < pixels.rows(); ++i)
+    pixels.row(i) += Eigen::RowVector2d(noise(generator), noise(generator));
+}
 }  // namespace
 
 template <typename Scalar>
@@ -40,10 +47,7 @@ TEST(Triangulation, RefinementNeverIncreasesReprojectionError) {
   const auto cameras = fixtures::ringCameras(4);
   const Points3<double> points = fixtures::randomPoints(200, 0.05, 11);
   Points2<double> pixels = observe(cameras, points);
-  std::mt19937 generator(5);
-  std::normal_distribution<double> noise(0.0, 1.0);
-  for (int i = 0; i < pixels.rows(); ++i)
-    pixels.row(i) += Eigen::RowVector2d(noise(generator), noise(generator));
+  addNoise(pixels, 1.0, 5);
   TriangulationOptions<double> linear_only;
   linear_only.max_iterations = 0;
   const auto linear = triangulate(cameras, pixels, linear_only);
@@ -90,10 +94,7 @@ TEST(TriangulationRobust, AgreeingViewsGiveTheLeastSquaresPoint) {
   const auto cameras = fixtures::ringCameras(4);
   const Points3<double> points = fixtures::randomPoints(40, 0.05, 8);
   Points2<double> pixels = observe(cameras, points);
-  std::mt19937 generator(2);
-  std::normal_distribution<double> noise(0.0, 0.3);
-  for (int i = 0; i < pixels.rows(); ++i)
-    pixels.row(i) += Eigen::RowVector2d(noise(generator), noise(generator));
+  addNoise(pixels, 0.3, 2);
   const auto robust = triangulateRobust(cameras, pixels, 5.0);
   const auto plain = triangulate(cameras, pixels);
   EXPECT_TRUE(robust.inliers.all());

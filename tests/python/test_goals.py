@@ -83,6 +83,7 @@ def test_a_scene_planned_on_detected_goals_records_the_detection():
     seed = scene_seed(BENCH_SEED, 1)
     (record,) = run_scene(seed, ["paper"], PARAMETRIC, goals="detected")
     assert record["goals_found"] in (True, False)
+    assert record["goal_poses"] == 1  # one rig pose in this mode
     if record["goals_found"]:
         # The shipped detector's p95 is under 3 mm on held-out scenes (RESULTS.md section 4).
         errors = np.array(record["keypoint_error_mm"])

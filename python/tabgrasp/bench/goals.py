@@ -58,6 +58,8 @@ class GoalEstimate:
         Distance of each detected key point to the truth (for the record only).
     seconds : float
         Detection wall time (networks and triangulation, no rendering).
+    poses : int
+        Rig poses the look took (2 when a second look was taken).
     """
 
     found: bool
@@ -66,6 +68,7 @@ class GoalEstimate:
     pf: np.ndarray
     keypoint_error_m: np.ndarray
     seconds: float
+    poses: int = 1
 
     def to_record(self) -> dict:
         """JSON-ready fields for ``scenes.jsonl`` (mm)."""
@@ -74,6 +77,7 @@ class GoalEstimate:
             "goals_found": self.found,
             "keypoint_error_mm": [None if not np.isfinite(e) else float(e) for e in error],
             "goal_detection_s": self.seconds,
+            "goal_poses": self.poses,
         }
 
 
@@ -134,11 +138,11 @@ def detect_goals(scene, models, config: PullTabBenchConfig | None = None) -> Goa
     if not needed:
         nan = np.full(3, np.nan)
         error = np.full(5, np.nan)
-        return GoalEstimate(False, np.full((5, 3), np.nan), nan, nan, error, seconds)
+        return GoalEstimate(False, np.full((5, 3), np.nan), nan, nan, error, seconds, look.poses)
     keypoints = np.asarray(detection.keypoints, dtype=float)
     pp, pf = goals_from_keypoints(keypoints, scene.config.pregrasp_drop)
     error = np.linalg.norm(keypoints - truth, axis=1)
-    return GoalEstimate(True, keypoints, pp, pf, error, seconds)
+    return GoalEstimate(True, keypoints, pp, pf, error, seconds, look.poses)
 
 
 class SceneWithGoals:
