@@ -2,8 +2,9 @@
 
 ``tabgrasp bench pulltabs`` looks at every tab from one rig pose (0.2 m in front of the
 nominal tip, 3 cm above it). This renders each tab of the benchmark scenes from several
-candidate poses (working distance, height), runs :func:`tabgrasp.perception.detect_pulltab`
-on each pose's stereo pair alone, and then, from the stored 2D key points, triangulates every
+candidate poses (``--poses heights``: working distance and height; ``--poses sideways``: the
+rig shifted 4 cm to either side), runs :func:`tabgrasp.perception.detect_pulltab` on each
+pose's stereo pair alone, and then, from the stored 2D key points, triangulates every
 candidate *strategy* side by side on the same tabs and images:
 
 * one pose: its own pair (``pair``: what ``detect_pulltab`` returns; ``first``: the key
@@ -39,14 +40,20 @@ import numpy as np
 
 from tabgrasp.perception.pulltab import detect_pulltab, load_pulltab_models
 
-# (name, working distance m, height above the nominal tip m)
+# (name, working distance m, sideways m, height above the nominal tip m)
 POSES = (
-    ("d20z3", 0.20, 0.03),  # the benchmark's pose
-    ("d20z5", 0.20, 0.05),
-    ("d18z4", 0.18, 0.04),
-    ("d16z3", 0.16, 0.03),
-    ("d16z5", 0.16, 0.05),
+    ("d20z3", 0.20, 0.0, 0.03),  # the benchmark's pose
+    ("d20z5", 0.20, 0.0, 0.05),
+    ("d18z4", 0.18, 0.0, 0.04),
+    ("d16z3", 0.16, 0.0, 0.03),
+    ("d16z5", 0.16, 0.0, 0.05),
+    ("d20x-4z3", 0.20, -0.04, 0.03),  # sideways: a wider horizontal baseline with the first
+    ("d20x+4z3", 0.20, 0.04, 0.03),
 )  # level with the tip (z0) the tab is seen edge on: measured much worse, left out
+POSE_SETS = {
+    "heights": ("d20z3", "d20z5", "d18z4", "d16z3", "d16z5"),
+    "sideways": ("d20z3", "d20x-4z3", "d20x+4z3"),
+}
 
 
 def collect(n_scenes: int, seed: int, poses=POSES) -> dict:
@@ -65,8 +72,8 @@ def collect(n_scenes: int, seed: int, poses=POSES) -> dict:
     for index in tqdm(range(n_scenes), desc="scenes"):
         for scene, tab, hinge, appearance in benchmark_ports(index, seed, None):
             views = []  # every pose under the port's one appearance
-            for _, distance, height in poses:
-                pose = gantry_pose(hinge + NOMINAL_TIP, distance, (0.0, height))
+            for _, distance, sideways, height in poses:
+                pose = gantry_pose(hinge + NOMINAL_TIP, distance, (sideways, height))
                 views.extend(scene.render(pose, config.rig, appearance))
             rows["truth"].append(scene.keypoints[tab])
             cameras = [v.camera for v in views]
@@ -195,22 +202,26 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--inlier-px", type=float, default=3.0)
     parser.add_argument("--out", type=Path, default=Path("results/pulltab-poses"))
+    parser.add_argument(
+        "--poses", choices=sorted(POSE_SETS), default="heights", help="which candidate poses"
+    )
     parser.add_argument("--reuse", action="store_true", help="evaluate the stored views.npz")
     args = parser.parse_args()
     if not 1 <= args.scenes <= 1000:
         raise SystemExit("--scenes must be in [1, 1000]")
     args.out.mkdir(parents=True, exist_ok=True)
     stored = args.out / "views.npz"
+    poses = [p for p in POSES if p[0] in POSE_SETS[args.poses]]
     if args.reuse:
         data = dict(np.load(stored))
         data.setdefault("first_pixels", data["pixels"])  # stored before the first prompt's
     else:
         load_pulltab_models()  # before the first render
-        data = collect(args.scenes, args.seed)
+        data = collect(args.scenes, args.seed, poses)
         np.savez_compressed(stored, **data)
-    names = [name for name, _, _ in POSES]
+    names = [name for name, *_ in poses]
     results = []
-    for strategy in strategies(len(POSES)):
+    for strategy in strategies(len(poses)):
         row = evaluate(data, strategy, args.inlier_px)
         row["strategy"] = f"{strategy[0]}:" + "+".join(names[p] for p in strategy[1])
         results.append(row)
@@ -223,7 +234,7 @@ def main() -> None:
             f"second looks {row['second_looks']}"
         )
     summary = {
-        "poses": [dict(zip(("name", "distance_m", "height_m"), p)) for p in POSES],
+        "poses": [dict(zip(("name", "distance_m", "sideways_m", "height_m"), p)) for p in poses],
         "inlier_px": args.inlier_px,
         "seed": args.seed,
         "scenes": args.scenes,
