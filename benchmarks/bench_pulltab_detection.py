@@ -9,8 +9,9 @@ averaging. Median and p95 in ms, as JSON.
     .venv/bin/python benchmarks/bench_pulltab_detection.py --scenes 3 --repeats 4 \
         --extra-height 0.05 --out results/pulltab-detection-timing.json
 
-With ``--extra-height`` the same tabs are also timed seen from a second rig pose (four views
-in one detection, robust merge).
+With ``--extra-height`` the same tabs are also timed seen from a second rig pose, as
+``tabgrasp bench pulltabs`` looks: each pose's pair detected on its own, then merged
+(:func:`tabgrasp.perception.merge_detections`).
 """
 
 from __future__ import annotations
@@ -22,7 +23,12 @@ from pathlib import Path
 
 import numpy as np
 
-from tabgrasp.perception.pulltab import DetectionConfig, detect_pulltab, load_pulltab_models
+from tabgrasp.perception.pulltab import (
+    DetectionConfig,
+    detect_pulltab,
+    load_pulltab_models,
+    merge_detections,
+)
 
 _TABS_PER_SCENE = 4
 _WARMUP = 3  # the first calls trace and freeze the networks
@@ -41,13 +47,23 @@ def render_tabs(n_scenes: int, seed: int, extra_heights: tuple[float, ...] = ())
     ]
 
 
+def detect_pose_by_pose(images, cameras, hinge, segmenter, keypoints, config=None):
+    """What a look from several poses does: each pose's pair alone, then the merge."""
+    looks = [
+        detect_pulltab(images[i : i + 2], cameras[i : i + 2], hinge, segmenter, keypoints, config)
+        for i in range(0, len(cameras), 2)
+    ]
+    pairs = [cameras[i : i + 2] for i in range(0, len(cameras), 2)]
+    return merge_detections(looks, pairs, config)[0]
+
+
 def time_detections(shots: list[tuple], repeats: int, prefix: str = "") -> dict:
     import torch
 
     torch.set_num_threads(1)
     segmenter, keypoints = load_pulltab_models()
     for shot in shots[:_WARMUP]:
-        detect_pulltab(*shot, segmenter, keypoints)
+        detect_pose_by_pose(*shot, segmenter, keypoints)
     results = {}
     for refine in (True, False):
         for flip in (True, False):
@@ -57,7 +73,7 @@ def time_detections(shots: list[tuple], repeats: int, prefix: str = "") -> dict:
             for _ in range(repeats):
                 for shot in shots:
                     started = time.perf_counter()
-                    detect_pulltab(*shot, segmenter, keypoints, config)
+                    detect_pose_by_pose(*shot, segmenter, keypoints, config)
                     seconds.append(time.perf_counter() - started)
             milliseconds = 1e3 * np.array(seconds)
             results[f"{prefix}refine={refine},flip_average={flip}"] = {

@@ -143,13 +143,18 @@ def test_a_second_pose_outvotes_one_views_miss(scene):
 
 
 class PoseOrderKeypoints:
-    """Crop key points for the views in the order a look takes them: the first n rows."""
+    """Crop key points of the stereo pair of each look in turn (two calls per detection:
+    the first and the refined prompt)."""
 
     def __init__(self, per_view: np.ndarray) -> None:
         self.per_view = per_view
+        self.calls = 0
 
     def predict(self, crops, masks, boxes):
-        return self.per_view[: len(crops)].copy(), np.ones((len(crops), 5))
+        look = self.calls // 2
+        self.calls += 1
+        assert len(crops) == 2
+        return self.per_view[2 * look : 2 * look + 2].copy(), np.ones((2, 5))
 
 
 @pytest.mark.parametrize("first_view_wrong", [False, True])
@@ -171,15 +176,53 @@ def test_second_look_only_when_the_first_is_unsure(scene, first_view_wrong):
     crop_pixels = np.stack([c.project(truth) - o for c, o in zip(cameras, origins)])
     if first_view_wrong:
         crop_pixels[1] += (0.0, 10.0)  # the right view 10 px low: the pair disagrees
-    models = (RecordingSegmenter(), PoseOrderKeypoints(crop_pixels))
-    look = look_and_detect(scene, hinge, config, None, models)
+    look = look_and_detect(
+        scene, hinge, config, None, (RecordingSegmenter(), PoseOrderKeypoints(crop_pixels))
+    )
     assert look.poses == (2 if first_view_wrong else 1)
     assert len(look.views) == 2 * look.poses
     assert look.detection.ok.all() and look.seconds > 0
     assert np.linalg.norm(look.detection.keypoints - truth, axis=1).max() < 1e-4
     assert look.detection.inliers[:, 1].all() != first_view_wrong
+    models = (RecordingSegmenter(), PoseOrderKeypoints(crop_pixels))
     always = look_and_detect(scene, hinge, PullTabBenchConfig(extra_heights=(0.05,)), None, models)
     assert always.poses == 2 and len(always.views) == 4
+
+
+def test_merged_looks_equal_one_detection_of_all_views(scene):
+    from tabgrasp.perception import merge_detections
+
+    tab_index = scene.target_cable
+    hinge = port_hinge(scene, scene.occupied_ports[tab_index])
+    views = [
+        view
+        for height in (0.03, 0.05)
+        for view in scene.render(gantry_pose(hinge + NOMINAL_TIP, 0.2, (0.0, height)))
+    ]
+    images, cameras = np.stack([v.rgb for v in views]), [v.camera for v in views]
+    crop_pixels = np.random.default_rng(3).uniform(60.0, 100.0, size=(4, 5, 2))
+
+    def detect(first: int, count: int, at=hinge):
+        models = (RecordingSegmenter(), PerViewKeypoints(crop_pixels[first : first + count]))
+        return detect_pulltab(
+            images[first : first + count], cameras[first : first + count], at, *models
+        )
+
+    joint = detect(0, 4)
+    looks = [detect(0, 2), detect(2, 2)]
+    merged, used = merge_detections(looks, [cameras[:2], cameras[2:]])
+    assert used == [0, 1]
+    np.testing.assert_allclose(merged.keypoints, joint.keypoints, atol=1e-12)
+    np.testing.assert_array_equal(merged.inliers, joint.inliers)
+    np.testing.assert_allclose(merged.confidence, joint.confidence, atol=1e-12)
+    assert len(merged.masks) == 4 and merged.crop_origins.shape == (4, 2)
+    # a look that found nothing is left out; the other comes back as it was
+    lost = detect(0, 2, at=hinge + np.array([0.5, 0.0, 0.0]))
+    assert not lost.found
+    alone, used = merge_detections([lost, looks[1]], [cameras[:2], cameras[2:]])
+    assert used == [1] and alone is looks[1]
+    with pytest.raises(ValueError, match="camera"):
+        merge_detections(looks, [cameras[:2]])
 
 
 def test_no_tab_in_view_is_reported_not_raised(scene):

@@ -37,7 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from ..data.pulltabs import port_hinge
-from ..perception.pulltab import DetectionConfig, PullTab, detect_pulltab
+from ..perception.pulltab import DetectionConfig, PullTab, detect_pulltab, merge_detections
 from ..sim import SceneConfig, StereoRig, gantry_pose, make_scene, random_appearance
 from ..sim.pulltab import KEYPOINT_NAMES
 from ..sim.render import TAB_COLORS
@@ -74,10 +74,10 @@ class PullTabBenchConfig:
         Rig above the nominal tip, m (the rig looks straight in; from above it sees the
         tab's upper face).
     extra_heights : tuple of float
-        More rig poses at the same distance and these heights (m); their stereo pairs join
-        the first one in a single detection (4 views for one extra pose): a vertical baseline
-        next to the rig's horizontal one, at the cost of one more render and twice the
-        network work.
+        More rig poses at the same distance and these heights (m); each pose's stereo pair is
+        detected on its own and merged with the first (4 views for one extra pose): a
+        vertical baseline next to the rig's horizontal one, at the cost of one more render
+        and detection.
     second_look_below : float or None
         Take the ``extra_heights`` poses only when the first pose's detection is unsure: no
         tab, or a confidence of k1, k2 or k5 below this (None: always take them).
@@ -252,9 +252,10 @@ def look_and_detect(
 ) -> Look:
     """Look at one port as the robot would and detect its tab.
 
-    From ``config.height`` first; the ``config.extra_heights`` poses join always, or, with
-    ``config.second_look_below``, only when that first detection :func:`is_unsure`; then all
-    views are detected together (robust merge, :func:`tabgrasp.triangulate_robust`).
+    From ``config.height`` first; the pair of each of ``config.extra_heights`` is taken always,
+    or, with ``config.second_look_below``, only when that first detection :func:`is_unsure`.
+    Each pose's pair is detected on its own and the found ones merged
+    (:func:`tabgrasp.perception.merge_detections`: one robust triangulation of all their views).
 
     Parameters
     ----------
@@ -264,6 +265,11 @@ def look_and_detect(
         ``(segmenter, keypoint_model)``.
     before_detection : callable, optional
         Called with the views before each detection (the truth-mask segmenter's hook).
+
+    Returns
+    -------
+    Look
+        ``views`` are those of the merged poses; ``poses`` counts every pose taken.
     """
     segmenter, keypoint_model = models
     spent = np.zeros(2)  # wall, process seconds
@@ -278,19 +284,22 @@ def look_and_detect(
         spent[:] += np.array([time.perf_counter(), time.process_time()]) - started
         return found
 
-    def look(views, poses):
-        detection = detect(views)
-        return Look(views, detection, poses, float(spent[0]), float(spent[1]))
-
-    extra = tuple(config.extra_heights)
-    if extra and config.second_look_below is None:
-        return look(look_at_port(scene, hinge, config, appearance), 1 + len(extra))
     views = render_poses(scene, hinge, config, (config.height,), appearance)
-    first = look(views, 1)
-    if not extra or not is_unsure(first.detection, config.second_look_below):
-        return first
-    views = views + render_poses(scene, hinge, config, extra, appearance)
-    return look(views, 1 + len(extra))
+    looks = [(views, detect(views))]
+    below = config.second_look_below
+    if config.extra_heights and (below is None or is_unsure(looks[0][1], below)):
+        for height in config.extra_heights:
+            views = render_poses(scene, hinge, config, (height,), appearance)
+            looks.append((views, detect(views)))
+    started = np.array([time.perf_counter(), time.process_time()])
+    detection, used = merge_detections(
+        [tab for _, tab in looks],
+        [[view.camera for view in views] for views, _ in looks],
+        config.detection,
+    )
+    spent[:] += np.array([time.perf_counter(), time.process_time()]) - started
+    used_views = [view for i in used for view in looks[i][0]]
+    return Look(used_views, detection, len(looks), float(spent[0]), float(spent[1]))
 
 
 def benchmark_ports(index: int, seed: int, max_tabs: int | None):

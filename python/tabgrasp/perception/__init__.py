@@ -4,7 +4,13 @@ It never imports the simulator, so it runs unchanged on a real robot.
 """
 
 from .local import LocalReconstruction, reconstruct_local
-from .pulltab import DetectionConfig, PullTab, detect_pulltab, load_pulltab_models
+from .pulltab import (
+    DetectionConfig,
+    PullTab,
+    detect_pulltab,
+    load_pulltab_models,
+    merge_detections,
+)
 
 __all__ = [
     "DetectionConfig",
@@ -12,5 +18,6 @@ __all__ = [
     "PullTab",
     "detect_pulltab",
     "load_pulltab_models",
+    "merge_detections",
     "reconstruct_local",
 ]

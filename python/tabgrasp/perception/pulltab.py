@@ -44,6 +44,7 @@ __all__ = [
     "detect_pulltab",
     "keypoint_confidence",
     "load_pulltab_models",
+    "merge_detections",
 ]
 
 _SPREAD_SCALE_PX = 3.0
@@ -363,26 +364,87 @@ def detect_pulltab(
     if (masks.sum(axis=(1, 2)) < config.min_mask_pixels).any():
         known["seconds"] = {"total": time.perf_counter() - started}
         return _not_found(len(cameras), "a view shows no tab pixels", **known)
+    tab = _triangulated(cameras, known, config)
+    finished = time.perf_counter()
+    tab.seconds = {
+        "networks": networks_done - started,
+        "triangulation": finished - networks_done,
+        "total": finished - started,
+    }
+    return tab
+
+
+def _triangulated(cameras, known: dict, config: DetectionConfig) -> PullTab:
+    """The found tab: ``known``'s refined key points of all views merged robustly."""
     result = triangulate_robust(
         cameras, known["keypoints_2d"], inlier_px=config.max_reprojection_px
     )
     errors = np.asarray(result.reprojection_error)
-    finished = time.perf_counter()
     return PullTab(
         found=True,
         keypoints=np.asarray(result.points),
-        confidence=keypoint_confidence(errors, spread, result.inliers, result.ok),
+        confidence=keypoint_confidence(errors, known["spread"], result.inliers, result.ok),
         ok=result.ok,
         inliers=result.inliers,
         reprojection_error=errors,
         failure=None,
-        seconds={
-            "networks": networks_done - started,
-            "triangulation": finished - networks_done,
-            "total": finished - started,
-        },
         **known,
     )
+
+
+def merge_detections(
+    detections: Sequence[PullTab],
+    cameras: Sequence[Sequence[Camera]],
+    config: DetectionConfig | None = None,
+) -> tuple[PullTab, list[int]]:
+    """One tab seen in several looks (rig poses), each detected on its own: one detection.
+
+    The found looks' refined key points are triangulated together (the robust merge of
+    :func:`detect_pulltab`), so a second look costs only its own views' networks, and a look
+    that found nothing does not spoil the others.
+
+    Parameters
+    ----------
+    detections : sequence of L PullTab
+        From :func:`detect_pulltab`, each on its own views.
+    cameras : sequence of L sequences of Camera
+        Each look's cameras, in its views' order.
+    config : DetectionConfig, optional
+        Its ``max_reprojection_px`` is the merge's inlier threshold.
+
+    Returns
+    -------
+    PullTab
+        Over the views of the found looks, in order (the first detection if none was found,
+        the one found look unchanged if only one was).
+    used : list of int
+        The indices of the looks merged.
+    """
+    config = DetectionConfig() if config is None else config
+    detections, cameras = list(detections), [list(c) for c in cameras]
+    if not detections or len(detections) != len(cameras):
+        raise ValueError("merge_detections needs one camera list per detection")
+    for tab, look_cameras in zip(detections, cameras):
+        if tab.found and len(tab.keypoints_2d) != len(look_cameras):
+            raise ValueError("each detection needs as many cameras as it has views")
+    used = [i for i, tab in enumerate(detections) if tab.found]
+    if len(used) < 2:
+        return detections[used[0] if used else 0], used[:1] if used else [0]
+    looks = [detections[i] for i in used]
+    known = {
+        "keypoints_2d": np.concatenate([t.keypoints_2d for t in looks]),
+        "first_keypoints_2d": np.concatenate([t.first_keypoints_2d for t in looks]),
+        "masks": [m for t in looks for m in t.masks],
+        "first_masks": [m for t in looks for m in t.first_masks],
+        "prompts": [p for t in looks for p in t.prompts],
+        "crop_origins": np.concatenate([t.crop_origins for t in looks]),
+        "spread": np.concatenate([t.spread for t in looks]),
+    }
+    started = time.perf_counter()
+    tab = _triangulated([c for i in used for c in cameras[i]], known, config)
+    merged = time.perf_counter() - started
+    tab.seconds = {"total": sum(t.seconds.get("total", 0.0) for t in looks) + merged}
+    return tab, used
 
 
 def _prompt_dict(prompt, origin: np.ndarray) -> dict:
