@@ -108,18 +108,24 @@ class PerViewKeypoints:
         return self.per_view.copy(), np.ones((len(crops), 5))
 
 
-def test_a_second_pose_outvotes_one_views_miss(scene):
-    """Four views (two rig poses): a tip 8 px off in one view is left out, not averaged."""
-    from tabgrasp.data.prompts import first_prompt
-    from tabgrasp.data.pulltabs import crop_origin
-
-    tab_index = scene.target_cable
+def two_pose_views(scene, tab_index: int) -> tuple[np.ndarray, list]:
+    """The tab's hinge and its views from the benchmark pose and 2 cm higher (4 views)."""
     hinge = port_hinge(scene, scene.occupied_ports[tab_index])
     views = [
         view
         for height in (0.03, 0.05)
         for view in scene.render(gantry_pose(hinge + NOMINAL_TIP, 0.2, (0.0, height)))
     ]
+    return hinge, views
+
+
+def test_a_second_pose_outvotes_one_views_miss(scene):
+    """Four views (two rig poses): a tip 8 px off in one view is left out, not averaged."""
+    from tabgrasp.data.prompts import first_prompt
+    from tabgrasp.data.pulltabs import crop_origin
+
+    tab_index = scene.target_cable
+    hinge, views = two_pose_views(scene, tab_index)
     cameras = [v.camera for v in views]
     truth = scene.keypoints[tab_index]
     origins = [crop_origin(first_prompt(c, hinge).box, 160, c.width, c.height) for c in cameras]
@@ -193,12 +199,7 @@ def test_merged_looks_equal_one_detection_of_all_views(scene):
     from tabgrasp.perception import merge_detections
 
     tab_index = scene.target_cable
-    hinge = port_hinge(scene, scene.occupied_ports[tab_index])
-    views = [
-        view
-        for height in (0.03, 0.05)
-        for view in scene.render(gantry_pose(hinge + NOMINAL_TIP, 0.2, (0.0, height)))
-    ]
+    hinge, views = two_pose_views(scene, tab_index)
     images, cameras = np.stack([v.rgb for v in views]), [v.camera for v in views]
     crop_pixels = np.random.default_rng(3).uniform(60.0, 100.0, size=(4, 5, 2))
 

@@ -9,9 +9,9 @@ In detected mode the robot looks at the target port first, as the pull tab bench
   ``Scene``), the crop centred on that ``p_p``;
 * the detected k5 for the paper's choice of the target cable.
 
-``--goals detected-two-poses`` adds a second stereo pair 5 cm above the first rig pose to
-every detection, ``--goals detected-second-look`` only when the first detection is unsure
-(:func:`tabgrasp.bench.pulltabs.look_and_detect`).
+``--goals detected-two-poses`` adds a second stereo pair 2 cm above the first rig pose (5 cm
+above the nominal tip) to every detection, ``--goals detected-second-look`` only when the
+first detection is unsure (:func:`tabgrasp.bench.pulltabs.look_and_detect`).
 
 The success check still reads the truth: the tip must end within 1 mm of the *true* ``p_p``
 with no obstacle cable above the gripper, so a key point error counts against the run. The
