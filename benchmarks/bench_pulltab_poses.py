@@ -19,8 +19,8 @@ candidate *strategy* side by side on the same tabs and images:
   within ``--inlier-px`` (the detector's ``max_reprojection_px``, 3 px).
 
 Per strategy: 3D error per key point (median, p95, mm) and the share of k5 within 0.9 mm.
-``summary.json`` (and ``views.npz``, every tab's 2D key points and cameras, for offline
-reanalysis) go to ``--out``.
+``summary.json``, ``strategies.png`` (those figures as bars) and ``views.npz`` (every tab's
+2D key points and cameras, for offline reanalysis) go to ``--out``.
 
     .venv/bin/python benchmarks/bench_pulltab_poses.py --scenes 30 --seed 1 \
         --out results/pulltab-poses-30-s1
@@ -215,10 +215,13 @@ def main() -> None:
     if args.reuse:
         data = dict(np.load(stored))
         data.setdefault("first_pixels", data["pixels"])  # stored before the first prompt's
+        # the run's own seed and size (older files lack them: then --seed, --scenes say)
+        args.seed = int(data.pop("seed", args.seed))
+        args.scenes = int(data.pop("scenes", args.scenes))
     else:
         load_pulltab_models()  # before the first render
         data = collect(args.scenes, args.seed, poses)
-        np.savez_compressed(stored, **data)
+        np.savez_compressed(stored, seed=args.seed, scenes=args.scenes, **data)
     names = [name for name, *_ in poses]
     results = []
     for strategy in strategies(len(poses)):
@@ -241,6 +244,34 @@ def main() -> None:
         "strategies": results,
     }
     (args.out / "summary.json").write_text(json.dumps(summary, indent=2))
+    plot_strategies(results, args.out / "strategies.png", f"seed {args.seed}, {args.scenes} scenes")
+
+
+def plot_strategies(results: list[dict], path: Path, title: str) -> None:
+    """k5 median / p95 and the share within 0.9 mm of each strategy, as bars."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    shown = [r for r in results if not r["strategy"].startswith(("first:", "mean:"))]
+    labels = [r["strategy"] for r in shown]
+    rows = np.arange(len(shown))
+    figure, (errors, share) = plt.subplots(1, 2, figsize=(11, 0.28 * len(shown) + 1.5), sharey=True)
+    errors.barh(rows, [r["p95_mm"][4] for r in shown], color="#c9d7ea", label="k5 p95")
+    errors.barh(rows, [r["median_mm"][4] for r in shown], color="#3a6ea5", label="k5 median")
+    errors.axvline(1.5, color="k", lw=0.8, ls="--")  # the p95 target
+    errors.set_xlabel("3D error, mm (dashed: the 1.5 mm p95 target)")
+    errors.legend(loc="lower right", fontsize=8)
+    share.barh(rows, [100 * r["k5_within_0.9mm"] for r in shown], color="#6aa56a")
+    share.set_xlabel("k5 within 0.9 mm, %")
+    share.set_xlim(50, 100)
+    errors.set_yticks(rows, labels, fontsize=7)
+    errors.invert_yaxis()
+    figure.suptitle(f"Pull tab poses and merges ({title})")
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
 
 
 if __name__ == "__main__":
