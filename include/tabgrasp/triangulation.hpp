@@ -242,12 +242,16 @@ struct RobustTriangulationResult : TriangulationResult<Scalar> {
 /// (MSAC: the sum of squared reprojection errors, each capped at inlier_px) wins, and the
 /// point is solved again from the views within inlier_px of it. A point no two views agree
 /// on keeps the all-view solution (that of triangulate) and no inliers. O(V^2) solves per
-/// point: meant for a handful of views.
+/// point: meant for a handful of views, at most kMaxRobustViews.
+constexpr std::size_t kMaxRobustViews = 32;
+
 template <typename Scalar, typename Derived>
 RobustTriangulationResult<Scalar> triangulateRobust(
     const std::vector<PinholeCamera<Scalar>>& cameras, const Eigen::MatrixBase<Derived>& pixels,
     Scalar inlier_px, const TriangulationOptions<Scalar>& options = {}) {
   detail::require(std::isfinite(inlier_px) && inlier_px > Scalar(0), "inlier_px must be positive");
+  detail::require(cameras.size() <= kMaxRobustViews,
+                  "triangulateRobust takes at most 32 views (it solves every pair)");
   RobustTriangulationResult<Scalar> result;
   static_cast<TriangulationResult<Scalar>&>(result) = triangulate(cameras, pixels, options);
   const Eigen::Index n_views = static_cast<Eigen::Index>(cameras.size());

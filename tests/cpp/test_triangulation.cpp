@@ -120,4 +120,6 @@ TEST(TriangulationRobust, TwoViewsThatDisagreeAreFlaggedNotDropped) {
   EXPECT_EQ(robust.inliers.count(), 0);
   EXPECT_LT((robust.points - triangulate(cameras, shifted).points).norm(), 1e-12);
   EXPECT_THROW(triangulateRobust(cameras, shifted, 0.0), std::invalid_argument);
+  const auto many = fixtures::ringCameras(static_cast<int>(kMaxRobustViews) + 1);
+  EXPECT_THROW(triangulateRobust(many, observe(many, point), 1.0), std::invalid_argument);
 }

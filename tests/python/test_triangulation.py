@@ -129,3 +129,9 @@ def test_robust_bad_inputs_raise(ring_cameras, kwargs, message):
     pixels = observe(ring_cameras, np.zeros((1, 3)))
     with pytest.raises(ValueError, match=message):
         tabgrasp.triangulate_robust(ring_cameras, pixels, **kwargs)
+
+
+def test_robust_refuses_more_views_than_it_can_pair(ring_cameras):
+    many = ring_cameras * 6  # 36 views: 630 pair solves per point
+    with pytest.raises(ValueError, match="at most 32 views"):
+        tabgrasp.triangulate_robust(many, observe(many, np.zeros((1, 3))))
