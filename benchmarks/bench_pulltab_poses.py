@@ -126,6 +126,15 @@ def evaluate(data: dict, strategy: tuple[str, tuple[int, ...]], inlier_px: float
     views = [2 * p + side for p in pose_indices for side in (0, 1)]
     errors, lost, second_looks = [], 0, 0
     for tab in range(len(data["truth"])):
+        if rule.startswith("second-look"):
+            found = _second_look(data, tab, pose_indices, float(rule.split("<")[1]), inlier_px)
+            if found is None:
+                lost += 1
+                continue
+            points, looked = found
+            second_looks += looked
+            errors.append(1e3 * np.linalg.norm(points - data["truth"][tab], axis=1))
+            continue
         if not all(data["found"][tab, p] for p in pose_indices):
             lost += 1
             continue
@@ -135,10 +144,7 @@ def evaluate(data: dict, strategy: tuple[str, tuple[int, ...]], inlier_px: float
             pixels = data["first_pixels"][tab, views]
         elif rule == "mean":
             pixels = 0.5 * (pixels + data["first_pixels"][tab, views])
-        if rule.startswith("second-look"):
-            points, looked = _second_look(data, tab, pose_indices, float(rule.split("<")[1]))
-            second_looks += looked
-        elif rule == "robust":
+        if rule == "robust":
             points = triangulate_robust(cameras, pixels, inlier_px=inlier_px).points
         else:
             points = triangulate(cameras, pixels).points
@@ -157,22 +163,32 @@ def evaluate(data: dict, strategy: tuple[str, tuple[int, ...]], inlier_px: float
     }
 
 
-def _second_look(data: dict, tab: int, pose_indices, below: float, inlier_px: float = 3.0):
-    """What ``look_and_detect`` does with ``second_look_below``: the first pose's pair, and
-    all poses (robust merge) only when its k1, k2 or k5 confidence is below ``below``."""
+def _second_look(data: dict, tab: int, pose_indices, below: float, inlier_px: float):
+    """What ``look_and_detect`` does with ``second_look_below``: the first pose's pair; the
+    second pose too when the first found nothing or its k1, k2 or k5 confidence is below
+    ``below``; the found ones merged robustly. (points, second look taken) or None."""
     from tabgrasp.perception.pulltab import keypoint_confidence
     from tabgrasp.triangulation import triangulate_robust
 
-    first = [2 * pose_indices[0], 2 * pose_indices[0] + 1]
-    result = triangulate_robust(
-        _cameras(data, tab, first), data["pixels"][tab, first], inlier_px=inlier_px
-    )
-    confidence = keypoint_confidence(
-        result.reprojection_error, data["spread"][tab, first], result.inliers, result.ok
-    )
-    if confidence[[0, 1, 4]].min() >= below:
-        return result.points, 0
-    views = [2 * p + side for p in pose_indices for side in (0, 1)]
+    def pair_views(pose: int) -> list[int]:
+        return [2 * pose, 2 * pose + 1]
+
+    first, second = pose_indices
+    if data["found"][tab, first]:
+        views = pair_views(first)
+        result = triangulate_robust(
+            _cameras(data, tab, views), data["pixels"][tab, views], inlier_px=inlier_px
+        )
+        spread = data["spread"][tab, views]
+        confidence = keypoint_confidence(
+            result.reprojection_error, spread, result.inliers, result.ok
+        )
+        if confidence[[0, 1, 4]].min() >= below:
+            return result.points, 0
+    found = [p for p in (first, second) if data["found"][tab, p]]
+    if not found:
+        return None
+    views = [v for p in found for v in pair_views(p)]
     pixels = data["pixels"][tab, views]
     merged = triangulate_robust(_cameras(data, tab, views), pixels, inlier_px=inlier_px)
     return merged.points, 1
@@ -214,17 +230,22 @@ def main() -> None:
     poses = [p for p in POSES if p[0] in POSE_SETS[args.poses]]
     if args.reuse:
         data = dict(np.load(stored))
-        data.setdefault("first_pixels", data["pixels"])  # stored before the first prompt's
-        # the run's own seed and size (older files lack them: then --seed, --scenes say)
+        # the run's own seed, size and poses (older files lack them: then the options say)
         args.seed = int(data.pop("seed", args.seed))
         args.scenes = int(data.pop("scenes", args.scenes))
+        stored_poses = [str(n) for n in data.pop("pose_names", [p[0] for p in poses])]
+        if stored_poses != [p[0] for p in poses]:
+            raise SystemExit(f"{stored} holds poses {stored_poses}: pass the matching --poses")
     else:
         load_pulltab_models()  # before the first render
         data = collect(args.scenes, args.seed, poses)
-        np.savez_compressed(stored, seed=args.seed, scenes=args.scenes, **data)
+        names = np.array([p[0] for p in poses])
+        np.savez_compressed(stored, seed=args.seed, scenes=args.scenes, pose_names=names, **data)
     names = [name for name, *_ in poses]
     results = []
     for strategy in strategies(len(poses)):
+        if strategy[0] in ("first", "mean") and "first_pixels" not in data:
+            continue  # a file from before the first prompt's key points were stored
         row = evaluate(data, strategy, args.inlier_px)
         row["strategy"] = f"{strategy[0]}:" + "+".join(names[p] for p in strategy[1])
         results.append(row)

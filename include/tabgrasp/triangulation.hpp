@@ -235,16 +235,18 @@ struct RobustTriangulationResult : TriangulationResult<Scalar> {
   }
 };
 
+/// triangulateRobust solves every pair of views: it takes at most this many.
+constexpr std::size_t kMaxRobustViews = 32;
+
 /// Triangulates N points seen in V >= 2 views, leaving out the views that disagree.
 ///
 /// Least squares over every view lets one wrong observation pull the point. Here each point
-/// is solved from every pair of views; the pair whose point all views agree with best
-/// (MSAC: the sum of squared reprojection errors, each capped at inlier_px) wins, and the
-/// point is solved again from the views within inlier_px of it. A point no two views agree
-/// on keeps the all-view solution (that of triangulate) and no inliers. O(V^2) solves per
-/// point: meant for a handful of views, at most kMaxRobustViews.
-constexpr std::size_t kMaxRobustViews = 32;
-
+/// is solved from every pair of views whose own two views agree with it (reprojection error
+/// at most inlier_px); of those, the pair whose point all views agree with best (MSAC: the
+/// sum of squared reprojection errors, each capped at inlier_px) wins, and the point is
+/// solved again from the views within inlier_px of it. A point no two views agree on keeps
+/// the all-view solution (that of triangulate) and no inliers. O(V^2) solves per point:
+/// meant for a handful of views, at most kMaxRobustViews.
 template <typename Scalar, typename Derived>
 RobustTriangulationResult<Scalar> triangulateRobust(
     const std::vector<PinholeCamera<Scalar>>& cameras, const Eigen::MatrixBase<Derived>& pixels,
@@ -289,9 +291,11 @@ RobustTriangulationResult<Scalar> triangulateRobust(
           errors[v] = reprojection(point, v);
           cost += std::min(errors[v], inlier_px) * std::min(errors[v], inlier_px);
         }
+        // A pair whose own two views disagree proposes nothing, however well others fit.
+        if (!(errors[a] <= inlier_px && errors[b] <= inlier_px)) continue;
         if (!(cost < best_cost)) continue;
         best_cost = cost;
-        for (Eigen::Index v = 0; v < n_views; ++v) result.inliers(i, v) = errors[v] < inlier_px;
+        for (Eigen::Index v = 0; v < n_views; ++v) result.inliers(i, v) = errors[v] <= inlier_px;
       }
     }
     const Eigen::Index agreeing = result.inliers.row(i).count();
@@ -299,21 +303,28 @@ RobustTriangulationResult<Scalar> triangulateRobust(
       result.inliers.row(i).setConstant(false);  // keep triangulate's all-view solution
       continue;
     }
-    if (agreeing == n_views) continue;  // every view agrees: the all-view solution it is
-    used_cameras.clear(), used_extrinsics.clear(), used_observed.clear();
-    for (Eigen::Index v = 0; v < n_views; ++v) {
-      if (!result.inliers(i, v)) continue;
-      used_cameras.push_back(cameras[v]);
-      used_extrinsics.push_back(extrinsics[v]);
-      used_observed.push_back(observed[v]);
+    if (agreeing < n_views) {  // otherwise every view agrees: the all-view solution it is
+      used_cameras.clear(), used_extrinsics.clear(), used_observed.clear();
+      for (Eigen::Index v = 0; v < n_views; ++v) {
+        if (!result.inliers(i, v)) continue;
+        used_cameras.push_back(cameras[v]);
+        used_extrinsics.push_back(extrinsics[v]);
+        used_observed.push_back(observed[v]);
+      }
+      result.status[i] = detail::solvePoint(used_cameras, used_extrinsics, used_observed, options,
+                                            used_scratch, &linear, &point);
+      result.linear_points.row(i) = linear.transpose();
+      result.points.row(i) = point.transpose();
+      for (Eigen::Index v = 0; v < n_views; ++v) {
+        result.reprojection_error(i, v) = (cameras[v].projectPoint(point) - observed[v]).norm();
+      }
     }
-    result.status[i] = detail::solvePoint(used_cameras, used_extrinsics, used_observed, options,
-                                          used_scratch, &linear, &point);
-    result.linear_points.row(i) = linear.transpose();
-    result.points.row(i) = point.transpose();
+    // The final point, not the pair's, decides: a view it leaves beyond inlier_px does not
+    // count (ok() then needs two that still agree).
     for (Eigen::Index v = 0; v < n_views; ++v) {
-      result.reprojection_error(i, v) = (cameras[v].projectPoint(point) - observed[v]).norm();
+      if (!(result.reprojection_error(i, v) <= inlier_px)) result.inliers(i, v) = false;
     }
+    if (result.inliers.row(i).count() < 2) result.inliers.row(i).setConstant(false);
   }
   return result;
 }

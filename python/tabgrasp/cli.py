@@ -296,7 +296,8 @@ def main(argv: list[str] | None = None) -> int:
         "--extra-height",
         type=float,
         action="append",
-        help="one more rig pose at this height (m), its pair joins the detection; repeatable",
+        help="one more rig pose at this height (m): its pair is detected too and merged with the "
+        "first; repeatable",
     )
     pulltabs_bench.add_argument(
         "--second-look-below",

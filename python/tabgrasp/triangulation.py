@@ -132,11 +132,13 @@ def triangulate_robust(
 
     Least squares over every view lets one wrong observation (a key point network's miss in
     one image) pull the point. Here each point is first triangulated from every pair of
-    views; the pair whose point the views agree with best (MSAC: the sum over all views of
-    the squared reprojection error, each capped at ``inlier_px``) wins, and the point is
-    triangulated again from the views within ``inlier_px`` of it (C++:
+    views whose own two views agree with that pair's point (reprojection error at most
+    ``inlier_px``); of those, the pair whose point all views agree with best (MSAC: the sum
+    over all views of the squared reprojection error, each capped at ``inlier_px``) wins, and
+    the point is triangulated again from the views within ``inlier_px`` of it (C++:
     ``tabgrasp::triangulateRobust``). With two views this is :func:`triangulate`, the point
-    flagged when the two disagree by ``inlier_px`` or more.
+    flagged when a view's reprojection error exceeds ``inlier_px``. At most 32 views (every
+    pair is solved).
 
     Parameters
     ----------
@@ -144,18 +146,23 @@ def triangulate_robust(
     pixels : array_like, shape (V, N, 2)
         ``pixels[v, i]`` is point i observed in view v.
     inlier_px : float
-        Reprojection error (pixels) below which a view agrees with a point.
+        Reprojection error (pixels) up to which a view agrees with a point.
     max_iterations, min_ray_angle
         As in :func:`triangulate`.
 
     Returns
     -------
     RobustTriangulation
-        ``reprojection_error`` is in every view (the outliers' large). A point no two views
-        agree on is triangulated from all views, as :func:`triangulate` would, and flagged
-        (``ok`` False, no ``inliers``).
+        ``reprojection_error`` is in every view (the outliers' large); ``inliers`` are the
+        views within ``inlier_px`` of the final point. A point no two views agree on is
+        triangulated from all views, as :func:`triangulate` would, and flagged (``ok``
+        False, no ``inliers``).
     """
     cameras, stacked = _checked(cameras, pixels, max_iterations, min_ray_angle)
+    try:
+        inlier_px = float(inlier_px)
+    except (TypeError, ValueError):
+        raise ValueError(f"inlier_px must be a number, got {inlier_px!r}") from None
     if not (np.isfinite(inlier_px) and inlier_px > 0):
         raise ValueError("inlier_px must be positive")
     points, errors, status, linear, inliers = _core.triangulate_robust(

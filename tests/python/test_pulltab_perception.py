@@ -222,6 +222,8 @@ def test_merged_looks_equal_one_detection_of_all_views(scene):
     assert not lost.found
     alone, used = merge_detections([lost, looks[1]], [cameras[:2], cameras[2:]])
     assert used == [1] and alone is looks[1]
+    nothing, used = merge_detections([lost, lost], [cameras[:2], cameras[2:]])
+    assert used == [] and nothing is lost
     with pytest.raises(ValueError, match="camera"):
         merge_detections(looks, [cameras[:2]])
 
@@ -235,6 +237,33 @@ def test_no_tab_in_view_is_reported_not_raised(scene):
     tab = detect_pulltab(images, [v.camera for v in views], far, RecordingSegmenter(), keypoints)
     assert not tab.found and "leaves the image" in tab.failure
     assert np.isnan(tab.keypoints).all() and not tab.ok.any()
+
+
+def test_second_look_settings_and_confidence_inputs_are_checked():
+    from tabgrasp.bench.pulltabs import PullTabBenchConfig, is_unsure
+    from tabgrasp.perception.pulltab import PullTab, keypoint_confidence
+
+    with pytest.raises(ValueError, match="needs extra_heights"):
+        PullTabBenchConfig(second_look_below=0.1)
+    with pytest.raises(ValueError, match="second_look_below"):
+        PullTabBenchConfig(extra_heights=(0.05,), second_look_below=1.5)
+    tab = PullTab(
+        True,
+        np.zeros((5, 3)),
+        np.full(5, 0.5),
+        np.ones(5, bool),
+        np.zeros((5, 2)),
+        np.zeros((2, 5, 2)),
+        np.zeros((2, 5, 2)),
+    )
+    assert not is_unsure(tab, 0.4) and is_unsure(tab, 0.6)
+    with pytest.raises(ValueError, match="below"):
+        is_unsure(tab, None)
+    errors, inliers = np.zeros((5, 4)), np.ones((5, 4), dtype=bool)
+    with pytest.raises(ValueError, match="spread"):
+        keypoint_confidence(errors, np.ones((5, 4)), inliers, np.ones(5, bool))  # spread (5, V)
+    confidence = keypoint_confidence(errors, np.full((4, 5), 3.0), inliers, np.ones(5, bool))
+    np.testing.assert_allclose(confidence, np.exp(-0.5))  # agreement 1, spread at its 3 px scale
 
 
 def test_bad_inputs_raise(scene):

@@ -1,3 +1,5 @@
+import itertools
+
 import cv2
 import numpy as np
 import pytest
@@ -97,6 +99,28 @@ def test_robust_ignores_one_wrong_view(ring_cameras, rng):
     assert (robust.reprojection_error[np.arange(50), wrong_view] > 6).all()
     plain = tabgrasp.triangulate(ring_cameras, pixels)
     assert np.linalg.norm(plain.points - points, axis=1).min() > 1e-5
+
+
+def test_robust_accepts_every_point_some_pair_agrees_on(ring_cameras, rng):
+    """Brute force as the truth: if the point of some view pair is within the threshold in
+    both of that pair's views, the robust merge must accept the point (a fixed bug: a pair
+    whose own views disagreed could win on the others' capped errors and reject it)."""
+    cameras = ring_cameras[:4]
+    points = rng.uniform(-0.05, 0.05, size=(1500, 3))
+    pixels = observe(cameras, points) + rng.normal(0.0, 6.0, size=(4, 1500, 2))
+    robust = tabgrasp.triangulate_robust(cameras, pixels, inlier_px=3.0)
+    some_pair_agrees = np.zeros(1500, dtype=bool)
+    for a, b in itertools.combinations(range(4), 2):
+        pair = tabgrasp.triangulate([cameras[a], cameras[b]], pixels[[a, b]])
+        some_pair_agrees |= pair.ok & (pair.reprojection_error <= 3.0).all(axis=1)
+    assert 0 < (~some_pair_agrees).sum() < 1500  # both kinds of points occur
+    np.testing.assert_array_equal(robust.ok, some_pair_agrees)
+    # and the views each accepted point is triangulated from agree with it
+    used = robust.inliers[robust.ok]
+    assert (used.sum(axis=1) >= 2).all()
+    assert (robust.reprojection_error[robust.ok][used] <= 3.0).all()
+    # the refit on a subset of the views ran (with noise) for many of them
+    assert (robust.ok & ~robust.inliers.all(axis=1)).sum() > 100
 
 
 def test_robust_on_agreeing_views_is_least_squares(ring_cameras, rng):

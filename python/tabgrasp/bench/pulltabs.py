@@ -9,6 +9,9 @@ would: the rig goes in front of what the switch model says, the port's hinge ``h
 ``gantry_pose(h + (0, -37.5 mm, 0), distance, (0, height))``, and takes a stereo pair with
 an appearance (cable colours, panel, light) drawn from the scene seed.
 :func:`tabgrasp.perception.detect_pulltab` then runs on the two images, cameras and ``h``.
+With ``--extra-height`` (always) or also ``--second-look-below`` (only when that detection is
+unsure) the rig takes more pairs, each detected on its own and merged
+(:func:`look_and_detect`).
 
 Metrics (only here is the simulator's truth read):
 
@@ -110,6 +113,10 @@ class PullTabBenchConfig:
             raise ValueError("PullTabBenchConfig.height and extra_heights must be within 0.1 m")
         if self.second_look_below is not None and not 0.0 < self.second_look_below <= 1.0:
             raise ValueError("PullTabBenchConfig.second_look_below must be in (0, 1] or None")
+        if self.second_look_below is not None and not self.extra_heights:
+            raise ValueError(
+                "PullTabBenchConfig.second_look_below needs extra_heights: the poses to look from"
+            )
         if self.masks not in ("learned", "truth"):
             raise ValueError("PullTabBenchConfig.masks must be 'learned' or 'truth'")
         if self.max_tabs_per_scene is not None and int(self.max_tabs_per_scene) < 1:
@@ -244,6 +251,8 @@ class Look:
 
 def is_unsure(detection: PullTab, below: float) -> bool:
     """No tab found, or the confidence of k1, k2 or k5 (the planner's goals) below ``below``."""
+    if isinstance(below, bool) or not isinstance(below, (int, float)) or not 0 < below <= 1:
+        raise ValueError(f"below must be a confidence in (0, 1], got {below!r}")
     return not detection.found or float(np.min(detection.confidence[[0, 1, 4]])) < below
 
 
@@ -298,7 +307,7 @@ def look_and_detect(
         config.detection,
     )
     spent[:] += np.array([time.perf_counter(), time.process_time()]) - started
-    used_views = [view for i in used for view in looks[i][0]]
+    used_views = [view for i in used or [0] for view in looks[i][0]]  # none found: the first
     return Look(used_views, detection, len(looks), float(spent[0]), float(spent[1]))
 
 

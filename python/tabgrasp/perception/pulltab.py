@@ -17,6 +17,7 @@ switch model and calibration):
 The refined key points of all views are triangulated (:func:`tabgrasp.triangulate_robust`):
 from a stereo pair, a point whose reprojection error exceeds ``max_reprojection_px`` in a
 view is rejected (``ok`` False, confidence 0): the two views disagree about where it is.
+(Views of several rig poses: detect each pose's pair, then :func:`merge_detections`.)
 With more views (another rig pose) each point is triangulated from the views that agree
 within ``max_reprojection_px``, so one view's miss does not pull it; it is rejected only
 when no two views agree.
@@ -285,6 +286,16 @@ def keypoint_confidence(errors, spread, inliers, ok) -> np.ndarray:
     -------
     (5,) array
     """
+    errors, spread = np.asarray(errors, dtype=float), np.asarray(spread, dtype=float)
+    inliers, ok = np.asarray(inliers, dtype=bool), np.asarray(ok, dtype=bool)
+    views = errors.shape[-1] if errors.ndim == 2 else -1
+    if errors.shape != (5, views) or inliers.shape != (5, views) or spread.shape != (views, 5):
+        raise ValueError(
+            "keypoint_confidence needs errors and inliers (5, V), spread (V, 5); got "
+            f"{errors.shape}, {inliers.shape}, {spread.shape}"
+        )
+    if ok.shape != (5,):
+        raise ValueError(f"ok must be (5,), got {ok.shape}")
     worst = np.where(inliers, np.nan_to_num(errors, nan=np.inf), 0.0).max(axis=1)
     agreement = np.exp(-0.5 * (worst / _REPROJECTION_SCALE_PX) ** 2) * inliers.mean(axis=1)
     used_spread = np.where(inliers.T, spread, 0.0).sum(axis=0) / np.maximum(inliers.sum(1), 1)
@@ -418,7 +429,7 @@ def merge_detections(
         Over the views of the found looks, in order (the first detection if none was found,
         the one found look unchanged if only one was).
     used : list of int
-        The indices of the looks merged.
+        The indices of the found looks merged (empty if none was found).
     """
     config = DetectionConfig() if config is None else config
     detections, cameras = list(detections), [list(c) for c in cameras]
@@ -429,7 +440,7 @@ def merge_detections(
             raise ValueError("each detection needs as many cameras as it has views")
     used = [i for i, tab in enumerate(detections) if tab.found]
     if len(used) < 2:
-        return detections[used[0] if used else 0], used[:1] if used else [0]
+        return detections[used[0] if used else 0], used
     looks = [detections[i] for i in used]
     known = {
         "keypoints_2d": np.concatenate([t.keypoints_2d for t in looks]),
