@@ -167,7 +167,7 @@ def _second_look(data: dict, tab: int, pose_indices, below: float, inlier_px: fl
     """What ``look_and_detect`` does with ``second_look_below``: the first pose's pair; the
     second pose too when the first found nothing or its k1, k2 or k5 confidence is below
     ``below``; the found ones merged robustly. (points, second look taken) or None."""
-    from tabgrasp.perception.pulltab import keypoint_confidence
+    from tabgrasp.perception.pulltab import GOAL_KEYPOINTS, keypoint_confidence
     from tabgrasp.triangulation import triangulate_robust
 
     def pair_views(pose: int) -> list[int]:
@@ -183,7 +183,7 @@ def _second_look(data: dict, tab: int, pose_indices, below: float, inlier_px: fl
         confidence = keypoint_confidence(
             result.reprojection_error, spread, result.inliers, result.ok
         )
-        if confidence[[0, 1, 4]].min() >= below:
+        if confidence[GOAL_KEYPOINTS].min() >= below:  # the rule of bench.pulltabs.is_unsure
             return result.points, 0
     found = [p for p in (first, second) if data["found"][tab, p]]
     if not found:

@@ -261,8 +261,20 @@ RobustTriangulationResult<Scalar> triangulateRobust(
   result.inliers.setConstant(n_points, n_views, false);
   const auto extrinsics = detail::extrinsicsOf(cameras);
 
-  std::vector<PinholeCamera<Scalar>> pair_cameras(2, cameras[0]), used_cameras;
-  std::vector<Eigen::Matrix<Scalar, 3, 4>> pair_extrinsics(2), used_extrinsics;
+  // The view pairs are the same for every point: build their camera lists once.
+  struct ViewPair {
+    Eigen::Index a, b;
+    std::vector<PinholeCamera<Scalar>> cameras;
+    std::vector<Eigen::Matrix<Scalar, 3, 4>> extrinsics;
+  };
+  std::vector<ViewPair> pairs;
+  for (Eigen::Index a = 0; a < n_views; ++a) {
+    for (Eigen::Index b = a + 1; b < n_views; ++b) {
+      pairs.push_back({a, b, {cameras[a], cameras[b]}, {extrinsics[a], extrinsics[b]}});
+    }
+  }
+  std::vector<PinholeCamera<Scalar>> used_cameras;
+  std::vector<Eigen::Matrix<Scalar, 3, 4>> used_extrinsics;
   std::vector<Eigen::Matrix<Scalar, 2, 1>> observed(n_views), pair_observed(2), used_observed;
   detail::PointScratch<Scalar> pair_scratch(2), used_scratch(cameras.size());
   std::vector<Scalar> errors(n_views);
@@ -277,26 +289,23 @@ RobustTriangulationResult<Scalar> triangulateRobust(
       observed[v] = pixels.row(v * n_points + i).transpose();
     }
     Scalar best_cost = infinity;
-    for (Eigen::Index a = 0; a < n_views; ++a) {
-      for (Eigen::Index b = a + 1; b < n_views; ++b) {
-        pair_cameras = {cameras[a], cameras[b]};
-        pair_extrinsics = {extrinsics[a], extrinsics[b]};
-        pair_observed = {observed[a], observed[b]};
-        if (detail::solvePoint(pair_cameras, pair_extrinsics, pair_observed, options, pair_scratch,
-                               &linear, &point) != TriangulationStatus::kOk) {
-          continue;
-        }
-        Scalar cost = 0;
-        for (Eigen::Index v = 0; v < n_views; ++v) {
-          errors[v] = reprojection(point, v);
-          cost += std::min(errors[v], inlier_px) * std::min(errors[v], inlier_px);
-        }
-        // A pair whose own two views disagree proposes nothing, however well others fit.
-        if (!(errors[a] <= inlier_px && errors[b] <= inlier_px)) continue;
-        if (!(cost < best_cost)) continue;
-        best_cost = cost;
-        for (Eigen::Index v = 0; v < n_views; ++v) result.inliers(i, v) = errors[v] <= inlier_px;
+    for (const ViewPair& pair : pairs) {
+      pair_observed[0] = observed[pair.a];
+      pair_observed[1] = observed[pair.b];
+      if (detail::solvePoint(pair.cameras, pair.extrinsics, pair_observed, options, pair_scratch,
+                             &linear, &point) != TriangulationStatus::kOk) {
+        continue;
       }
+      Scalar cost = 0;
+      for (Eigen::Index v = 0; v < n_views; ++v) {
+        errors[v] = reprojection(point, v);
+        cost += std::min(errors[v], inlier_px) * std::min(errors[v], inlier_px);
+      }
+      // A pair whose own two views disagree proposes nothing, however well others fit.
+      if (!(errors[pair.a] <= inlier_px && errors[pair.b] <= inlier_px)) continue;
+      if (!(cost < best_cost)) continue;
+      best_cost = cost;
+      for (Eigen::Index v = 0; v < n_views; ++v) result.inliers(i, v) = errors[v] <= inlier_px;
     }
     const Eigen::Index agreeing = result.inliers.row(i).count();
     if (agreeing < 2) {

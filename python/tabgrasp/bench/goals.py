@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..data.pulltabs import port_hinge
+from ..perception.pulltab import GOAL_KEYPOINTS
 from ..sim import random_appearance
 from .pulltabs import PullTabBenchConfig, look_and_detect
 
@@ -134,7 +135,7 @@ def detect_goals(scene, models, config: PullTabBenchConfig | None = None) -> Goa
     look = look_and_detect(scene, hinge, config, appearance, models)
     detection, seconds = look.detection, look.seconds
     truth = scene.keypoints[scene.target_cable]
-    needed = detection.found and bool(detection.ok[[0, 1, 4]].all())
+    needed = detection.found and bool(detection.ok[GOAL_KEYPOINTS].all())
     if not needed:
         nan = np.full(3, np.nan)
         error = np.full(5, np.nan)

@@ -40,7 +40,13 @@ from pathlib import Path
 import numpy as np
 
 from ..data.pulltabs import port_hinge
-from ..perception.pulltab import DetectionConfig, PullTab, detect_pulltab, merge_detections
+from ..perception.pulltab import (
+    GOAL_KEYPOINTS,
+    DetectionConfig,
+    PullTab,
+    detect_pulltab,
+    merge_detections,
+)
 from ..sim import SceneConfig, StereoRig, gantry_pose, make_scene, random_appearance
 from ..sim.pulltab import KEYPOINT_NAMES
 from ..sim.render import TAB_COLORS
@@ -253,7 +259,7 @@ def is_unsure(detection: PullTab, below: float) -> bool:
     """No tab found, or the confidence of k1, k2 or k5 (the planner's goals) below ``below``."""
     if isinstance(below, bool) or not isinstance(below, (int, float)) or not 0 < below <= 1:
         raise ValueError(f"below must be a confidence in (0, 1], got {below!r}")
-    return not detection.found or float(np.min(detection.confidence[[0, 1, 4]])) < below
+    return not detection.found or float(np.min(detection.confidence[GOAL_KEYPOINTS])) < below
 
 
 def look_and_detect(

@@ -41,6 +41,7 @@ from ..triangulation import triangulate_robust
 
 __all__ = [
     "DetectionConfig",
+    "GOAL_KEYPOINTS",
     "PullTab",
     "detect_pulltab",
     "keypoint_confidence",
@@ -48,6 +49,8 @@ __all__ = [
     "merge_detections",
 ]
 
+#: k1, k2, k5: the key points the planner's goals come from (``p_f`` and ``p_p``).
+GOAL_KEYPOINTS = [0, 1, 4]
 _SPREAD_SCALE_PX = 3.0
 _REPROJECTION_SCALE_PX = 1.0
 
