@@ -54,16 +54,39 @@ def directed_edges(faces: np.ndarray) -> Counter:
 # ====================================================================== key points
 @pytest.mark.parametrize("params", [LOOP, SOLID], ids=["loop", "solid"])
 def test_flat_tab_key_points_are_where_the_geometry_says(params):
-    w, ow, t, length = params.width, params.opening_width, params.thickness, params.length
-    far = length - params.tip_bar_length
+    w, t, length = params.width, params.thickness, params.length
+    if params.style == "loop":  # the opening's far corners
+        half, far = params.opening_width / 2, length - params.tip_bar_length
+    else:  # 2.25 mm in from the long edges, 3.5 mm back from the tip
+        half, far = w / 2 - 0.00225, length - 0.0035
     expected = [
         [w / 2, 0, t / 2],
         [-w / 2, 0, t / 2],
-        [ow / 2, far, t / 2],
-        [-ow / 2, far, t / 2],
+        [half, far, t / 2],
+        [-half, far, t / 2],
         [0, length, t / 2],
     ]
     np.testing.assert_allclose(pulltab_keypoints(params), expected, rtol=0, atol=1e-15)
+
+
+def test_solid_tab_key_points_follow_the_outline_not_the_hidden_opening():
+    # A solid tab shows no opening, so its parameters must not move any key point.
+    other_opening = dataclasses.replace(
+        SOLID, opening_length=0.01, opening_width=0.004, tip_bar_length=0.002
+    )
+    np.testing.assert_array_equal(pulltab_keypoints(other_opening), pulltab_keypoints(SOLID))
+    wider = pulltab_keypoints(dataclasses.replace(SOLID, width=SOLID.width + 0.002))
+    np.testing.assert_allclose(wider[2:4, 0], pulltab_keypoints(SOLID)[2:4, 0] + [1e-3, -1e-3])
+
+
+@pytest.mark.parametrize("changes", [{"width": 0.0045}, {"length": 0.0035}])
+def test_a_solid_tab_too_small_for_its_far_corners_is_refused(changes):
+    # The loop of the same size is fine; only a solid tab places k3, k4 by the insets.
+    small = {"opening_width": 0.002, "opening_length": 0.0005, "tip_bar_length": 0.001}
+    loop = dataclasses.replace(LOOP, **small, **changes)
+    assert loop.far_corner[0] > 0
+    with pytest.raises(ValueError, match="solid PullTabParams needs"):
+        dataclasses.replace(loop, style="solid")
 
 
 @pytest.mark.parametrize("bend_deg", [-30.0, -5.0, 0.5, 25.0])

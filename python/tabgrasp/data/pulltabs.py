@@ -34,8 +34,12 @@ its five key points project inside the crop and at least ``min_mask_pixels`` of 
 are seen (not hidden by cables or neighbours). Crops are cut without resampling, so crop
 pixel = image pixel - crop offset, exactly.
 
-Format (version 1)
+Format (version 2)
 ------------------
+Version 2 (since the fourth session of 2026-12-13) places a solid tab's k3, k4 on its outline
+(:mod:`tabgrasp.sim.pulltab`); version 1 had them at the corners of an opening no image shows.
+The arrays are the same; version 1 directories are refused.
+
 A directory with ``manifest.json`` and shards ``shard_00000.npz``, ... (``numpy.savez_compressed``,
 up to ``shard_size`` samples each, in generation order). Arrays in a shard, N samples, crop
 size S:
@@ -106,7 +110,7 @@ __all__ = [
 ]
 
 DATASET_FORMAT = "tabgrasp-pulltabs"
-DATASET_VERSION = 1
+DATASET_VERSION = 2
 MANIFEST_NAME = "manifest.json"
 PULLTAB_TAG = 0x70746273  # "ptbs": keys every seed sequence of this data set
 TRAIN_SPLIT = 1

@@ -122,7 +122,7 @@ class PullTabTrainConfig:
     architecture: str = "heatmap_mnv3s"
     n_samples: int = 10000
     n_heldout: int = 2000
-    steps: int = 8000
+    steps: int = 10000
     batch_size: int = 32
     learning_rate: float = 2e-3
     weight_decay: float = 1e-4

@@ -41,9 +41,12 @@ Key points (tab frame, on the mid-surface ``z = t/2`` before deformation)
   module (k1 on the local +x side, the image-left side, as in
   :func:`tabgrasp.sim.scene.tab_keypoints`).
 * k3, k4: the far corners of the opening, ``(+ow/2, s_far)`` and ``(-ow/2, s_far)`` with
-  ``s_far = length - tip_bar_length``. A solid tab has no opening; its k3, k4 are the same
-  sheet points (the opening parameters then only place these two key points, as if the
-  opening were filled in).
+  ``s_far = length - tip_bar_length``. A solid tab has no opening; its k3, k4 are where an
+  average loop of the same outline has them: ``(+-(w/2 - SOLID_SIDE_INSET),
+  length - SOLID_TIP_INSET)``, insets the means of the side strip and tip bar ranges
+  (2.25 mm, 3.5 mm). They are fixed by the outline the cameras see; the opening
+  parameters of a solid tab place nothing (until the data set's version 2 they placed k3,
+  k4, which no image shows: a perfect detector was about 0.75 mm off).
 * k5: the tip, the centre of the far end, ``(0, length)``.
 
 The mid-surface is used (not the lower surface as in the box tabs' ``tab_keypoints``,
@@ -63,6 +66,8 @@ from .render import TAB_COLORS
 __all__ = [
     "KEYPOINT_NAMES",
     "PullTabParams",
+    "SOLID_SIDE_INSET",
+    "SOLID_TIP_INSET",
     "deform_sheet_points",
     "hinge_pose",
     "pulltab_collision_boxes",
@@ -94,6 +99,9 @@ BEND_DEG_RANGE = (-30.0, 30.0)  # choice: strong bends both ways ("may deform wi
 TWIST_DEG_RANGE = (-8.0, 8.0)  # choice: small
 COLOR_GAIN_RANGE = (0.85, 1.15)  # brightness jitter of the palette colour, as render.py
 LOOP_PROBABILITY = 0.5
+# Where a solid tab's k3, k4 are: the far corners of the opening of an average loop.
+SOLID_SIDE_INSET = 0.5 * (SIDE_STRIP_RANGE[0] + SIDE_STRIP_RANGE[1])  # from each long edge
+SOLID_TIP_INSET = 0.5 * (TIP_BAR_RANGE[0] + TIP_BAR_RANGE[1])  # back from the tip
 
 
 @dataclass(frozen=True)
@@ -112,7 +120,8 @@ class PullTabParams:
         Plate thickness (m).
     opening_length, opening_width : float
         The rectangular opening, centred across the tab and ending ``tip_bar_length`` before
-        the tip. A solid tab has no opening; these then only place k3, k4.
+        the tip. A solid tab has no opening; there these are drawn and checked but place
+        nothing (its k3, k4 come from the outline, :attr:`far_corner`).
     tip_bar_length : float
         Material between the opening's far edge and the tip (m).
     bend_deg : float
@@ -159,6 +168,13 @@ class PullTabParams:
                 "PullTabParams: opening_length + tip_bar_length leave less than 0.5 mm of "
                 "material at the hinge"
             )
+        if self.style == "solid" and (
+            self.width <= 2.0 * SOLID_SIDE_INSET or self.length <= SOLID_TIP_INSET
+        ):
+            raise ValueError(
+                f"a solid PullTabParams needs width > {2e3 * SOLID_SIDE_INSET:.1f} mm and "
+                f"length > {1e3 * SOLID_TIP_INSET:.1f} mm (where its k3, k4 are)"
+            )
         if self.thickness > 0.5 * self.width:
             raise ValueError("PullTabParams.thickness must be at most width / 2")
         if abs(self.bend_deg) > _MAX_BEND_DEG:
@@ -172,8 +188,19 @@ class PullTabParams:
 
     @property
     def opening_far(self) -> float:
-        """Sheet ``s`` of the opening's far edge (where k3, k4 are), m."""
+        """Sheet ``s`` of the opening's far edge (a loop's k3, k4 lie on it), m."""
         return self.length - self.tip_bar_length
+
+    @property
+    def far_corner(self) -> tuple[float, float]:
+        """Sheet ``(x, s)`` of k3 (k4 is at ``(-x, s)``), m.
+
+        A loop: the opening's far corner. A solid tab: inset from the outline by
+        ``SOLID_SIDE_INSET`` and ``SOLID_TIP_INSET``.
+        """
+        if self.style == "loop":
+            return 0.5 * self.opening_width, self.opening_far
+        return 0.5 * self.width - SOLID_SIDE_INSET, self.length - SOLID_TIP_INSET
 
     @property
     def opening_near(self) -> float:
@@ -344,14 +371,14 @@ def pulltab_keypoints(params: PullTabParams) -> np.ndarray:
         Rows k1, k2, k3, k4, k5.
     """
     params = _check_params(params)
-    half_w, half_ow, mid = 0.5 * params.width, 0.5 * params.opening_width, 0.5 * params.thickness
-    far = params.opening_far
+    half_w, mid = 0.5 * params.width, 0.5 * params.thickness
+    corner_x, far = params.far_corner
     sheet = np.array(
         [
             [half_w, 0.0, mid],
             [-half_w, 0.0, mid],
-            [half_ow, far, mid],
-            [-half_ow, far, mid],
+            [corner_x, far, mid],
+            [-corner_x, far, mid],
             [0.0, params.length, mid],
         ]
     )
