@@ -84,9 +84,12 @@ def test_a_solid_tab_too_small_for_its_far_corners_is_refused(changes):
     # The loop of the same size is fine; only a solid tab places k3, k4 by the insets.
     small = {"opening_width": 0.002, "opening_length": 0.0005, "tip_bar_length": 0.001}
     loop = dataclasses.replace(LOOP, **small, **changes)
-    assert loop.far_corner[0] > 0
     with pytest.raises(ValueError, match="solid PullTabParams needs"):
         dataclasses.replace(loop, style="solid")
+    # 0.1 mm more and the same solid tab is accepted.
+    bigger = {name: value + 0.0001 for name, value in changes.items()}
+    solid = dataclasses.replace(loop, **bigger, style="solid")
+    assert solid.far_corner[0] > 0 and solid.far_corner[1] > 0
 
 
 @pytest.mark.parametrize("bend_deg", [-30.0, -5.0, 0.5, 25.0])

@@ -6,6 +6,8 @@ the simulator's projected key points and tab masks of scenes the models never sa
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
@@ -25,6 +27,8 @@ from tabgrasp.models.pulltab_train import (  # noqa: E402
     PullTabArrays,
     PullTabTrainConfig,
     dark_edge_weights,
+    default_data_dirs,
+    ensure_dataset,
     evaluate_keypoints,
     fit_keypoints,
     fit_segmenter,
@@ -299,3 +303,19 @@ def test_segmenter_works_on_the_whole_image_like_on_the_crop(segmenter, heldout)
     assert whole[70:230, 120:280].sum() > 0
     assert mask_iou(whole[None, 70:230, 120:280], in_crop[None])[0] > 0.97
     assert whole.sum() == whole[70:230, 120:280].sum()
+
+
+def test_the_default_data_sets_of_an_older_format_are_not_reused(tmp_path, monkeypatch):
+    # A cache of format version 1 (solid tabs' k3, k4 elsewhere) at the old default name must
+    # neither be read nor block training: the default names carry the version.
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    old = tmp_path / "tabgrasp" / "pulltabs" / "train_n10000_s0"
+    old.mkdir(parents=True)
+    (old / "manifest.json").write_text(
+        json.dumps({"format": "tabgrasp-pulltabs", "version": 1, "shards": []})
+    )
+    train, heldout = default_data_dirs(10000, 2000, 0)
+    assert train.parent == old.parent and train != old
+    assert train.name.endswith("_v2") and heldout.name == "heldout_n2000_s1_v2"
+    with pytest.raises(ValueError, match="version 1"):
+        ensure_dataset(old, 10000, 0, progress=False)

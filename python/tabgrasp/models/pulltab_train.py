@@ -48,7 +48,7 @@ from torch.nn import functional as F
 
 from ..data.dataset import Augmentation, augment_sample
 from ..data.prompts import refined_prompt
-from ..data.pulltabs import read_manifest, read_shard
+from ..data.pulltabs import DATASET_VERSION, read_manifest, read_shard
 from .keypoints import KeypointDetector, keypoint_inputs
 from .pulltab_nets import (
     KEYPOINT_ARCHITECTURES,
@@ -66,6 +66,7 @@ __all__ = [
     "PullTabTrainConfig",
     "dark_edge_weights",
     "default_data_dir",
+    "default_data_dirs",
     "ensure_dataset",
     "evaluate_keypoints",
     "evaluate_segmenter",
@@ -683,12 +684,23 @@ def _environment(threads: int) -> dict:
     }
 
 
-def _load_data(seed: int, config: PullTabTrainConfig, data_dir, heldout_dir, progress):
-    base = default_data_dir()
-    data_dir = Path(data_dir) if data_dir else base / f"train_n{config.n_samples}_s{seed}"
-    heldout_dir = (
-        Path(heldout_dir) if heldout_dir else base / f"heldout_n{config.n_heldout}_s{seed + 1}"
+def default_data_dirs(n_samples: int, n_heldout: int, seed: int) -> tuple[Path, Path]:
+    """Training and held-out data set directories under :func:`default_data_dir`.
+
+    The names carry the data set format version, so that a cache written by an older
+    version is left alone and a new data set is generated beside it.
+    """
+    base, version = default_data_dir(), f"v{DATASET_VERSION}"
+    return (
+        base / f"train_n{n_samples}_s{seed}_{version}",
+        base / f"heldout_n{n_heldout}_s{seed + 1}_{version}",
     )
+
+
+def _load_data(seed: int, config: PullTabTrainConfig, data_dir, heldout_dir, progress):
+    default_train, default_heldout = default_data_dirs(config.n_samples, config.n_heldout, seed)
+    data_dir = Path(data_dir) if data_dir else default_train
+    heldout_dir = Path(heldout_dir) if heldout_dir else default_heldout
     ensure_dataset(data_dir, config.n_samples, seed, progress)
     ensure_dataset(heldout_dir, config.n_heldout, seed + 1, progress)
     return PullTabArrays.load(data_dir), PullTabArrays.load(heldout_dir), data_dir, heldout_dir

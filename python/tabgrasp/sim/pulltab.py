@@ -46,7 +46,7 @@ Key points (tab frame, on the mid-surface ``z = t/2`` before deformation)
   length - SOLID_TIP_INSET)``, insets the means of the side strip and tip bar ranges
   (2.25 mm, 3.5 mm). They are fixed by the outline the cameras see; the opening
   parameters of a solid tab place nothing (until the data set's version 2 they placed k3,
-  k4, which no image shows: a perfect detector was about 0.75 mm off).
+  k4, which no image shows: a perfect detector was about 0.75 mm off along the tab).
 * k5: the tip, the centre of the far end, ``(0, length)``.
 
 The mid-surface is used (not the lower surface as in the box tabs' ``tab_keypoints``,
