@@ -3,8 +3,10 @@
 ``tabgrasp bench pulltabs`` looks at every tab from one rig pose (0.2 m in front of the
 nominal tip, 3 cm above it). This renders each tab of the benchmark scenes from several
 candidate poses (``--poses heights``: working distance and height; ``--poses sideways``: the
-rig shifted 4 cm to either side), runs :func:`tabgrasp.perception.detect_pulltab` on each
-pose's stereo pair alone, and then, from the stored 2D key points, triangulates every
+rig shifted 4 cm to either side; ``--poses second-look``: the shipped pose and its second
+look only, to retune ``--second-look-below``), runs
+:func:`tabgrasp.perception.detect_pulltab` on each pose's stereo pair alone, and then, from
+the stored 2D key points, triangulates every
 candidate *strategy* side by side on the same tabs and images:
 
 * one pose: its own pair (``pair``: what ``detect_pulltab`` returns; ``first``: the key
@@ -53,6 +55,7 @@ POSES = (
 POSE_SETS = {
     "heights": ("d20z3", "d20z5", "d18z4", "d16z3", "d16z5"),
     "sideways": ("d20z3", "d20x-4z3", "d20x+4z3"),
+    "second-look": ("d20z3", "d20z5"),  # the shipped pose and its second look: for retuning
 }
 
 
@@ -194,7 +197,7 @@ def _second_look(data: dict, tab: int, pose_indices, below: float, inlier_px: fl
     return merged.points, 1
 
 
-def strategies(n_poses: int) -> list:
+def strategies(n_poses: int, second_look_below=(0.1, 0.2)) -> list:
     single = [(rule, (p,)) for p in range(n_poses) for rule in ("pair", "first", "mean")]
     pairs = [
         (rule, combo)
@@ -207,7 +210,7 @@ def strategies(n_poses: int) -> list:
         for rule in ("lsq", "robust")
     ]
     second_looks = [
-        (f"second-look<{below}", (0, p)) for p in range(1, n_poses) for below in (0.1, 0.2)
+        (f"second-look<{below:g}", (0, p)) for p in range(1, n_poses) for below in second_look_below
     ]
     return single + pairs + triples + second_looks
 
@@ -222,7 +225,16 @@ def main() -> None:
         "--poses", choices=sorted(POSE_SETS), default="heights", help="which candidate poses"
     )
     parser.add_argument("--reuse", action="store_true", help="evaluate the stored views.npz")
+    parser.add_argument(
+        "--second-look-below",
+        type=float,
+        nargs="+",
+        default=[0.1, 0.2],
+        help="confidence thresholds of the second-look strategies",
+    )
     args = parser.parse_args()
+    if not all(0.0 < below <= 1.0 for below in args.second_look_below):
+        raise SystemExit("--second-look-below values must be in (0, 1]")
     if not 1 <= args.scenes <= 1000:
         raise SystemExit("--scenes must be in [1, 1000]")
     args.out.mkdir(parents=True, exist_ok=True)
@@ -243,7 +255,7 @@ def main() -> None:
         np.savez_compressed(stored, seed=args.seed, scenes=args.scenes, pose_names=names, **data)
     names = [name for name, *_ in poses]
     results = []
-    for strategy in strategies(len(poses)):
+    for strategy in strategies(len(poses), args.second_look_below):
         if strategy[0] in ("first", "mean") and "first_pixels" not in data:
             continue  # a file from before the first prompt's key points were stored
         row = evaluate(data, strategy, args.inlier_px)

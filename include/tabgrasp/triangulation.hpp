@@ -7,6 +7,8 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <stdexcept>
+#include <string>
 #include <vector>
 
 #include "tabgrasp/camera.hpp"
@@ -252,8 +254,10 @@ RobustTriangulationResult<Scalar> triangulateRobust(
     const std::vector<PinholeCamera<Scalar>>& cameras, const Eigen::MatrixBase<Derived>& pixels,
     Scalar inlier_px, const TriangulationOptions<Scalar>& options = {}) {
   detail::require(std::isfinite(inlier_px) && inlier_px > Scalar(0), "inlier_px must be positive");
-  detail::require(cameras.size() <= kMaxRobustViews,
-                  "triangulateRobust takes at most 32 views (it solves every pair)");
+  if (cameras.size() > kMaxRobustViews) {
+    throw std::invalid_argument("triangulateRobust takes at most " +
+                                std::to_string(kMaxRobustViews) + " views (it solves every pair)");
+  }
   RobustTriangulationResult<Scalar> result;
   static_cast<TriangulationResult<Scalar>&>(result) = triangulate(cameras, pixels, options);
   const Eigen::Index n_views = static_cast<Eigen::Index>(cameras.size());
