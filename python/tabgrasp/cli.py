@@ -205,6 +205,20 @@ def train_pulltab_seg(args: argparse.Namespace) -> int:
     return 0
 
 
+def _pulltab_models_from(args: argparse.Namespace) -> tuple:
+    """The segmenter and key point model of ``--segmenter-weights`` / ``--keypoint-weights``
+    (None: the shipped one), loaded before anything renders (see ``load_pulltab_models``)."""
+    from .models.keypoints import KeypointDetector
+    from .models.pulltab_seg import PullTabSegmenter
+
+    segmenter = keypoints = None
+    if args.segmenter_weights is not None:
+        segmenter = PullTabSegmenter.load(args.segmenter_weights)
+    if args.keypoint_weights is not None:
+        keypoints = KeypointDetector.load(args.keypoint_weights)
+    return segmenter, keypoints
+
+
 def bench_pulltabs(args: argparse.Namespace) -> int:
     os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # see train_cable_seg
     from .bench.pulltabs import PullTabBenchConfig, run_pulltabs
@@ -220,8 +234,18 @@ def bench_pulltabs(args: argparse.Namespace) -> int:
         second_look_below=args.second_look_below,
         masks=args.masks,
         flip_average=not args.no_flip_average,
+        max_tabs_per_scene=args.max_tabs_per_scene,
     )
-    summary = run_pulltabs(args.scenes, args.seed, args.out, config, progress=not args.quiet)
+    segmenter, keypoint_model = _pulltab_models_from(args)
+    summary = run_pulltabs(
+        args.scenes,
+        args.seed,
+        args.out,
+        config,
+        segmenter=segmenter,
+        keypoint_model=keypoint_model,
+        progress=not args.quiet,
+    )
     error = summary["error_3d_mm"]
     print(
         f"{summary['found']}/{summary['tabs']} tabs found, "
@@ -307,6 +331,15 @@ def main(argv: list[str] | None = None) -> int:
     )
     pulltabs_bench.add_argument(
         "--no-flip-average", action="store_true", help="key points of the crop alone"
+    )
+    pulltabs_bench.add_argument(
+        "--max-tabs-per-scene", type=int, help="only the first tabs of each scene (quick checks)"
+    )
+    pulltabs_bench.add_argument(
+        "--segmenter-weights", type=Path, help="a trained segmenter (default: the shipped one)"
+    )
+    pulltabs_bench.add_argument(
+        "--keypoint-weights", type=Path, help="a trained key point model (default: shipped)"
     )
     # Batches of two ROIs do not split well over threads: on this shared 2-core machine one
     # thread took 38 ms per tab, two 90 ms (one waits for the busier core).

@@ -349,3 +349,24 @@ def test_benchmark_runs_and_summarises(tmp_path):
         progress=False,
     )
     assert truth["iou_first"]["median"] == pytest.approx(1.0)
+
+
+@pytest.mark.skipif(torchvision is None, reason="needs torch and torchvision")
+def test_bench_pulltabs_runs_the_weights_it_is_given(tmp_path):
+    from tabgrasp.cli import main
+    from tabgrasp.models.keypoints import KeypointDetector
+    from tabgrasp.models.pulltab_seg import PullTabSegmenter
+
+    segmenter, keypoints = tmp_path / "seg.pt", tmp_path / "kp.pt"
+    PullTabSegmenter.load().save(segmenter, metadata={"command": "a segmenter copy"})
+    KeypointDetector.load().save(keypoints, metadata={"command": "a key point copy"})
+    out = tmp_path / "bench"
+    common = ["bench", "pulltabs", "--scenes", "1", "--seed", str(BENCH_SEED + 2), "--quiet"]
+    common += ["--max-tabs-per-scene", "1"]
+    weights = ["--segmenter-weights", str(segmenter), "--keypoint-weights", str(keypoints)]
+    assert main([*common, *weights, "--out", str(out)]) == 0
+    models = json.loads((out / "summary.json").read_text())["run"]["models"]
+    assert [m["command"] for m in models] == ["a segmenter copy", "a key point copy"]
+    assert json.loads((out / "summary.json").read_text())["tabs"] == 1
+    with pytest.raises(FileNotFoundError):
+        main([*common, "--segmenter-weights", str(tmp_path / "missing.pt"), "--out", str(out)])
