@@ -52,6 +52,7 @@ POSES = (
     ("d20x-4z3", 0.20, -0.04, 0.03),  # sideways: a wider horizontal baseline with the first
     ("d20x+4z3", 0.20, 0.04, 0.03),
 )  # level with the tip (z0) the tab is seen edge on: measured much worse, left out
+SECOND_LOOK_THRESHOLDS = (0.1, 0.2)  # confidences of the default second-look strategies
 POSE_SETS = {
     "heights": ("d20z3", "d20z5", "d18z4", "d16z3", "d16z5"),
     "sideways": ("d20z3", "d20x-4z3", "d20x+4z3"),
@@ -197,7 +198,7 @@ def _second_look(data: dict, tab: int, pose_indices, below: float, inlier_px: fl
     return merged.points, 1
 
 
-def strategies(n_poses: int, second_look_below=(0.1, 0.2)) -> list:
+def strategies(n_poses: int, second_look_below=SECOND_LOOK_THRESHOLDS) -> list:
     single = [(rule, (p,)) for p in range(n_poses) for rule in ("pair", "first", "mean")]
     pairs = [
         (rule, combo)
@@ -210,7 +211,9 @@ def strategies(n_poses: int, second_look_below=(0.1, 0.2)) -> list:
         for rule in ("lsq", "robust")
     ]
     second_looks = [
-        (f"second-look<{below:g}", (0, p)) for p in range(1, n_poses) for below in second_look_below
+        (f"second-look<{below}", (0, p))  # str(float) round-trips: evaluate() parses it
+        for p in range(1, n_poses)
+        for below in sorted(set(second_look_below))
     ]
     return single + pairs + triples + second_looks
 
@@ -229,7 +232,7 @@ def main() -> None:
         "--second-look-below",
         type=float,
         nargs="+",
-        default=[0.1, 0.2],
+        default=list(SECOND_LOOK_THRESHOLDS),
         help="confidence thresholds of the second-look strategies",
     )
     args = parser.parse_args()

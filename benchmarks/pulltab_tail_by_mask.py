@@ -2,10 +2,10 @@
 
 Reads two ``tabgrasp bench pulltabs`` runs on the same scenes, one with the segmenter's masks
 (``--masks learned``, the default) and one with the simulator's (``--masks truth``), pairs
-their tabs, and writes per key point: the p95 of both runs, the p95 of the learned run over
-the tabs whose worse view's mask IoU is at least each of ``--iou-bins``, and how many of the
-learned run's worst tabs (above its p95) stay above that p95 with the true masks. A scatter
-plot shows each tab's error with learned against true masks.
+their tabs (by scene seed and tab), and writes per key point: the p95 of both runs, the p95
+of the learned run over the tabs whose worse view's mask IoU is at least each of
+``--iou-bins``, and how many of the learned run's worst tabs (above its p95) stay above that
+p95 with the true masks. A scatter plot shows each tab's error with learned against true masks.
 
     .venv/bin/python benchmarks/pulltab_tail_by_mask.py results/pulltabs-30-v4 \\
         results/pulltabs-30-v4-truth --out results/pulltab-tail-by-mask
@@ -22,14 +22,17 @@ import numpy as np
 KEYPOINTS = ("k1", "k2", "k3", "k4", "k5")
 
 
-def load_tabs(folder: Path) -> dict[tuple[int, int], dict]:
-    """(scene index, tab index) -> record of the found tabs of one run."""
-    path = Path(folder) / "tabs.json"
-    if not path.is_file():
-        raise ValueError(f"{path} does not exist: not a bench pulltabs output folder")
+def load_tabs(folder: Path, masks: str) -> dict[tuple[int, int], dict]:
+    """(scene seed, tab index) -> record of the found tabs of one run made with ``masks``."""
+    tabs, summary = Path(folder) / "tabs.json", Path(folder) / "summary.json"
+    if not (tabs.is_file() and summary.is_file()):
+        raise ValueError(f"{folder} has no tabs.json and summary.json: not a bench pulltabs run")
+    made_with = json.loads(summary.read_text())["run"]["config"]["masks"]
+    if made_with != masks:
+        raise ValueError(f"{folder} was run with --masks {made_with}, expected {masks}")
     return {
-        (int(r["scene_index"]), int(r["tab_index"])): r
-        for r in json.loads(path.read_text())
+        (int(r["scene_seed"]), int(r["tab_index"])): r
+        for r in json.loads(tabs.read_text())
         if r["found"]
     }
 
@@ -104,7 +107,7 @@ def main() -> None:
     parser.add_argument("--out", type=Path, required=True)
     args = parser.parse_args()
     errors_learned, errors_truth, worse_iou = paired_errors(
-        load_tabs(args.learned), load_tabs(args.truth)
+        load_tabs(args.learned, "learned"), load_tabs(args.truth, "truth")
     )
     summary = tail_summary(errors_learned, errors_truth, worse_iou, args.iou_bins)
     summary["runs"] = {"learned": str(args.learned), "truth": str(args.truth)}

@@ -211,6 +211,11 @@ def _pulltab_models_from(args: argparse.Namespace) -> tuple:
     from .models.keypoints import KeypointDetector
     from .models.pulltab_seg import PullTabSegmenter
 
+    if args.masks == "truth" and args.segmenter_weights is not None:
+        raise ValueError("--segmenter-weights has no use with --masks truth (no segmenter runs)")
+    for given in (args.segmenter_weights, args.keypoint_weights):
+        if given is not None and not given.is_file():
+            raise ValueError(f"weights file {given} does not exist")
     segmenter = keypoints = None
     if args.segmenter_weights is not None:
         segmenter = PullTabSegmenter.load(args.segmenter_weights)

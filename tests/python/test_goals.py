@@ -67,7 +67,12 @@ def test_detected_goals_need_parametric_tabs():
 
 @pytest.mark.skipif(torchvision is None, reason="needs torch + torchvision")
 def test_two_pose_goals_look_from_the_second_height_too():
-    from tabgrasp.bench.planning import SECOND_LOOK_BELOW, SECOND_LOOK_HEIGHT, _goal_source
+    from tabgrasp.bench.planning import (
+        SECOND_LOOK_BELOW,
+        SECOND_LOOK_HEIGHT,
+        _goal_looks_record,
+        _goal_source,
+    )
 
     assert _goal_source("detected").config.extra_heights == ()
     assert _goal_source("detected-two-poses").config.extra_heights == (SECOND_LOOK_HEIGHT,)
@@ -76,6 +81,12 @@ def test_two_pose_goals_look_from_the_second_height_too():
     assert unsure_only.extra_heights == (SECOND_LOOK_HEIGHT,)
     assert unsure_only.second_look_below == SECOND_LOOK_BELOW
     assert _goal_source("truth") is None
+    # The planning summary says which looks a detected-goal run took.
+    assert _goal_looks_record("detected-second-look") == {
+        "extra_heights_m": [SECOND_LOOK_HEIGHT],
+        "second_look_below": SECOND_LOOK_BELOW,
+    }
+    assert _goal_looks_record("truth") is None
 
 
 @pytest.mark.skipif(torchvision is None, reason="needs torch + torchvision")

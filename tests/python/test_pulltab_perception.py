@@ -247,6 +247,9 @@ def test_second_look_settings_and_confidence_inputs_are_checked():
         PullTabBenchConfig(second_look_below=0.1)
     with pytest.raises(ValueError, match="second_look_below"):
         PullTabBenchConfig(extra_heights=(0.05,), second_look_below=1.5)
+    for tabs in (0, True, 2.5):
+        with pytest.raises(ValueError, match="max_tabs_per_scene"):
+            PullTabBenchConfig(max_tabs_per_scene=tabs)
     tab = PullTab(
         True,
         np.zeros((5, 3)),
@@ -352,7 +355,7 @@ def test_benchmark_runs_and_summarises(tmp_path):
 
 
 @pytest.mark.skipif(torchvision is None, reason="needs torch and torchvision")
-def test_bench_pulltabs_runs_the_weights_it_is_given(tmp_path):
+def test_bench_pulltabs_runs_the_weights_it_is_given(tmp_path, capsys):
     from tabgrasp.cli import main
     from tabgrasp.models.keypoints import KeypointDetector
     from tabgrasp.models.pulltab_seg import PullTabSegmenter
@@ -365,8 +368,12 @@ def test_bench_pulltabs_runs_the_weights_it_is_given(tmp_path):
     common += ["--max-tabs-per-scene", "1"]
     weights = ["--segmenter-weights", str(segmenter), "--keypoint-weights", str(keypoints)]
     assert main([*common, *weights, "--out", str(out)]) == 0
-    models = json.loads((out / "summary.json").read_text())["run"]["models"]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["tabs"] == 1
+    models = summary["run"]["models"]
     assert [m["command"] for m in models] == ["a segmenter copy", "a key point copy"]
-    assert json.loads((out / "summary.json").read_text())["tabs"] == 1
-    with pytest.raises(FileNotFoundError):
-        main([*common, "--segmenter-weights", str(tmp_path / "missing.pt"), "--out", str(out)])
+    assert models[0]["payload_sha256"] == PullTabSegmenter.load(segmenter).header["payload_sha256"]
+    assert main([*common, "--keypoint-weights", str(tmp_path / "missing.pt")]) == 2
+    assert "missing.pt does not exist" in capsys.readouterr().err
+    assert main([*common, "--masks", "truth", "--segmenter-weights", str(segmenter)]) == 2
+    assert "no use with --masks truth" in capsys.readouterr().err

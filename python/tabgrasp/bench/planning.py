@@ -81,7 +81,10 @@ def run_scene(
 
 
 SECOND_LOOK_HEIGHT = 0.05  # m above the nominal tip: the second rig pose
-SECOND_LOOK_BELOW = 0.1  # k1, k2 or k5 confidence under which detected-second-look looks again
+# k1, k2 or k5 confidence under which detected-second-look looks again: chosen on the 30 seed-2
+# pull tab scenes (k5 p95 2.45 mm at 0.1, 1.94 at 0.2 with 64 of 270 tabs looked at twice;
+# benchmarks/RESULTS.md section 4, "Where the k5 tail comes from, and the second look retuned")
+SECOND_LOOK_BELOW = 0.2
 # goals -> (extra rig heights, second look only below this confidence; None: always)
 _GOAL_LOOKS = {
     "detected": ((), None),
@@ -225,11 +228,20 @@ def run_planning(
         workers=int(workers),
         perception=perception,
         goals=goals,
+        goal_looks=_goal_looks_record(goals),
         tab_model=(config or SceneConfig()).tab_model,
     )
     if out is not None:
         write_results(Path(out), records, summary)
     return summary
+
+
+def _goal_looks_record(goals: str) -> dict | None:
+    """The rig poses and second-look threshold of a detected-goal mode (None: the truth)."""
+    if goals not in _GOAL_LOOKS:
+        return None
+    extra_heights, below = _GOAL_LOOKS[goals]
+    return {"extra_heights_m": list(extra_heights), "second_look_below": below}
 
 
 def summarize(records: list[dict], planners: Sequence[str], **run: object) -> dict:

@@ -125,8 +125,9 @@ class PullTabBenchConfig:
             )
         if self.masks not in ("learned", "truth"):
             raise ValueError("PullTabBenchConfig.masks must be 'learned' or 'truth'")
-        if self.max_tabs_per_scene is not None and int(self.max_tabs_per_scene) < 1:
-            raise ValueError("PullTabBenchConfig.max_tabs_per_scene must be >= 1 or None")
+        tabs = self.max_tabs_per_scene
+        if tabs is not None and (isinstance(tabs, bool) or not isinstance(tabs, int) or tabs < 1):
+            raise ValueError("PullTabBenchConfig.max_tabs_per_scene must be an int >= 1 or None")
 
 
 class TruthSegmenter:
@@ -579,6 +580,7 @@ def _describe(model) -> dict:
         "class": type(model).__name__,
         "architecture": header.get("architecture"),
         "command": header.get("metadata", {}).get("command"),
+        "payload_sha256": header.get("payload_sha256"),  # tells apart two runs of one command
     }
 
 
