@@ -40,7 +40,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tabgrasp.perception.pulltab import detect_pulltab, load_pulltab_models
+from tabgrasp.perception.pulltab import DetectionConfig, detect_pulltab, load_pulltab_models
 
 # (name, working distance m, sideways m, height above the nominal tip m)
 POSES = (
@@ -52,6 +52,7 @@ POSES = (
     ("d20x-4z3", 0.20, -0.04, 0.03),  # sideways: a wider horizontal baseline with the first
     ("d20x+4z3", 0.20, 0.04, 0.03),
 )  # level with the tip (z0) the tab is seen edge on: measured much worse, left out
+MIN_PAIR_ANGLE = np.radians(DetectionConfig().min_pair_angle_deg)  # the detector's merge
 SECOND_LOOK_THRESHOLDS = (0.1, 0.2)  # confidences of the default second-look strategies
 POSE_SETS = {
     "heights": ("d20z3", "d20z5", "d18z4", "d16z3", "d16z5"),
@@ -149,7 +150,9 @@ def evaluate(data: dict, strategy: tuple[str, tuple[int, ...]], inlier_px: float
         elif rule == "mean":
             pixels = 0.5 * (pixels + data["first_pixels"][tab, views])
         if rule == "robust":
-            points = triangulate_robust(cameras, pixels, inlier_px=inlier_px).points
+            points = triangulate_robust(
+                cameras, pixels, inlier_px=inlier_px, min_pair_angle=MIN_PAIR_ANGLE
+            ).points
         else:
             points = triangulate(cameras, pixels).points
         errors.append(1e3 * np.linalg.norm(points - data["truth"][tab], axis=1))
@@ -181,7 +184,10 @@ def _second_look(data: dict, tab: int, pose_indices, below: float, inlier_px: fl
     if data["found"][tab, first]:
         views = pair_views(first)
         result = triangulate_robust(
-            _cameras(data, tab, views), data["pixels"][tab, views], inlier_px=inlier_px
+            _cameras(data, tab, views),
+            data["pixels"][tab, views],
+            inlier_px=inlier_px,
+            min_pair_angle=MIN_PAIR_ANGLE,
         )
         spread = data["spread"][tab, views]
         confidence = keypoint_confidence(
@@ -194,7 +200,9 @@ def _second_look(data: dict, tab: int, pose_indices, below: float, inlier_px: fl
         return None
     views = [v for p in found for v in pair_views(p)]
     pixels = data["pixels"][tab, views]
-    merged = triangulate_robust(_cameras(data, tab, views), pixels, inlier_px=inlier_px)
+    merged = triangulate_robust(
+        _cameras(data, tab, views), pixels, inlier_px=inlier_px, min_pair_angle=MIN_PAIR_ANGLE
+    )
     return merged.points, 1
 
 

@@ -44,22 +44,23 @@ linear_points (N, 3)).)doc");
   module.def(
       "triangulate_robust",
       [](const std::vector<PinholeCamera<double>>& cameras, const PixelsIn& pixels,
-         double inlier_px, int max_iterations, double min_ray_angle) {
+         double inlier_px, int max_iterations, double min_ray_angle, double min_pair_angle) {
         RobustTriangulationResult<double> result;
         {
           py::gil_scoped_release release;
           result = triangulateRobust(cameras, pixels, inlier_px,
-                                     options_of(max_iterations, min_ray_angle));
+                                     options_of(max_iterations, min_ray_angle), min_pair_angle);
         }
         return py::make_tuple(result.points, result.reprojection_error, status_codes(result.status),
                               result.linear_points, result.inliers);
       },
       py::arg("cameras"), py::arg("pixels"), py::arg("inlier_px"), py::arg("max_iterations") = 10,
-      py::arg("min_ray_angle") = 1e-3,
+      py::arg("min_ray_angle") = 1e-3, py::arg("min_pair_angle") = 0.0,
       R"doc(Triangulate N points from V views, each from the views that agree within inlier_px.
 
 As triangulate, plus inliers (N, V) bool: the views each point was solved from (none when no
-two views agree; then the all-view solution is kept).)doc");
+two views agree; then the all-view solution is kept). A pair of views whose rays meet at
+less than min_pair_angle (radians) proposes no point.)doc");
 }
 
 }  // namespace tabgrasp::bindings

@@ -249,11 +249,20 @@ constexpr std::size_t kMaxRobustViews = 32;
 /// solved again from the views within inlier_px of it. A point no two views agree on keeps
 /// the all-view solution (that of triangulate) and no inliers. O(V^2) solves per point:
 /// meant for a handful of views, at most kMaxRobustViews.
+///
+/// min_pair_angle (radians): a pair whose two rays meet at its point at a smaller angle
+/// proposes nothing. Two nearby cameras fit any error along their short baseline by moving
+/// the point along it (two looks from 2 cm apart at 20 cm: 6 degrees, a 10 px miss -> 5 cm),
+/// and such a pair may still explain itself better than the others explain all views.
 template <typename Scalar, typename Derived>
 RobustTriangulationResult<Scalar> triangulateRobust(
     const std::vector<PinholeCamera<Scalar>>& cameras, const Eigen::MatrixBase<Derived>& pixels,
-    Scalar inlier_px, const TriangulationOptions<Scalar>& options = {}) {
+    Scalar inlier_px, const TriangulationOptions<Scalar>& options = {},
+    Scalar min_pair_angle = Scalar(0)) {
   detail::require(std::isfinite(inlier_px) && inlier_px > Scalar(0), "inlier_px must be positive");
+  detail::require(std::isfinite(min_pair_angle) && min_pair_angle >= Scalar(0) &&
+                      min_pair_angle < Scalar(EIGEN_PI),
+                  "min_pair_angle must be in [0, pi) radians");
   if (cameras.size() > kMaxRobustViews) {
     throw std::invalid_argument("triangulateRobust takes at most " +
                                 std::to_string(kMaxRobustViews) + " views (it solves every pair)");
@@ -299,6 +308,11 @@ RobustTriangulationResult<Scalar> triangulateRobust(
       if (detail::solvePoint(pair.cameras, pair.extrinsics, pair_observed, options, pair_scratch,
                              &linear, &point) != TriangulationStatus::kOk) {
         continue;
+      }
+      if (min_pair_angle > Scalar(0)) {
+        const Vector3<Scalar> ray_a = point - cameras[pair.a].center();
+        const Vector3<Scalar> ray_b = point - cameras[pair.b].center();
+        if (std::atan2(ray_a.cross(ray_b).norm(), ray_a.dot(ray_b)) < min_pair_angle) continue;
       }
       Scalar cost = 0;
       for (Eigen::Index v = 0; v < n_views; ++v) {

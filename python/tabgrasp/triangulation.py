@@ -127,6 +127,7 @@ def triangulate_robust(
     inlier_px: float = 3.0,
     max_iterations: int = 10,
     min_ray_angle: float = 1e-3,
+    min_pair_angle: float = 0.0,
 ) -> RobustTriangulation:
     """Triangulate N points seen in V >= 2 views, ignoring the views that disagree.
 
@@ -149,6 +150,11 @@ def triangulate_robust(
         Reprojection error (pixels) up to which a view agrees with a point.
     max_iterations, min_ray_angle
         As in :func:`triangulate`.
+    min_pair_angle : float
+        Radians, in [0, pi): a pair of views whose rays meet at its point at a smaller angle
+        proposes nothing (it may still agree with another pair's point). Two nearby cameras
+        fit any miss along their short baseline by moving the point along it: a 2 cm baseline
+        at 20 cm (6 degrees) turns a 10 px miss into about 5 cm.
 
     Returns
     -------
@@ -165,12 +171,19 @@ def triangulate_robust(
         raise ValueError(f"inlier_px must be a number, got {inlier_px!r}") from None
     if not (np.isfinite(inlier_px) and inlier_px > 0):
         raise ValueError("inlier_px must be positive")
+    try:
+        min_pair_angle = float(min_pair_angle)
+    except (TypeError, ValueError):
+        raise ValueError(f"min_pair_angle must be a number, got {min_pair_angle!r}") from None
+    if not (np.isfinite(min_pair_angle) and 0.0 <= min_pair_angle < np.pi):
+        raise ValueError("min_pair_angle must be in [0, pi) radians")
     points, errors, status, linear, inliers = _core.triangulate_robust(
         [camera._native for camera in cameras],
         stacked,
         float(inlier_px),
         int(max_iterations),
         float(min_ray_angle),
+        min_pair_angle,
     )
     inliers = np.asarray(inliers, dtype=bool)
     status = np.asarray(status, dtype=np.uint8)

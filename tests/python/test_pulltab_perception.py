@@ -282,6 +282,9 @@ def test_bad_inputs_raise(scene):
         detect_pulltab(images, cameras, [0.0, np.nan, 0.0], *fixed)
     with pytest.raises(ValueError, match="max_reprojection_px"):
         DetectionConfig(max_reprojection_px=0.0)
+    for angle in (-1.0, 90.0, float("nan")):
+        with pytest.raises(ValueError, match="min_pair_angle_deg"):
+            DetectionConfig(min_pair_angle_deg=angle)
 
 
 def test_loading_the_models_after_a_render_is_refused_not_a_crash():

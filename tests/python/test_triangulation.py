@@ -1,4 +1,6 @@
 import itertools
+import json
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -147,7 +149,13 @@ def test_robust_without_two_agreeing_views_falls_back_and_flags(ring_cameras):
 
 @pytest.mark.parametrize(
     "kwargs, message",
-    [({"inlier_px": 0.0}, "inlier_px"), ({"inlier_px": float("nan")}, "inlier_px")],
+    [
+        ({"inlier_px": 0.0}, "inlier_px"),
+        ({"inlier_px": float("nan")}, "inlier_px"),
+        ({"min_pair_angle": -0.1}, "min_pair_angle"),
+        ({"min_pair_angle": np.pi}, "min_pair_angle"),
+        ({"min_pair_angle": "wide"}, "min_pair_angle"),
+    ],
 )
 def test_robust_bad_inputs_raise(ring_cameras, kwargs, message):
     pixels = observe(ring_cameras, np.zeros((1, 3)))
@@ -159,3 +167,54 @@ def test_robust_refuses_more_views_than_it_can_pair(ring_cameras):
     many = ring_cameras * 6  # 36 views: 630 pair solves per point
     with pytest.raises(ValueError, match="at most 32 views"):
         tabgrasp.triangulate_robust(many, observe(many, np.zeros((1, 3))))
+
+
+def _two_cameras_apart(angle_deg: float) -> list:
+    """Two cameras 0.2 m from the origin, looking at it, their axes ``angle_deg`` apart."""
+    cameras = []
+    for sign in (-1.0, 1.0):
+        half = np.radians(0.5 * angle_deg) * sign
+        centre = 0.2 * np.array([np.sin(half), -np.cos(half), 0.0])
+        z = -centre / np.linalg.norm(centre)
+        x = np.cross(z, [0.0, 0.0, 1.0])
+        x /= np.linalg.norm(x)
+        pose = np.eye(4)
+        pose[:3, :3] = np.column_stack([x, np.cross(z, x), z])
+        pose[:3, 3] = centre
+        cameras.append(tabgrasp.Camera([[500, 0, 320], [0, 500, 240], [0, 0, 1]], pose, 640, 480))
+    return cameras
+
+
+def test_a_pair_below_the_minimum_angle_proposes_nothing():
+    point = np.array([[0.001, 0.002, -0.001]])
+    for angle, proposes in ((6.0, False), (14.0, True)):
+        cameras = _two_cameras_apart(angle)
+        pixels = observe(cameras, point)
+        result = tabgrasp.triangulate_robust(
+            cameras, pixels, inlier_px=3.0, min_pair_angle=np.radians(10.0)
+        )
+        assert bool(result.ok[0]) is proposes
+        assert bool(result.inliers.any()) is proposes
+        # Refused or not, the point is the all-view solution of these two exact views.
+        np.testing.assert_allclose(result.points, point, atol=1e-9)
+
+
+def test_a_second_look_is_not_taken_over_by_one_camera_seen_twice():
+    """A fixed bug, on the key points of a benchmark tab (tests/python/data): the tip seen by
+    the first look's right camera 10 px off, and the same camera 2 cm higher in the second
+    look, agreed with each other (0.06 px) on a point 51 mm off the tip; the robust merge took
+    it. Their rays meet at 6 degrees; the stereo pairs' at 30."""
+    case = json.loads((Path(__file__).parent / "data" / "second_look_weak_pair.json").read_text())
+    cameras = [
+        tabgrasp.Camera(K, T, case["width"], case["height"])
+        for K, T in zip(case["K"], case["T_world_camera"])
+    ]
+    pixels, truth = np.array(case["pixels"]), np.array(case["truth"])
+    before = tabgrasp.triangulate_robust(cameras, pixels, inlier_px=3.0)
+    assert np.linalg.norm(before.points[4] - truth[4]) > 0.04  # the bug, reproduced
+    assert before.inliers[4].tolist() == [False, True, False, True]
+    after = tabgrasp.triangulate_robust(
+        cameras, pixels, inlier_px=3.0, min_pair_angle=np.radians(10.0)
+    )
+    assert after.ok.all()
+    assert np.linalg.norm(after.points - truth, axis=1).max() < 1.5e-3

@@ -70,12 +70,18 @@ class DetectionConfig:
         views agree on is rejected.
     refine : bool
         Run the refinement pass (False stops after the first prompt; for measuring it).
+    min_pair_angle_deg : float
+        Degrees: two views whose rays meet at a key point at less than this do not propose
+        it in the robust merge (:func:`tabgrasp.triangulate_robust`). The stereo pair's rays
+        meet at about 30 degrees; those of one camera from two looks 2 cm apart at about 6,
+        and such a pair took a second look's tip 51 mm off (a 10 px miss in one view).
     """
 
     crop_size: int = 160
     min_mask_pixels: int = 20
     max_reprojection_px: float = 3.0
     refine: bool = True
+    min_pair_angle_deg: float = 10.0
 
     def __post_init__(self) -> None:
         if not 32 <= int(self.crop_size) <= 1024:
@@ -84,6 +90,8 @@ class DetectionConfig:
             raise ValueError("DetectionConfig.min_mask_pixels must be >= 1")
         if not (np.isfinite(self.max_reprojection_px) and self.max_reprojection_px > 0):
             raise ValueError("DetectionConfig.max_reprojection_px must be positive")
+        if not (np.isfinite(self.min_pair_angle_deg) and 0 <= self.min_pair_angle_deg < 90):
+            raise ValueError("DetectionConfig.min_pair_angle_deg must be in [0, 90) degrees")
 
 
 @dataclass
@@ -391,7 +399,10 @@ def detect_pulltab(
 def _triangulated(cameras, known: dict, config: DetectionConfig) -> PullTab:
     """The found tab: ``known``'s refined key points of all views merged robustly."""
     result = triangulate_robust(
-        cameras, known["keypoints_2d"], inlier_px=config.max_reprojection_px
+        cameras,
+        known["keypoints_2d"],
+        inlier_px=config.max_reprojection_px,
+        min_pair_angle=np.radians(config.min_pair_angle_deg),
     )
     errors = np.asarray(result.reprojection_error)
     return PullTab(
