@@ -14,11 +14,11 @@
 The mask logits are resampled back onto the image grid and thresholded.
 
 The shipped weights (``weights/pulltab_seg.pt``) come from ``tabgrasp train pulltab-seg
---seed 0``, trained with both the first prompt and the refined prompt, 6,000 steps of 24 on two
-threads, dark pixels at the tab's outline weighted 5 times in the BCE (record:
-``weights/pulltab_seg.json``; 47 min on the 2 CPU cores). Held-out IoU (2,000 samples), first
-/ refined prompt: 0.882 / 0.890 mean, 0.926 / 0.928 median (the weights before, 2,500 steps
-unweighted: 0.849 / 0.863 mean). The longer schedule and the weight changed together.
+--seed 0``, trained with both the first prompt and the refined prompt, 12,000 steps of 24 on
+two threads, dark pixels at the tab's outline weighted 5 times in the BCE (record:
+``weights/pulltab_seg.json``; 108 min on the 2 CPU cores). Held-out IoU (2,000 samples), first
+/ refined prompt: 0.892 / 0.901 mean, 0.933 / 0.937 median (the 6,000-step weights before:
+0.882 / 0.890 mean; these took the pull tab benchmark's k5 p95 from 1.97 to 1.68 mm).
 """
 
 from __future__ import annotations

@@ -164,7 +164,7 @@ class PullTabTrainConfig:
 # the recipe that reproduces it.
 SEGMENTER_DEFAULTS = {
     "architecture": "promptseg_mnv3s",
-    "steps": 6000,
+    "steps": 12000,
     "batch_size": 24,
     "dark_edge_weight": 4.0,
     "threads": 2,
