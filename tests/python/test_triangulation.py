@@ -5,6 +5,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+from conftest import look_at
 
 import tabgrasp
 
@@ -169,26 +170,19 @@ def test_robust_refuses_more_views_than_it_can_pair(ring_cameras):
         tabgrasp.triangulate_robust(many, observe(many, np.zeros((1, 3))))
 
 
-def _two_cameras_apart(angle_deg: float) -> list:
+def _two_cameras_apart(angle_deg: float, intrinsics) -> list:
     """Two cameras 0.2 m from the origin, looking at it, their axes ``angle_deg`` apart."""
-    cameras = []
-    for sign in (-1.0, 1.0):
-        half = np.radians(0.5 * angle_deg) * sign
-        centre = 0.2 * np.array([np.sin(half), -np.cos(half), 0.0])
-        z = -centre / np.linalg.norm(centre)
-        x = np.cross(z, [0.0, 0.0, 1.0])
-        x /= np.linalg.norm(x)
-        pose = np.eye(4)
-        pose[:3, :3] = np.column_stack([x, np.cross(z, x), z])
-        pose[:3, 3] = centre
-        cameras.append(tabgrasp.Camera([[500, 0, 320], [0, 500, 240], [0, 0, 1]], pose, 640, 480))
-    return cameras
+    eyes = [
+        0.2 * np.array([np.sin(half), -np.cos(half), 0.0])
+        for half in np.radians([-0.5 * angle_deg, 0.5 * angle_deg])
+    ]
+    return [tabgrasp.Camera(intrinsics, look_at(eye, [0, 0, 0]), 640, 480) for eye in eyes]
 
 
-def test_a_pair_below_the_minimum_angle_proposes_nothing():
+def test_a_pair_below_the_minimum_angle_proposes_nothing(intrinsics):
     point = np.array([[0.001, 0.002, -0.001]])
     for angle, proposes in ((6.0, False), (14.0, True)):
-        cameras = _two_cameras_apart(angle)
+        cameras = _two_cameras_apart(angle, intrinsics)
         pixels = observe(cameras, point)
         result = tabgrasp.triangulate_robust(
             cameras, pixels, inlier_px=3.0, min_pair_angle=np.radians(10.0)
