@@ -8,6 +8,7 @@ import pytest
 from conftest import look_at
 
 import tabgrasp
+from tabgrasp.perception import DetectionConfig
 
 
 def observe(cameras, points):
@@ -207,8 +208,12 @@ def test_a_second_look_is_not_taken_over_by_one_camera_seen_twice():
     before = tabgrasp.triangulate_robust(cameras, pixels, inlier_px=3.0)
     assert np.linalg.norm(before.points[4] - truth[4]) > 0.04  # the bug, reproduced
     assert before.inliers[4].tolist() == [False, True, False, True]
+    shipped = DetectionConfig()  # the detector's merge, as it ships
     after = tabgrasp.triangulate_robust(
-        cameras, pixels, inlier_px=3.0, min_pair_angle=np.radians(10.0)
+        cameras,
+        pixels,
+        inlier_px=shipped.max_reprojection_px,
+        min_pair_angle=np.radians(shipped.min_pair_angle_deg),
     )
     assert after.ok.all()
     assert np.linalg.norm(after.points - truth, axis=1).max() < 1.5e-3

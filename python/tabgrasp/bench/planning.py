@@ -82,8 +82,8 @@ def run_scene(
 
 SECOND_LOOK_HEIGHT = 0.05  # m above the nominal tip: the second rig pose
 # k1, k2 or k5 confidence under which detected-second-look looks again: chosen on the 30 seed-2
-# pull tab scenes (k5 p95 2.45 mm at 0.1, 1.94 at 0.2 with 64 of 270 tabs looked at twice;
-# benchmarks/RESULTS.md section 4, "Where the k5 tail comes from, and the second look retuned")
+# pull tab scenes (k5 p95 2.45 mm at 0.1, 1.84 at 0.2 with 64 of 270 tabs looked at twice, the
+# merge's angle check on; benchmarks/RESULTS.md section 4, "Where the k5 tail comes from")
 SECOND_LOOK_BELOW = 0.2
 # goals -> (extra rig heights, second look only below this confidence; None: always)
 _GOAL_LOOKS = {
