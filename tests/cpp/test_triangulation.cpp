@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <random>
 
 #include "tabgrasp/triangulation.hpp"
@@ -122,4 +123,40 @@ TEST(TriangulationRobust, TwoViewsThatDisagreeAreFlaggedNotDropped) {
   EXPECT_THROW(triangulateRobust(cameras, shifted, 0.0), std::invalid_argument);
   const auto many = fixtures::ringCameras(static_cast<int>(kMaxRobustViews) + 1);
   EXPECT_THROW(triangulateRobust(many, observe(many, point), 1.0), std::invalid_argument);
+}
+
+TEST(TriangulationRobust, ANarrowPairCannotTakeThePointOver) {
+  // Camera A looks from 2 cm above C (rays at ~6 degrees, as one camera from two looks), B
+  // from 30 degrees to the side. A sees
+  // a wrong point Q far along C's ray through the true point P, so A and C agree exactly on Q;
+  // B sees P with a little noise. Without the angle check the exact narrow pair wins (its MSAC
+  // sum is the capped B alone); with it, B and C give P back.
+  const Vector3<double> target = Vector3<double>::Zero();
+  const Vector3<double> eye_a(0.0, -0.2, 0.05), eye_c(0.0, -0.2, 0.03);
+  const Vector3<double> eye_b(0.2 * std::sin(0.52), -0.2 * std::cos(0.52), 0.03);
+  std::vector<PinholeCamera<double>> cameras;
+  for (const auto& eye : {eye_a, eye_b, eye_c})
+    cameras.emplace_back(fixtures::intrinsics(), fixtures::lookAt(eye, target), 640, 480);
+  Points3<double> truth(1, 3), wrong(1, 3);
+  truth << 0.001, 0.002, -0.001;
+  wrong = truth + 0.04 * (truth - eye_c.transpose()).normalized();  // 4 cm along C's ray
+  Points2<double> pixels(3, 2);
+  pixels.row(0) = cameras[0].project(wrong);
+  pixels.row(1) = cameras[1].project(truth) + Eigen::RowVector2d(0.3, -0.2);
+  pixels.row(2) = cameras[2].project(truth);
+  ASSERT_LT((cameras[2].project(wrong) - pixels.row(2)).norm(), 1e-6);  // C cannot tell
+
+  const auto taken_over = triangulateRobust(cameras, pixels, 3.0);
+  EXPECT_LT((taken_over.points.row(0) - wrong).norm(), 1e-6);
+  EXPECT_FALSE(taken_over.inliers(0, 1));
+
+  const double pi = std::acos(-1.0), ten_degrees = pi / 18.0;
+  const auto checked = triangulateRobust(cameras, pixels, 3.0, {}, ten_degrees);
+  EXPECT_TRUE(checked.ok(0));
+  EXPECT_LT((checked.points.row(0) - truth).norm(), 1e-3);  // B's 0.36 px noise: ~0.2 mm
+  EXPECT_FALSE(checked.inliers(0, 0));
+  EXPECT_TRUE(checked.inliers(0, 1));
+  EXPECT_TRUE(checked.inliers(0, 2));
+  EXPECT_THROW(triangulateRobust(cameras, pixels, 3.0, {}, -0.1), std::invalid_argument);
+  EXPECT_THROW(triangulateRobust(cameras, pixels, 3.0, {}, pi), std::invalid_argument);
 }
