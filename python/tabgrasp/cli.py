@@ -240,6 +240,7 @@ def bench_pulltabs(args: argparse.Namespace) -> int:
         masks=args.masks,
         flip_average=not args.no_flip_average,
         max_tabs_per_scene=args.max_tabs_per_scene,
+        ports=args.ports,
     )
     segmenter, keypoint_model = _pulltab_models_from(args)
     summary = run_pulltabs(
@@ -339,6 +340,12 @@ def main(argv: list[str] | None = None) -> int:
     )
     pulltabs_bench.add_argument(
         "--max-tabs-per-scene", type=int, help="only the first tabs of each scene (quick checks)"
+    )
+    pulltabs_bench.add_argument(
+        "--ports",
+        choices=["all", "target"],
+        default="all",
+        help="every tab of each scene, or only its target (the tab the planning loop reaches for)",
     )
     pulltabs_bench.add_argument(
         "--segmenter-weights", type=Path, help="a trained segmenter (default: the shipped one)"

@@ -239,6 +239,26 @@ def test_no_tab_in_view_is_reported_not_raised(scene):
     assert np.isnan(tab.keypoints).all() and not tab.ok.any()
 
 
+def test_target_ports_are_the_targets_seen_as_among_all_ports():
+    from tabgrasp.bench.pulltabs import PullTabBenchConfig, benchmark_ports
+
+    everything = list(benchmark_ports(0, BENCH_SEED, None))
+    targets = list(benchmark_ports(0, BENCH_SEED, None, target_only=True))
+    assert len(targets) == 1 and len(everything) > 1
+    scene, tab, hinge, appearance = targets[0]
+    assert tab == scene.target_cable
+    np.testing.assert_array_equal(hinge, port_hinge(scene, scene.target_port))
+    same = everything[tab]
+    assert same[1] == tab
+    np.testing.assert_array_equal(same[3].cable_rgb, appearance.cable_rgb)
+    np.testing.assert_array_equal(same[3].light_dir, appearance.light_dir)
+    assert PullTabBenchConfig(ports="target").ports == "target"
+    with pytest.raises(ValueError, match="ports"):
+        PullTabBenchConfig(ports="targets")
+    with pytest.raises(ValueError, match="max_tabs_per_scene"):
+        PullTabBenchConfig(ports="target", max_tabs_per_scene=1)
+
+
 def test_second_look_settings_and_confidence_inputs_are_checked():
     from tabgrasp.bench.pulltabs import PullTabBenchConfig, is_unsure
     from tabgrasp.perception.pulltab import PullTab, keypoint_confidence

@@ -95,6 +95,11 @@ class PullTabBenchConfig:
         segmentation: isolates the key point error).
     max_tabs_per_scene : int or None
         Look at only the first tabs of each scene (None: all; for quick checks).
+    ports : str
+        ``"all"`` (every tab of each scene) or ``"target"`` (only the scene's target tab, the
+        one the planning loop reaches for: the protocol routes neighbouring cables over it,
+        so it is seen worse than the average tab). A target is seen exactly as in the
+        ``"all"`` run of the same seed (the same appearance), so the two pair up tab by tab.
     flip_average : bool
         The key point model averages each crop with its mirror image (the shipped default;
         False halves its work).
@@ -108,6 +113,7 @@ class PullTabBenchConfig:
     second_look_below: float | None = None
     masks: str = "learned"
     max_tabs_per_scene: int | None = None
+    ports: str = "all"
     flip_average: bool = True
     detection: DetectionConfig = dataclasses.field(default_factory=DetectionConfig)
     rig: StereoRig = dataclasses.field(default_factory=StereoRig)
@@ -128,6 +134,12 @@ class PullTabBenchConfig:
         tabs = self.max_tabs_per_scene
         if tabs is not None and (isinstance(tabs, bool) or not isinstance(tabs, int) or tabs < 1):
             raise ValueError("PullTabBenchConfig.max_tabs_per_scene must be an int >= 1 or None")
+        if self.ports not in ("all", "target"):
+            raise ValueError("PullTabBenchConfig.ports must be 'all' or 'target'")
+        if self.ports == "target" and tabs is not None:
+            raise ValueError(
+                "PullTabBenchConfig: max_tabs_per_scene has no use with ports='target'"
+            )
 
 
 class TruthSegmenter:
@@ -318,8 +330,11 @@ def look_and_detect(
     return Look(used_views, detection, len(looks), float(spent[0]), float(spent[1]))
 
 
-def benchmark_ports(index: int, seed: int, max_tabs: int | None):
+def benchmark_ports(index: int, seed: int, max_tabs: int | None, target_only: bool = False):
     """The ports of benchmark scene ``index`` as the robot meets them, one after another.
+
+    With ``target_only`` just the scene's target port, with the appearance it has among all
+    ports (each port's is drawn in turn from the benchmark's stream).
 
     Yields
     ------
@@ -335,6 +350,8 @@ def benchmark_ports(index: int, seed: int, max_tabs: int | None):
             random_appearance(int(rng.integers(2**31)), scene.n_cables, keep_target_red=False),
             tab_rgb=tab_rgb,
         )
+        if target_only and tab != scene.target_cable:
+            continue
         yield scene, tab, port_hinge(scene, column), appearance
 
 
@@ -353,7 +370,10 @@ def _scene_tabs(index: int, seed: int, config: PullTabBenchConfig, models, panel
     """Detect every tab of one benchmark scene; returns the per-tab records."""
     segmenter = models[0]
     records = []
-    for scene, tab, hinge, appearance in benchmark_ports(index, seed, config.max_tabs_per_scene):
+    ports = benchmark_ports(
+        index, seed, config.max_tabs_per_scene, target_only=config.ports == "target"
+    )
+    for scene, tab, hinge, appearance in ports:
 
         def set_true_masks(views, tab=tab, hinge=hinge):
             crop_masks = _truth_crop_masks(views, tab, hinge, config.detection.crop_size)
@@ -366,7 +386,7 @@ def _scene_tabs(index: int, seed: int, config: PullTabBenchConfig, models, panel
         record["poses"] = look.poses
         # Wall time depends on whoever else uses the CPU; process time (all threads) less so.
         record["cpu_seconds"] = look.cpu_seconds
-        record.update(scene_index=index, scene_seed=scene.seed)
+        record.update(scene_index=index, scene_seed=scene.seed, target=tab == scene.target_cable)
         records.append(record)
         if len(panels) < _PANELS and (len(panels) < _PANELS // 2 or record["black"]):
             panels.append((views[0].rgb, detection, scene.keypoints[tab], views[0].camera, record))
@@ -466,6 +486,7 @@ def summarize_pulltabs(rows: list[dict]) -> dict:
             "mild_bend": _group([r for r in rows if not r["strong_bend"]]),
             "loop": _group([r for r in rows if r["style"] == "loop"]),
             "solid": _group([r for r in rows if r["style"] == "solid"]),
+            "target": _group([r for r in rows if r.get("target")]),  # runs before it: none
         },
     }
 
@@ -552,6 +573,7 @@ def run_pulltabs(
             "second_look_below": config.second_look_below,
             "masks": config.masks,
             "max_tabs_per_scene": config.max_tabs_per_scene,
+            "ports": config.ports,
             "flip_average": config.flip_average,
             "torch_threads": _torch_threads(),
             "detection": dataclasses.asdict(config.detection),
