@@ -161,7 +161,10 @@ def train_keypoints(args: argparse.Namespace) -> int:
         steps=args.steps,
         threads=args.threads,
         segmenter_mask_fraction=args.segmenter_masks,
+        segmenter_weights=None if args.segmenter_weights is None else str(args.segmenter_weights),
     )
+    if args.segmenter_weights is not None and not args.segmenter_weights.is_file():
+        raise ValueError(f"weights file {args.segmenter_weights} does not exist")
     record = train_keypoint_model(
         args.seed, config, args.out, args.data, args.heldout_data, progress=not args.quiet
     )
@@ -418,7 +421,12 @@ def main(argv: list[str] | None = None) -> int:
             sub.add_argument(
                 "--segmenter-masks",
                 type=float,
-                help="share of input masks from the shipped segmenter (default: as shipped, 0.5)",
+                help="share of input masks from the segmenter (default: as shipped, 0.5)",
+            )
+            sub.add_argument(
+                "--segmenter-weights",
+                type=Path,
+                help="the segmenter whose masks the training reads (default: the shipped one)",
             )
         else:
             sub.add_argument(

@@ -319,3 +319,13 @@ def test_the_default_data_sets_of_an_older_format_are_not_reused(tmp_path, monke
     assert train.name.endswith("_v2") and heldout.name == "heldout_n2000_s1_v2"
     with pytest.raises(ValueError, match="version 1"):
         ensure_dataset(old, 10000, 0, progress=False)
+
+
+def test_train_keypoints_names_a_missing_segmenter_before_any_work(tmp_path, capsys):
+    from tabgrasp.cli import main
+
+    out = tmp_path / "kp.pt"
+    missing = tmp_path / "missing_seg.pt"
+    argv = ["train", "keypoints", "--segmenter-weights", str(missing), "--out", str(out)]
+    assert main(argv) == 2
+    assert str(missing) in capsys.readouterr().err and not out.exists()
