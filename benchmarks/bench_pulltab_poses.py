@@ -61,8 +61,25 @@ POSE_SETS = {
 }
 
 
-def collect(n_scenes: int, seed: int, poses=POSES) -> dict:
-    """Render every tab from every pose and detect it per pose; arrays keyed by name."""
+def load_models(segmenter_weights: Path | None, keypoint_weights: Path | None) -> tuple:
+    """The shipped models, or those of the given weights files (before the first render)."""
+    from tabgrasp.models.keypoints import KeypointDetector
+    from tabgrasp.models.pulltab_seg import PullTabSegmenter
+
+    segmenter, keypoint_model = load_pulltab_models()
+    for given in (segmenter_weights, keypoint_weights):
+        if given is not None and not given.is_file():
+            raise SystemExit(f"weights file {given} does not exist")
+    if segmenter_weights is not None:
+        segmenter = PullTabSegmenter.load(segmenter_weights)
+    if keypoint_weights is not None:
+        keypoint_model = KeypointDetector.load(keypoint_weights)
+    return segmenter, keypoint_model
+
+
+def collect(n_scenes: int, seed: int, models: tuple, poses=POSES) -> dict:
+    """Render every tab from every pose and detect it per pose with ``models`` (segmenter,
+    key point model); arrays keyed by name."""
     import torch
     from tqdm import tqdm
 
@@ -70,7 +87,7 @@ def collect(n_scenes: int, seed: int, poses=POSES) -> dict:
     from tabgrasp.sim import gantry_pose
 
     torch.set_num_threads(1)
-    segmenter, keypoint_model = load_pulltab_models()
+    segmenter, keypoint_model = models
     config = PullTabBenchConfig()
     keys = ("truth", "K", "T", "pixels", "first_pixels", "spread", "found", "meta")
     rows = {k: [] for k in keys}
@@ -236,6 +253,8 @@ def main() -> None:
         "--poses", choices=sorted(POSE_SETS), default="heights", help="which candidate poses"
     )
     parser.add_argument("--reuse", action="store_true", help="evaluate the stored views.npz")
+    parser.add_argument("--segmenter-weights", type=Path, help="default: the shipped segmenter")
+    parser.add_argument("--keypoint-weights", type=Path, help="default: the shipped key points")
     parser.add_argument(
         "--second-look-below",
         type=float,
@@ -249,6 +268,8 @@ def main() -> None:
     if not 1 <= args.scenes <= 1000:
         raise SystemExit("--scenes must be in [1, 1000]")
     args.out.mkdir(parents=True, exist_ok=True)
+    if args.reuse and (args.segmenter_weights or args.keypoint_weights):
+        raise SystemExit("--reuse evaluates the stored key points: weights have no use there")
     stored = args.out / "views.npz"
     poses = [p for p in POSES if p[0] in POSE_SETS[args.poses]]
     if args.reuse:
@@ -259,11 +280,22 @@ def main() -> None:
         stored_poses = [str(n) for n in data.pop("pose_names", [p[0] for p in poses])]
         if stored_poses != [p[0] for p in poses]:
             raise SystemExit(f"{stored} holds poses {stored_poses}: pass the matching --poses")
+        models = json.loads(str(data.pop("models", "null")))  # older files: not recorded
     else:
-        load_pulltab_models()  # before the first render
-        data = collect(args.scenes, args.seed, poses)
+        from tabgrasp.bench.pulltabs import describe_model
+
+        loaded = load_models(args.segmenter_weights, args.keypoint_weights)
+        models = [describe_model(model) for model in loaded]
+        data = collect(args.scenes, args.seed, loaded, poses)
         names = np.array([p[0] for p in poses])
-        np.savez_compressed(stored, seed=args.seed, scenes=args.scenes, pose_names=names, **data)
+        np.savez_compressed(
+            stored,
+            seed=args.seed,
+            scenes=args.scenes,
+            pose_names=names,
+            models=json.dumps(models),
+            **data,
+        )
     names = [name for name, *_ in poses]
     results = []
     for strategy in strategies(len(poses), args.second_look_below):
@@ -285,6 +317,7 @@ def main() -> None:
         "inlier_px": args.inlier_px,
         "seed": args.seed,
         "scenes": args.scenes,
+        "models": models,
         "strategies": results,
     }
     (args.out / "summary.json").write_text(json.dumps(summary, indent=2))

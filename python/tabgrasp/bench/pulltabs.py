@@ -58,6 +58,7 @@ __all__ = [
     "Look",
     "benchmark_ports",
     "benchmark_views",
+    "describe_model",
     "is_unsure",
     "look_and_detect",
     "render_poses",
@@ -578,7 +579,7 @@ def run_pulltabs(
             "torch_threads": _torch_threads(),
             "detection": dataclasses.asdict(config.detection),
         },
-        "models": [_describe(m) for m in models],
+        "models": [describe_model(m) for m in models],
         "wall_time_s": time.perf_counter() - started,
     }
     if out is not None:
@@ -596,7 +597,8 @@ def _torch_threads() -> int:
     return torch.get_num_threads()
 
 
-def _describe(model) -> dict:
+def describe_model(model) -> dict:
+    """Class, architecture, training command and payload hash of a loaded model."""
     header = getattr(model, "header", {}) or {}
     return {
         "class": type(model).__name__,
