@@ -4,8 +4,9 @@ The paper's success test asks the gripper tip to end within 1 mm of the true ``p
 planner steers to the detected one, so a scene's tip error is about its target's k5 error.
 This script reads ``tabgrasp bench planning --goals detected...`` runs (``scenes.jsonl``),
 bins the scenes by the target's 3D k5 error (the last entry of ``keypoint_error_mm``) and
-reports the success rate per bin, the share of targets under each bin edge and the k5 error
-at which success falls through one half (linear interpolation of the binned rates). It says
+reports the success rate per bin, the share of the found targets under each bin edge, the
+correlation of the scenes' tip error with their k5 error and the k5 error at which success
+falls through one half (linear interpolation of the binned rates). It says
 which k5 figure the loop needs: a share within ~0.9 mm, not the p95.
 
     .venv/bin/python benchmarks/loop_success_by_k5.py results/planning-200-parametric-detected-v6 \\
@@ -27,15 +28,17 @@ from compare_planning_runs import load_run
 DEFAULT_EDGES_MM = (0.0, 0.5, 0.7, 0.8, 0.9, 1.0, 1.1, 1.2, 1.5, 2.0)
 
 
-def target_k5_and_success(records: dict[int, dict]) -> tuple[np.ndarray, np.ndarray]:
-    """(n,) k5 errors (mm; NaN: tab not found) and (n,) successes of one run's scenes."""
-    k5, success = [], []
+def target_k5_and_success(records: dict[int, dict]) -> tuple[np.ndarray, ...]:
+    """(n,) k5 errors (mm; NaN: tab not found), (n,) successes and (n,) tip errors (mm; NaN:
+    the run never moved) of one run's scenes."""
+    k5, success, tip = [], [], []
     for record in records.values():
         errors = record.get("keypoint_error_mm") or [None]
-        value = errors[-1]
+        value, tip_error = errors[-1], record.get("tip_error")
         k5.append(np.nan if value is None else float(value))
+        tip.append(np.nan if tip_error is None else 1e3 * float(tip_error))
         success.append(bool(record["success"]))
-    return np.asarray(k5, dtype=float), np.asarray(success, dtype=bool)
+    return tuple(np.asarray(a, dtype=float) for a in (k5, success, tip))
 
 
 def binned_success(k5: np.ndarray, success: np.ndarray, edges) -> list[dict]:
@@ -76,16 +79,18 @@ def half_success_k5(rows: list[dict]) -> float | None:
 
 
 def summarise(runs: list[Path], planner: str, edges) -> dict:
-    k5_parts, success_parts, per_run = [], [], {}
+    parts, per_run = [], {}
     for folder in runs:
-        k5, success = target_k5_and_success(load_run(folder, planner))
+        k5, success, tip = target_k5_and_success(load_run(folder, planner))
         if len(k5) == 0:
             raise ValueError(f"{folder} has no scene of planner {planner!r}")
-        k5_parts.append(k5)
-        success_parts.append(success)
+        parts.append((k5, success, tip))
         per_run[str(folder)] = {"scenes": len(k5), "successes": int(success.sum())}
-    k5, success = np.concatenate(k5_parts), np.concatenate(success_parts)
+    k5, success, tip = (np.concatenate(column) for column in zip(*parts))
+    success = success.astype(bool)
     found = np.isfinite(k5)
+    both = found & np.isfinite(tip)
+    correlation = float(np.corrcoef(k5[both], tip[both])[0, 1]) if both.sum() > 2 else None
     rows = binned_success(k5, success, edges)
     return {
         "planner": planner,
@@ -99,6 +104,7 @@ def summarise(runs: list[Path], planner: str, edges) -> dict:
             "p95": float(np.percentile(k5[found], 95)),
             "share_within": {f"{e:g}": float(np.mean(k5[found] < e)) for e in edges[1:]},
         },
+        "tip_error_k5_correlation": correlation,
         "bins": rows,
         "half_success_k5_mm": half_success_k5(rows),
     }
@@ -134,6 +140,10 @@ def plot(summary: dict, path: Path) -> None:
     plt.close(fig)
 
 
+def _mm(value: float | None) -> str:
+    return "none" if value is None else f"{value:.2f} mm"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("runs", type=Path, nargs="+", help="bench planning output folders")
@@ -159,7 +169,8 @@ def main() -> None:
         f"{summary['successes']}/{summary['scenes']} successes; target k5 median "
         f"{k5['median']:.2f} mm, p95 {k5['p95']:.2f} mm, within 0.9 mm "
         f"{100 * k5['share_within'].get('0.9', float('nan')):.1f} %; success falls through "
-        f"one half at k5 {summary['half_success_k5_mm'] or float('nan'):.2f} mm"
+        f"one half at k5 {_mm(summary['half_success_k5_mm'])}; tip error against k5 "
+        f"correlation {summary['tip_error_k5_correlation']}"
     )
     for row in summary["bins"]:
         if row["scenes"]:

@@ -44,6 +44,17 @@ def test_bins_shares_and_the_half_success_point(tmp_path):
     assert summary["half_success_k5_mm"] == pytest.approx(0.95)
 
 
+def test_the_half_point_interpolates_between_bins_and_edges_open_upwards(tmp_path):
+    # 0.4 (bin 0-0.8, centre 0.4): 3 of 4; 1.0 lies on an edge, so in bin 1.0-1.2 (centre
+    # 1.1): 1 of 4. The rate falls 0.75 -> 0.25 from 0.4 to 1.1: one half at 0.75 mm.
+    rows = [(0.4, True)] * 3 + [(0.4, False)] + [(1.0, True)] + [(1.0, False)] * 3
+    run = _write_run(tmp_path / "run", rows)
+    summary = by_k5.summarise([run], "tabgrasp", [0.0, 0.8, 1.0, 1.2])
+    assert [b["scenes"] for b in summary["bins"]] == [4, 0, 4, 0]
+    assert summary["half_success_k5_mm"] == pytest.approx(0.75)
+    assert summary["target_k5_mm"]["share_within"]["1"] == pytest.approx(0.5)
+
+
 def test_a_folder_without_scenes_is_refused(tmp_path):
     with pytest.raises(ValueError, match="scenes.jsonl"):
         by_k5.summarise([tmp_path], "tabgrasp", [0.0, 1.0])

@@ -240,18 +240,25 @@ def test_no_tab_in_view_is_reported_not_raised(scene):
 
 
 def test_target_ports_are_the_targets_seen_as_among_all_ports():
+    import dataclasses
+
     from tabgrasp.bench.pulltabs import PullTabBenchConfig, benchmark_ports
 
-    everything = list(benchmark_ports(0, BENCH_SEED, None))
-    targets = list(benchmark_ports(0, BENCH_SEED, None, target_only=True))
-    assert len(targets) == 1 and len(everything) > 1
-    scene, tab, hinge, appearance = targets[0]
-    assert tab == scene.target_cable
-    np.testing.assert_array_equal(hinge, port_hinge(scene, scene.target_port))
-    same = everything[tab]
-    assert same[1] == tab
-    np.testing.assert_array_equal(same[3].cable_rgb, appearance.cable_rgb)
-    np.testing.assert_array_equal(same[3].light_dir, appearance.light_dir)
+    target_tabs = []
+    for index in range(3):  # targets at tabs 2, 0 and 4: a wrong draw order shows
+        everything = list(benchmark_ports(index, BENCH_SEED, None))
+        targets = list(benchmark_ports(index, BENCH_SEED, None, target_only=True))
+        assert len(targets) == 1 and len(everything) > 1
+        scene, tab, hinge, appearance = targets[0]
+        assert tab == scene.target_cable
+        target_tabs.append(tab)
+        np.testing.assert_array_equal(hinge, port_hinge(scene, scene.target_port))
+        assert everything[tab][1] == tab
+        for field in dataclasses.fields(appearance):
+            np.testing.assert_array_equal(
+                getattr(everything[tab][3], field.name), getattr(appearance, field.name)
+            )
+    assert max(target_tabs) > 0
     assert PullTabBenchConfig(ports="target").ports == "target"
     with pytest.raises(ValueError, match="ports"):
         PullTabBenchConfig(ports="targets")

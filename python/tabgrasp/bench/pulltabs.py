@@ -4,8 +4,9 @@ Scenes are ``make_scene(scene_seed(seed, i), SceneConfig(tab_model="parametric")
 (:func:`tabgrasp.bench.scene_seed`: two-word seed keys, never those of the training data,
 whose seeds are keyed by four words; the run also checks the scene seeds against those the
 shipped weights record). Every transceiver's tab (loop or solid, 30-45 mm, bent by up to
-30 degrees either way, black / blue / beige / purple) is looked at in turn, as the robot
-would: the rig goes in front of what the switch model says, the port's hinge ``h``, at
+30 degrees either way, black / blue / beige / purple) is looked at in turn (``--ports target``:
+only each scene's target tab, the one the planning loop reaches for), as the robot would:
+the rig goes in front of what the switch model says, the port's hinge ``h``, at
 ``gantry_pose(h + (0, -37.5 mm, 0), distance, (0, height))``, and takes a stereo pair with
 an appearance (cable colours, panel, light) drawn from the scene seed.
 :func:`tabgrasp.perception.detect_pulltab` then runs on the two images, cameras and ``h``.
@@ -25,7 +26,8 @@ Metrics (only here is the simulator's truth read):
 * failures: tabs not found, key points rejected by the reprojection check;
 * time per tab: :func:`detect_pulltab` wall time (networks + triangulation, no rendering).
 
-Breakdowns by colour (black or not), bend (``|bend| >= 20`` degrees: strong) and style.
+Breakdowns by colour (black or not), bend (``|bend| >= 20`` degrees: strong), style and the
+target tab.
 ``summary.json``, ``tabs.json`` (every tab) and ``detections.png`` go to ``out``.
 """
 

@@ -848,9 +848,16 @@ def _train(
         evaluation_start = time.perf_counter()
         scores = evaluate(model, heldout)
         evaluation_seconds = time.perf_counter() - evaluation_start
+    line = (
+        f"tabgrasp train {command} --seed {seed} --architecture {config.architecture} "
+        f"--n {config.n_samples} --steps {config.steps}"
+    )
+    if config.is_keypoints:  # the masks it read are part of what made it
+        line += f" --segmenter-masks {config.segmenter_mask_fraction}"
+        if config.segmenter_weights is not None:
+            line += f" --segmenter-weights {config.segmenter_weights}"
     record = {
-        "command": f"tabgrasp train {command} --seed {seed} --architecture "
-        f"{config.architecture} --n {config.n_samples} --steps {config.steps} --out {out}",
+        "command": f"{line} --out {out}",
         "seed": seed,
         "config": asdict(config),
         "parameters": sum(p.numel() for p in network.parameters()),
