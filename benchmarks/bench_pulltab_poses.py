@@ -63,18 +63,11 @@ POSE_SETS = {
 
 def load_models(segmenter_weights: Path | None, keypoint_weights: Path | None) -> tuple:
     """The shipped models, or those of the given weights files (before the first render)."""
-    from tabgrasp.models.keypoints import KeypointDetector
-    from tabgrasp.models.pulltab_seg import PullTabSegmenter
+    from tabgrasp.bench.pulltabs import load_trained_models
 
-    segmenter, keypoint_model = load_pulltab_models()
-    for given in (segmenter_weights, keypoint_weights):
-        if given is not None and not given.is_file():
-            raise SystemExit(f"weights file {given} does not exist")
-    if segmenter_weights is not None:
-        segmenter = PullTabSegmenter.load(segmenter_weights)
-    if keypoint_weights is not None:
-        keypoint_model = KeypointDetector.load(keypoint_weights)
-    return segmenter, keypoint_model
+    shipped = load_pulltab_models()
+    trained = load_trained_models(segmenter_weights, keypoint_weights)
+    return tuple(shipped[i] if trained[i] is None else trained[i] for i in range(2))
 
 
 def collect(n_scenes: int, seed: int, models: tuple, poses=POSES) -> dict:

@@ -28,7 +28,7 @@ from compare_planning_runs import load_run
 DEFAULT_EDGES_MM = (0.0, 0.5, 0.7, 0.8, 0.9, 1.0, 1.1, 1.2, 1.5, 2.0)
 
 
-def target_k5_and_success(records: dict[int, dict]) -> tuple[np.ndarray, ...]:
+def target_k5_success_and_tip(records: dict[int, dict]) -> tuple[np.ndarray, ...]:
     """(n,) k5 errors (mm; NaN: tab not found), (n,) successes and (n,) tip errors (mm; NaN:
     the run never moved) of one run's scenes."""
     k5, success, tip = [], [], []
@@ -38,7 +38,7 @@ def target_k5_and_success(records: dict[int, dict]) -> tuple[np.ndarray, ...]:
         k5.append(np.nan if value is None else float(value))
         tip.append(np.nan if tip_error is None else 1e3 * float(tip_error))
         success.append(bool(record["success"]))
-    return tuple(np.asarray(a, dtype=float) for a in (k5, success, tip))
+    return np.asarray(k5, dtype=float), np.asarray(success, dtype=bool), np.asarray(tip, float)
 
 
 def binned_success(k5: np.ndarray, success: np.ndarray, edges) -> list[dict]:
@@ -81,13 +81,12 @@ def half_success_k5(rows: list[dict]) -> float | None:
 def summarise(runs: list[Path], planner: str, edges) -> dict:
     parts, per_run = [], {}
     for folder in runs:
-        k5, success, tip = target_k5_and_success(load_run(folder, planner))
+        k5, success, tip = target_k5_success_and_tip(load_run(folder, planner))
         if len(k5) == 0:
             raise ValueError(f"{folder} has no scene of planner {planner!r}")
         parts.append((k5, success, tip))
         per_run[str(folder)] = {"scenes": len(k5), "successes": int(success.sum())}
     k5, success, tip = (np.concatenate(column) for column in zip(*parts))
-    success = success.astype(bool)
     found = np.isfinite(k5)
     both = found & np.isfinite(tip)
     correlation = float(np.corrcoef(k5[both], tip[both])[0, 1]) if both.sum() > 2 else None

@@ -211,20 +211,11 @@ def train_pulltab_seg(args: argparse.Namespace) -> int:
 def _pulltab_models_from(args: argparse.Namespace) -> tuple:
     """The segmenter and key point model of ``--segmenter-weights`` / ``--keypoint-weights``
     (None: the shipped one), loaded before anything renders (see ``load_pulltab_models``)."""
-    from .models.keypoints import KeypointDetector
-    from .models.pulltab_seg import PullTabSegmenter
+    from .bench.pulltabs import load_trained_models
 
     if args.masks == "truth" and args.segmenter_weights is not None:
         raise ValueError("--segmenter-weights has no use with --masks truth (no segmenter runs)")
-    for given in (args.segmenter_weights, args.keypoint_weights):
-        if given is not None and not given.is_file():
-            raise ValueError(f"weights file {given} does not exist")
-    segmenter = keypoints = None
-    if args.segmenter_weights is not None:
-        segmenter = PullTabSegmenter.load(args.segmenter_weights)
-    if args.keypoint_weights is not None:
-        keypoints = KeypointDetector.load(args.keypoint_weights)
-    return segmenter, keypoints
+    return load_trained_models(args.segmenter_weights, args.keypoint_weights)
 
 
 def bench_pulltabs(args: argparse.Namespace) -> int:

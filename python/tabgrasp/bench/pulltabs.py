@@ -62,6 +62,7 @@ __all__ = [
     "benchmark_views",
     "describe_model",
     "is_unsure",
+    "load_trained_models",
     "look_and_detect",
     "render_poses",
     "run_pulltabs",
@@ -492,6 +493,26 @@ def summarize_pulltabs(rows: list[dict]) -> dict:
             "target": _group([r for r in rows if r.get("target")]),  # runs before it: none
         },
     }
+
+
+def load_trained_models(segmenter_weights=None, keypoint_weights=None) -> tuple:
+    """The segmenter and key point model of trained weights files, each None where no file
+    is given (the benchmarks then take the shipped one).
+
+    Raises
+    ------
+    ValueError
+        A given file does not exist (or is not a valid weights file of its model).
+    """
+    from ..models.keypoints import KeypointDetector
+    from ..models.pulltab_seg import PullTabSegmenter
+
+    for given in (segmenter_weights, keypoint_weights):
+        if given is not None and not Path(given).is_file():
+            raise ValueError(f"weights file {given} does not exist")
+    segmenter = None if segmenter_weights is None else PullTabSegmenter.load(segmenter_weights)
+    keypoints = None if keypoint_weights is None else KeypointDetector.load(keypoint_weights)
+    return segmenter, keypoints
 
 
 def _load_models(config: PullTabBenchConfig, segmenter, keypoint_model):
