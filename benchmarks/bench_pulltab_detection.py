@@ -4,7 +4,9 @@
 whatever else runs; this renders a few tabs first, then times only
 :func:`tabgrasp.perception.detect_pulltab` on them, repeated, with one torch thread (the
 fastest setting, see its docstring), for the four combinations of refinement and mirror
-averaging. Median and p95 in ms, as JSON.
+averaging, with the shipped key point ensemble (its quick first pass) and, side by side in the
+same run, its first network alone on both passes as shipped before
+(``keypoints=first,quick_first_pass=False``). Median and p95 in ms, as JSON.
 
     .venv/bin/python benchmarks/bench_pulltab_detection.py --scenes 3 --repeats 4 \
         --extra-height 0.05 --out results/pulltab-detection-timing.json
@@ -57,18 +59,23 @@ def detect_pose_by_pose(images, cameras, hinge, segmenter, keypoints, config=Non
     return merge_detections(looks, pairs, config)[0]
 
 
-def time_detections(shots: list[tuple], repeats: int, prefix: str = "") -> dict:
+def time_detections(
+    shots: list[tuple], repeats: int, prefix: str = "", keypoints=None, quick_first_pass=True
+) -> dict:
+    """Times of :func:`detect_pose_by_pose` per combination; ``keypoints``: the key point
+    model (default: the shipped ensemble)."""
     import torch
 
     torch.set_num_threads(1)
-    segmenter, keypoints = load_pulltab_models()
+    segmenter, shipped = load_pulltab_models()
+    keypoints = shipped if keypoints is None else keypoints
     for shot in shots[:_WARMUP]:
         detect_pose_by_pose(*shot, segmenter, keypoints)
-    results = {}
+    results, flip_before = {}, keypoints.flip_average
     for refine in (True, False):
         for flip in (True, False):
             keypoints.flip_average = flip
-            config = DetectionConfig(refine=refine)
+            config = DetectionConfig(refine=refine, quick_first_pass=quick_first_pass)
             seconds = []
             for _ in range(repeats):
                 for shot in shots:
@@ -81,6 +88,7 @@ def time_detections(shots: list[tuple], repeats: int, prefix: str = "") -> dict:
                 "median_ms": float(np.median(milliseconds)),
                 "p95_ms": float(np.percentile(milliseconds, 95)),
             }
+    keypoints.flip_average = flip_before  # the models are shared (cached)
     return results
 
 
@@ -99,8 +107,11 @@ def main() -> None:
     args = parser.parse_args()
     if not 1 <= args.scenes <= 100 or not 1 <= args.repeats <= 100:
         raise SystemExit("--scenes and --repeats must be in [1, 100]")
-    load_pulltab_models()  # before the first render (see there)
-    results = time_detections(render_tabs(args.scenes, args.seed), args.repeats)
+    first_alone = load_pulltab_models()[1].members[0]  # before the first render (see there)
+    shots = render_tabs(args.scenes, args.seed)
+    results = time_detections(shots, args.repeats)
+    before = "keypoints=first,quick_first_pass=False,"
+    results.update(time_detections(shots, args.repeats, before, first_alone, False))
     if args.extra_height:
         extra = tuple(args.extra_height)
         shots = render_tabs(args.scenes, args.seed, extra)

@@ -61,7 +61,7 @@ POSE_SETS = {
 }
 
 
-def load_models(segmenter_weights: Path | None, keypoint_weights: Path | None) -> tuple:
+def load_models(segmenter_weights: Path | None, keypoint_weights: list[Path] | None) -> tuple:
     """The shipped models, or those of the given weights files (before the first render)."""
     from tabgrasp.bench.pulltabs import load_trained_models
 
@@ -247,7 +247,12 @@ def main() -> None:
     )
     parser.add_argument("--reuse", action="store_true", help="evaluate the stored views.npz")
     parser.add_argument("--segmenter-weights", type=Path, help="default: the shipped segmenter")
-    parser.add_argument("--keypoint-weights", type=Path, help="default: the shipped key points")
+    parser.add_argument(
+        "--keypoint-weights",
+        type=Path,
+        action="append",
+        help="default: the shipped key points; repeated: their ensemble",
+    )
     parser.add_argument(
         "--second-look-below",
         type=float,

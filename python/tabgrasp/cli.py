@@ -345,7 +345,10 @@ def main(argv: list[str] | None = None) -> int:
         "--segmenter-weights", type=Path, help="a trained segmenter (default: the shipped one)"
     )
     pulltabs_bench.add_argument(
-        "--keypoint-weights", type=Path, help="a trained key point model (default: shipped)"
+        "--keypoint-weights",
+        type=Path,
+        action="append",
+        help="a trained key point model (default: shipped); repeated: their ensemble (mean)",
     )
     # Batches of two ROIs do not split well over threads: on this shared 2-core machine one
     # thread took 38 ms per tab, two 90 ms (one waits for the busier core).

@@ -15,7 +15,11 @@ torch = pytest.importorskip("torch")
 pytest.importorskip("torchvision")
 
 from tabgrasp.data import PullTabDataConfig, generate_pulltab_dataset, refined_prompt  # noqa: E402
-from tabgrasp.models.keypoints import KeypointDetector  # noqa: E402
+from tabgrasp.models.keypoints import (  # noqa: E402
+    SHIPPED_KEYPOINT_ENSEMBLE,
+    KeypointDetector,
+    KeypointEnsemble,
+)
 from tabgrasp.models.pulltab_nets import (  # noqa: E402
     build_keypoint_network,
     build_segmenter_network,
@@ -272,6 +276,44 @@ def test_shipped_key_points_land_on_the_projected_key_points(detector, heldout):
     assert detector.architecture == "heatmap_mnv3s"
     assert scores["all"]["median_px"] < 2.0
     assert scores["centred"]["median_px"] < 1.5
+
+
+def test_shipped_ensemble_is_the_mean_of_its_network_evaluations(heldout):
+    """The first network and its mirror image, the second once: each counts once in the mean;
+    every network alone and the ensemble land on the projected key points."""
+    ensemble = KeypointEnsemble.load()
+    assert [m.header["payload_sha256"] for m in ensemble.members] == [
+        KeypointDetector.load(path).header["payload_sha256"] for path in SHIPPED_KEYPOINT_ENSEMBLE
+    ]
+    args = (heldout.image[:6], heldout.mask[:6], heldout.prompt_box[:6])
+    first_mirrored = KeypointDetector.load(SHIPPED_KEYPOINT_ENSEMBLE[0]).predict(*args)
+    second_alone = KeypointDetector.load(SHIPPED_KEYPOINT_ENSEMBLE[1], False).predict(*args)
+    keypoints, spread = ensemble.predict(*args)
+    expected = (2.0 * first_mirrored[0] + second_alone[0]) / 3.0
+    np.testing.assert_allclose(keypoints, expected, atol=1e-12)
+    np.testing.assert_allclose(spread, (2.0 * first_mirrored[1] + second_alone[1]) / 3.0)
+    assert not np.allclose(first_mirrored[0], second_alone[0], atol=1e-3)  # two networks
+    quick = ensemble.predict_quick(*args)[0]
+    np.testing.assert_allclose(quick, KeypointDetector.load(None, False).predict(*args)[0])
+    for member in ensemble.members:
+        assert evaluate_keypoints(member, heldout)["all"]["median_px"] < 2.0
+    assert evaluate_keypoints(ensemble, heldout)["all"]["median_px"] < 2.0
+
+
+def test_ensemble_settings_and_bad_members(tmp_path, heldout):
+    args = (heldout.image[:2], heldout.mask[:2], heldout.prompt_box[:2])
+    plain = KeypointEnsemble.load(flip_average=False)
+    alone = [KeypointDetector.load(p, False).predict(*args)[0] for p in SHIPPED_KEYPOINT_ENSEMBLE]
+    np.testing.assert_allclose(plain.predict(*args)[0], 0.5 * (alone[0] + alone[1]), atol=1e-12)
+    assert KeypointEnsemble.load(SHIPPED_KEYPOINT_ENSEMBLE).mirrored == (True, True)
+    with pytest.raises(ValueError, match="at least one"):
+        KeypointEnsemble.load([])
+    with pytest.raises(ValueError, match="KeypointDetector"):
+        KeypointEnsemble(["not a detector"])
+    with pytest.raises(ValueError, match="one entry per member"):
+        KeypointEnsemble.load(SHIPPED_KEYPOINT_ENSEMBLE, mirrored=[True])
+    with pytest.raises(FileNotFoundError):
+        KeypointEnsemble.load([SHIPPED_KEYPOINT_ENSEMBLE[0], tmp_path / "missing.pt"])
 
 
 def test_shipped_key_points_on_the_segmenters_masks(detector, segmenter, heldout):

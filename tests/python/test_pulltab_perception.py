@@ -387,7 +387,7 @@ def test_benchmark_runs_and_summarises(tmp_path):
 @pytest.mark.skipif(torchvision is None, reason="needs torch and torchvision")
 def test_bench_pulltabs_runs_the_weights_it_is_given(tmp_path, capsys):
     from tabgrasp.cli import main
-    from tabgrasp.models.keypoints import KeypointDetector
+    from tabgrasp.models.keypoints import SHIPPED_KEYPOINT_WEIGHTS, KeypointDetector
     from tabgrasp.models.pulltab_seg import PullTabSegmenter
 
     segmenter, keypoints = tmp_path / "seg.pt", tmp_path / "kp.pt"
@@ -403,6 +403,20 @@ def test_bench_pulltabs_runs_the_weights_it_is_given(tmp_path, capsys):
     models = summary["run"]["models"]
     assert [m["command"] for m in models] == ["a segmenter copy", "a key point copy"]
     assert models[0]["payload_sha256"] == PullTabSegmenter.load(segmenter).header["payload_sha256"]
+    # repeated: an ensemble of the files given, each member described
+    pair = [
+        "--keypoint-weights",
+        str(keypoints),
+        "--keypoint-weights",
+        str(SHIPPED_KEYPOINT_WEIGHTS),
+    ]
+    assert main([*common, *pair, "--out", str(out)]) == 0
+    models = json.loads((out / "summary.json").read_text())["run"]["models"]
+    assert models[1]["class"] == "KeypointEnsemble"
+    assert [m["command"] for m in models[1]["members"]] == [
+        "a key point copy",
+        KeypointDetector.load().header["metadata"]["command"],
+    ]
     assert main([*common, "--keypoint-weights", str(tmp_path / "missing.pt")]) == 2
     assert "missing.pt does not exist" in capsys.readouterr().err
     assert main([*common, "--masks", "truth", "--segmenter-weights", str(segmenter)]) == 2

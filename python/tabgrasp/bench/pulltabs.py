@@ -499,31 +499,44 @@ def load_trained_models(segmenter_weights=None, keypoint_weights=None) -> tuple:
     """The segmenter and key point model of trained weights files, each None where no file
     is given (the benchmarks then take the shipped one).
 
+    Parameters
+    ----------
+    segmenter_weights : path, optional
+    keypoint_weights : path or sequence of paths, optional
+        Several files: a :class:`~tabgrasp.models.keypoints.KeypointEnsemble` of them.
+
     Raises
     ------
     ValueError
         A given file does not exist (or is not a valid weights file of its model).
     """
-    from ..models.keypoints import KeypointDetector
+    from ..models.keypoints import KeypointDetector, KeypointEnsemble
     from ..models.pulltab_seg import PullTabSegmenter
 
-    for given in (segmenter_weights, keypoint_weights):
+    if isinstance(keypoint_weights, (str, Path)):
+        keypoint_weights = [keypoint_weights]
+    keypoint_weights = list(keypoint_weights or [])
+    for given in [segmenter_weights, *keypoint_weights]:
         if given is not None and not Path(given).is_file():
             raise ValueError(f"weights file {given} does not exist")
     segmenter = None if segmenter_weights is None else PullTabSegmenter.load(segmenter_weights)
-    keypoints = None if keypoint_weights is None else KeypointDetector.load(keypoint_weights)
+    keypoints = None
+    if len(keypoint_weights) == 1:
+        keypoints = KeypointDetector.load(keypoint_weights[0])
+    elif keypoint_weights:
+        keypoints = KeypointEnsemble.load(keypoint_weights)
     return segmenter, keypoints
 
 
 def _load_models(config: PullTabBenchConfig, segmenter, keypoint_model):
-    from ..models.keypoints import KeypointDetector
+    from ..models.keypoints import KeypointEnsemble
     from ..models.pulltab_seg import PullTabSegmenter
 
     if config.masks == "truth":
         segmenter = TruthSegmenter()
     elif segmenter is None:
         segmenter = PullTabSegmenter.load()
-    keypoint_model = KeypointDetector.load() if keypoint_model is None else keypoint_model
+    keypoint_model = KeypointEnsemble.load() if keypoint_model is None else keypoint_model
     keypoint_model.flip_average = config.flip_average
     return segmenter, keypoint_model
 
@@ -531,7 +544,10 @@ def _load_models(config: PullTabBenchConfig, segmenter, keypoint_model):
 def _trained_scene_seeds(models) -> set[int]:
     seeds: set[int] = set()
     for model in models:
-        metadata = getattr(model, "header", {}).get("metadata", {})
+        if hasattr(model, "members"):  # an ensemble: its members' data
+            seeds |= _trained_scene_seeds(model.members)
+            continue
+        metadata = (getattr(model, "header", {}) or {}).get("metadata", {})
         for key in ("train_scene_seeds", "heldout_scene_seeds"):
             seeds.update(int(s) for s in metadata.get(key, []))
     return seeds
@@ -621,7 +637,13 @@ def _torch_threads() -> int:
 
 
 def describe_model(model) -> dict:
-    """Class, architecture, training command and payload hash of a loaded model."""
+    """Class, architecture, training command and payload hash of a loaded model (of an
+    ensemble: its class and each member's description under ``members``)."""
+    if hasattr(model, "members"):
+        return {
+            "class": type(model).__name__,
+            "members": [describe_model(m) for m in model.members],
+        }
     header = getattr(model, "header", {}) or {}
     return {
         "class": type(model).__name__,

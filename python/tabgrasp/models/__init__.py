@@ -14,9 +14,9 @@ Pull tabs (:mod:`.pulltab_seg`, :mod:`.keypoints`, trained by :mod:`.pulltab_tra
 :mod:`tabgrasp.data`'s synthetic tabs; :func:`tabgrasp.perception.detect_pulltab` joins
 them)::
 
-    from tabgrasp.models import KeypointDetector, PullTabSegmenter
+    from tabgrasp.models import KeypointEnsemble, PullTabSegmenter
     mask = PullTabSegmenter.load().segment(crop, box, points, labels)   # SAM's interface
-    keypoints, spread = KeypointDetector.load().predict(crops, masks, boxes)
+    keypoints, spread = KeypointEnsemble.load().predict(crops, masks, boxes)  # the shipped pair
 """
 
 try:
@@ -29,16 +29,23 @@ except ImportError as error:  # pragma: no cover - exercised only without torch
     ) from error
 
 from .cable_seg import ARCHITECTURES, SHIPPED_WEIGHTS, CableSegmenter, build_network  # noqa: E402
-from .keypoints import SHIPPED_KEYPOINT_WEIGHTS, KeypointDetector  # noqa: E402
+from .keypoints import (  # noqa: E402
+    SHIPPED_KEYPOINT_ENSEMBLE,
+    SHIPPED_KEYPOINT_WEIGHTS,
+    KeypointDetector,
+    KeypointEnsemble,
+)
 from .pulltab_seg import SHIPPED_SEGMENTER_WEIGHTS, PullTabSegmenter  # noqa: E402
 
 __all__ = [
     "ARCHITECTURES",
+    "SHIPPED_KEYPOINT_ENSEMBLE",
     "SHIPPED_KEYPOINT_WEIGHTS",
     "SHIPPED_SEGMENTER_WEIGHTS",
     "SHIPPED_WEIGHTS",
     "CableSegmenter",
     "KeypointDetector",
+    "KeypointEnsemble",
     "PullTabSegmenter",
     "build_network",
 ]

@@ -6,9 +6,12 @@ from a promptable segmenter and the prompt box; it resamples the box's ROI
 the five key points in crop pixels with a per-point spread (pixels) that the caller turns
 into a confidence.
 
-The shipped weights (``weights/pulltab_keypoints.pt``) are the ``"heatmap_mnv3s"`` network
-trained by ``tabgrasp train keypoints --seed 0``; the training record (data, command, curve,
-held-out errors, the heatmap-vs-regression comparison) is ``weights/pulltab_keypoints.json``.
+The shipped weights are two ``"heatmap_mnv3s"`` networks, both trained by ``tabgrasp train
+keypoints --seed 0`` on the masks of different segmenters: ``weights/pulltab_keypoints.pt`` on
+those of the 6,000-step segmenter shipped before the current one, ``pulltab_keypoints_2.pt``
+on the current one's. Detection uses their mean (:class:`KeypointEnsemble`,
+:data:`SHIPPED_KEYPOINT_ENSEMBLE`). Each training record (data, command, curve, held-out
+errors; the first also the heatmap-vs-regression comparison) lies beside it as ``.json``.
 """
 
 from __future__ import annotations
@@ -26,6 +29,8 @@ from .weights import load_state_strict, load_weights, save_weights
 __all__ = [
     "KEYPOINT_TASK",
     "KeypointDetector",
+    "KeypointEnsemble",
+    "SHIPPED_KEYPOINT_ENSEMBLE",
     "SHIPPED_KEYPOINT_WEIGHTS",
     "check_crops",
     "keypoint_inputs",
@@ -34,6 +39,14 @@ __all__ = [
 
 KEYPOINT_TASK = "pulltab_keypoints"
 SHIPPED_KEYPOINT_WEIGHTS = Path(__file__).resolve().parent / "weights" / "pulltab_keypoints.pt"
+#: The shipped ensemble's members: the first (:data:`SHIPPED_KEYPOINT_WEIGHTS`) and a second
+#: network trained on the current segmenter's masks.
+SHIPPED_KEYPOINT_ENSEMBLE = (
+    SHIPPED_KEYPOINT_WEIGHTS,
+    SHIPPED_KEYPOINT_WEIGHTS.with_name("pulltab_keypoints_2.pt"),
+)
+#: Which shipped member is averaged with its mirror image (the first; see KeypointEnsemble).
+SHIPPED_ENSEMBLE_MIRRORED = (True, False)
 INPUT_SPEC = {
     "roi_size": ROI_SIZE,
     "channels": "RGB + mask, ROI of the prompt box",
@@ -232,3 +245,101 @@ class KeypointDetector:
             keypoints = roi_to_crop(positions, origin, scale)
             spread = spread / scale[:, None]
         return keypoints.double().numpy(), spread.double().numpy()
+
+    def predict_quick(
+        self, crops: np.ndarray, masks: np.ndarray, boxes: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`predict` without the mirror averaging: half the work, for the first pass
+        of detection, whose key points only place the refined prompt."""
+        flip, self.flip_average = self.flip_average, False
+        try:
+            return self.predict(crops, masks, boxes)
+        finally:
+            self.flip_average = flip
+
+
+class KeypointEnsemble:
+    """Several trained key point detectors as one: the mean of all their network evaluations.
+
+    Two networks trained alike on masks of different segmenters err partly independently;
+    averaging them cancels part of that, as the mirror averaging of one does for its own
+    noise. A member may be mirror-averaged or not (``mirrored``); its answer then counts as
+    its two evaluations in the mean. The shipped pair: the first network and its mirror
+    image, the second network once. Held-out (1,000 samples, segmenter masks) that took the
+    median 2D error from 0.554 px (the first network mirror-averaged) to 0.534, about what
+    both mirror-averaged give (0.532) for three evaluations instead of four. Same interface
+    as :class:`KeypointDetector`, so :func:`tabgrasp.perception.detect_pulltab` takes either.
+
+    Parameters
+    ----------
+    members : sequence of KeypointDetector
+        At least one.
+    mirrored : sequence of bool, optional
+        Per member, whether to average it with the mirror image; default: all.
+
+    Attributes
+    ----------
+    flip_average : bool
+        False: no member mirror-averaged (for measuring it); True: as ``mirrored`` says.
+    """
+
+    def __init__(self, members, mirrored=None) -> None:
+        members = list(members)
+        if not members or not all(isinstance(m, KeypointDetector) for m in members):
+            raise ValueError("KeypointEnsemble needs one or more KeypointDetector members")
+        mirrored = [True] * len(members) if mirrored is None else [bool(m) for m in mirrored]
+        if len(mirrored) != len(members):
+            raise ValueError(f"mirrored needs one entry per member ({len(members)})")
+        self.members = members
+        self.mirrored = tuple(mirrored)
+        self.flip_average = True
+
+    @classmethod
+    def load(cls, paths=None, mirrored=None, flip_average: bool = True) -> KeypointEnsemble:
+        """Members from weights files (:meth:`KeypointDetector.load`), optimised.
+
+        Parameters
+        ----------
+        paths : sequence of paths, optional
+            Default: the shipped pair (:data:`SHIPPED_KEYPOINT_ENSEMBLE`), the first
+            mirror-averaged (unless ``mirrored`` says otherwise).
+        mirrored : sequence of bool, optional
+            Default: the shipped pair's (True, False); all True for given ``paths``.
+        flip_average : bool
+
+        Raises
+        ------
+        FileNotFoundError, ValueError
+            As :meth:`KeypointDetector.load`, for the first file that fails; also for an
+            empty list.
+        """
+        if paths is None:
+            paths = SHIPPED_KEYPOINT_ENSEMBLE
+            mirrored = SHIPPED_ENSEMBLE_MIRRORED if mirrored is None else mirrored
+        paths = list(paths)
+        if not paths:
+            raise ValueError("KeypointEnsemble.load needs at least one weights file")
+        ensemble = cls((KeypointDetector.load(path) for path in paths), mirrored)
+        ensemble.flip_average = bool(flip_average)
+        return ensemble
+
+    def predict(
+        self, crops: np.ndarray, masks: np.ndarray, boxes: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The mean over the members' evaluations; see :meth:`KeypointDetector.predict`."""
+        keypoints, spread, weights = 0.0, 0.0, 0
+        for member, mirrored in zip(self.members, self.mirrored):
+            member.flip_average = mirrored and self.flip_average
+            member_keypoints, member_spread = member.predict(crops, masks, boxes)
+            weight = 2 if member.flip_average else 1
+            keypoints = keypoints + weight * member_keypoints
+            spread = spread + weight * member_spread
+            weights += weight
+        return keypoints / weights, spread / weights
+
+    def predict_quick(
+        self, crops: np.ndarray, masks: np.ndarray, boxes: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The first member alone, without mirror averaging (one network evaluation): for
+        the first pass of detection, whose key points only place the refined prompt."""
+        return self.members[0].predict_quick(crops, masks, boxes)

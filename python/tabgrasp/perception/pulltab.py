@@ -9,10 +9,12 @@ switch model and calibration):
    (:func:`tabgrasp.data.pulltabs.crop_origin`, the rule the training data were cut by, so
    the networks see what they were trained on);
 3. segment (any ``segment(image, box, points, labels) -> mask`` segmenter: ours or SAM), then
-   the key points k1..k5 on the segmented crop;
+   the key points k1..k5 on the segmented crop (the model's quick answer where it has one:
+   they only place the next prompt);
 4. the refined prompt (:func:`tabgrasp.data.prompts.refined_prompt`: background at the
    centre of k1..k4, foreground at the midpoints of k3-k5 and k4-k5, the box kept), segment
-   again, key points again.
+   again, key points again (the model's full answer: the shipped ensemble of two networks,
+   each averaged with the mirror image).
 
 The refined key points of all views are triangulated (:func:`tabgrasp.triangulate_robust`):
 from a stereo pair, a point whose reprojection error exceeds ``max_reprojection_px`` in a
@@ -70,6 +72,11 @@ class DetectionConfig:
         views agree on is rejected.
     refine : bool
         Run the refinement pass (False stops after the first prompt; for measuring it).
+    quick_first_pass : bool
+        With ``refine``: the first key points from the key point model's ``predict_quick``
+        where it has one (one network pass; they only place the refined prompt), the
+        refined ones from its ``predict``. On the benchmark's 270 tabs the final errors were
+        the same as with the full model twice (k5 median 0.36 mm both), for 13 ms less.
     min_pair_angle_deg : float
         Degrees: two views whose rays meet at a key point at less than this do not propose
         it in the robust merge (:func:`tabgrasp.triangulate_robust`). The stereo pair's rays
@@ -81,6 +88,7 @@ class DetectionConfig:
     min_mask_pixels: int = 20
     max_reprojection_px: float = 3.0
     refine: bool = True
+    quick_first_pass: bool = True
     min_pair_angle_deg: float = 10.0
 
     def __post_init__(self) -> None:
@@ -183,7 +191,8 @@ def load_pulltab_models():
     Returns
     -------
     segmenter : tabgrasp.models.PullTabSegmenter
-    keypoint_model : tabgrasp.models.KeypointDetector
+    keypoint_model : tabgrasp.models.keypoints.KeypointEnsemble
+        The shipped pair of key point networks, averaged.
 
     Raises
     ------
@@ -196,10 +205,10 @@ def load_pulltab_models():
             "tabgrasp.models) before the first MuJoCo render: importing torchvision after Mesa's "
             "LLVM is loaded crashes the process"
         )
-    from ..models.keypoints import KeypointDetector
+    from ..models.keypoints import KeypointEnsemble
     from ..models.pulltab_seg import PullTabSegmenter
 
-    return PullTabSegmenter.load(), KeypointDetector.load()
+    return PullTabSegmenter.load(), KeypointEnsemble.load()
 
 
 def _check_inputs(images, cameras, hinge) -> tuple[np.ndarray, list[Camera], np.ndarray]:
@@ -337,7 +346,7 @@ def detect_pulltab(
         default: the shipped :class:`tabgrasp.models.PullTabSegmenter`.
     keypoint_model : object, optional
         ``predict(crops, masks, boxes) -> (keypoints, spread)``; default: the shipped
-        :class:`tabgrasp.models.KeypointDetector`.
+        :class:`tabgrasp.models.keypoints.KeypointEnsemble`.
     config : DetectionConfig, optional
 
     The defaults come from :func:`load_pulltab_models`; in a process that renders with
@@ -363,7 +372,9 @@ def detect_pulltab(
     crops, first, origins = prepared
     boxes = np.array([p.box for p in first])
     masks = _segment(segmenter, crops, first)
-    keypoints, spread = keypoint_model.predict(crops, masks, boxes)
+    quick = config.refine and config.quick_first_pass and hasattr(keypoint_model, "predict_quick")
+    predict_first = keypoint_model.predict_quick if quick else keypoint_model.predict
+    keypoints, spread = predict_first(crops, masks, boxes)
     first_masks, first_keypoints, prompts = masks, keypoints, first
     if config.refine:
         prompts = [refined_prompt(p.box, k) for p, k in zip(first, first_keypoints)]
