@@ -105,7 +105,11 @@ def show(args: argparse.Namespace) -> int:
 def data_pulltabs(args: argparse.Namespace) -> int:
     from .data import PullTabDataConfig, generate_pulltab_dataset
 
-    config = PullTabDataConfig(poses_per_scene=args.poses_per_scene, crop_size=args.crop)
+    config = PullTabDataConfig(
+        poses_per_scene=args.poses_per_scene,
+        crop_size=args.crop,
+        target_pose_share=args.target_share,
+    )
     summary = generate_pulltab_dataset(
         args.n, args.seed, args.out, config, progress=not args.quiet, overwrite=args.overwrite
     )
@@ -366,6 +370,12 @@ def main(argv: list[str] | None = None) -> int:
     pulltabs.add_argument("--out", type=Path, required=True, help="output directory")
     pulltabs.add_argument("--poses-per-scene", type=int, default=4)
     pulltabs.add_argument("--crop", type=int, default=160, help="crop side, pixels")
+    pulltabs.add_argument(
+        "--target-share",
+        type=float,
+        default=0.0,
+        help="share of the poses in front of each scene's target tab (the rest: any tab)",
+    )
     pulltabs.add_argument("--overwrite", action="store_true", help="replace a data set in --out")
     pulltabs.add_argument("--quiet", action="store_true", help="no progress bar")
     pulltabs.set_defaults(run=data_pulltabs)

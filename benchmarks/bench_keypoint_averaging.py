@@ -1,0 +1,154 @@
+"""Held-out 2D key point errors of the shipped networks alone, mirrored and averaged together.
+
+For each held-out pull tab data set, every sample's key points from the two shipped key point
+networks (``tabgrasp.models.SHIPPED_KEYPOINT_ENSEMBLE``), each on its own and with the mirror
+image, on two kinds of masks: the true ones, and the shipped segmenter's answers to the first
+prompt (what detection feeds the first pass). From those four answers per sample the
+averages detection could use: one network mirror-averaged (shipped before), the shipped
+ensemble (the first network and its mirror image, the second once: three evaluations), both
+mirror-averaged (four), both without the mirror (two). Median and p95 (crop px) for all
+samples, per key point, and split by where the port lies (the three ports at either edge of
+the switch against the others). JSON.
+
+    .venv/bin/python benchmarks/bench_keypoint_averaging.py results/pulltabs/val_s1_v2 \
+        --limit 1000 --out results/pulltab-heldout-averaging.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+_FIELDS = ("image", "mask", "keypoints", "prompt_box", "prompt_points", "port")
+_EDGE_PORTS = 3  # at either end of the 18-port row
+_ROW_PORTS = 18
+
+
+def load_samples(root: Path, limit: int | None) -> dict[str, np.ndarray]:
+    """The first ``limit`` samples' arrays of ``_FIELDS`` (format version 2)."""
+    from tabgrasp.data import read_manifest, read_shard
+
+    manifest = read_manifest(root)
+    parts: dict[str, list[np.ndarray]] = {name: [] for name in _FIELDS}
+    count = 0
+    for shard in manifest["shards"]:
+        if limit is not None and count >= limit:
+            break
+        arrays = read_shard(root, shard["file"], _FIELDS)
+        for name in _FIELDS:
+            parts[name].append(arrays[name])
+        count += len(arrays["image"])
+    data = {name: np.concatenate(chunks)[:limit] for name, chunks in parts.items()}
+    return data
+
+
+def first_prompt_masks(segmenter, data: dict, chunk: int = 32) -> np.ndarray:
+    """(N, S, S) masks of the first prompt (the box and its background point)."""
+    masks = []
+    for start in range(0, len(data["image"]), chunk):
+        window = slice(start, start + chunk)
+        count = len(data["image"][window])
+        masks.append(
+            segmenter.segment_batch(
+                data["image"][window],
+                data["prompt_box"][window].astype(np.float64),
+                list(data["prompt_points"][window]),
+                [np.zeros(1, dtype=np.int64)] * count,
+            )
+        )
+    return np.concatenate(masks)
+
+
+def predict(detector, data: dict, masks: np.ndarray, chunk: int = 64) -> np.ndarray:
+    """(N, 5, 2) key points of ``detector`` (as its ``flip_average`` says)."""
+    return np.concatenate(
+        [
+            detector.predict(
+                data["image"][a : a + chunk],
+                masks[a : a + chunk],
+                data["prompt_box"][a : a + chunk],
+            )[0]
+            for a in range(0, len(masks), chunk)
+        ]
+    )
+
+
+def averages(plain: list[np.ndarray], mirrored: list[np.ndarray]) -> dict[str, np.ndarray]:
+    """The averaging strategies from each network's plain and mirror-averaged answers."""
+    mirror_only = [2.0 * m - p for p, m in zip(plain, mirrored)]  # mirrored = (plain + mirror)/2
+    return {
+        "first network": plain[0],
+        "first network mirror-averaged (shipped before)": mirrored[0],
+        "second network mirror-averaged": mirrored[1],
+        "both networks, no mirror (2 evaluations)": 0.5 * (plain[0] + plain[1]),
+        "ensemble: first + its mirror + second (3, shipped)": (plain[0] + mirror_only[0] + plain[1])
+        / 3.0,
+        "both mirror-averaged (4 evaluations)": 0.5 * (mirrored[0] + mirrored[1]),
+    }
+
+
+def summarise(keypoints: np.ndarray, truth: np.ndarray, edge: np.ndarray) -> dict:
+    errors = np.linalg.norm(keypoints - truth, axis=-1)  # (N, 5)
+
+    def row(chosen: np.ndarray) -> dict:
+        e = errors[chosen]
+        return {
+            "samples": int(chosen.sum()),
+            "median_px": float(np.median(e)),
+            "p95_px": float(np.percentile(e, 95)),
+            "per_keypoint_median_px": np.round(np.median(e, axis=0), 4).tolist(),
+            "per_keypoint_p95_px": np.round(np.percentile(e, 95, axis=0), 3).tolist(),
+        }
+
+    return {"all": row(np.ones(len(errors), bool)), "edge_ports": row(edge), "middle": row(~edge)}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("data", type=Path, nargs="+", help="held-out pull tab data set dirs")
+    parser.add_argument("--limit", type=int, help="first samples of each data set only")
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--out", type=Path, default=Path("results/pulltab-heldout-averaging.json"))
+    args = parser.parse_args()
+    if args.limit is not None and not 1 <= args.limit <= 100_000:
+        raise SystemExit("--limit must be in [1, 100000]")
+    import torch
+
+    from tabgrasp.models import SHIPPED_KEYPOINT_ENSEMBLE, KeypointDetector, PullTabSegmenter
+
+    torch.set_num_threads(args.threads)
+    segmenter = PullTabSegmenter.load()
+    networks = [
+        (KeypointDetector.load(path, False), KeypointDetector.load(path, True))
+        for path in SHIPPED_KEYPOINT_ENSEMBLE
+    ]
+    record = {"networks": [str(p.name) for p in SHIPPED_KEYPOINT_ENSEMBLE], "data": {}}
+    for root in args.data:
+        data = load_samples(root, args.limit)
+        port = data["port"].astype(int)
+        edge = (port < _EDGE_PORTS) | (port >= _ROW_PORTS - _EDGE_PORTS)
+        results = {}
+        for mask_name, masks in (
+            ("true masks", data["mask"]),
+            ("segmenter masks, first prompt", first_prompt_masks(segmenter, data)),
+        ):
+            plain = [predict(p, data, masks) for p, _ in networks]
+            mirrored = [predict(m, data, masks) for _, m in networks]
+            results[mask_name] = {
+                name: summarise(keypoints, data["keypoints"], edge)
+                for name, keypoints in averages(plain, mirrored).items()
+            }
+            for name, summary in results[mask_name].items():
+                s = summary["all"]
+                print(f"{root} {mask_name}, {name}: {s['median_px']:.3f} / {s['p95_px']:.2f} px")
+        record["data"][str(root)] = {"samples": len(port), "edge_share": float(edge.mean())}
+        record["data"][str(root)]["results"] = results
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(record, indent=1) + "\n")
+
+
+if __name__ == "__main__":
+    main()
