@@ -374,6 +374,10 @@ def test_benchmark_runs_and_summarises(tmp_path):
     groups = summary["groups"]
     style_masks = groups["loop"]["iou_refined"]["n"] + groups["solid"]["iou_refined"]["n"]
     assert style_masks == summary["iou_refined"]["n"]
+    # Ports 0-2 and 15-17 of the 18 are the edge ports; every tab is in one port group.
+    placed = [dict(rows[0], port=p) for p in (0, 2, 3, 14, 15, 17)]
+    by_place = summarize_pulltabs(placed)["groups"]
+    assert (by_place["edge_ports"]["tabs"], by_place["middle_ports"]["tabs"]) == (4, 2)
     truth = run_pulltabs(
         1,
         BENCH_SEED + 1,

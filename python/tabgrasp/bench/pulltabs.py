@@ -26,8 +26,8 @@ Metrics (only here is the simulator's truth read):
 * failures: tabs not found, key points rejected by the reprojection check;
 * time per tab: :func:`detect_pulltab` wall time (networks + triangulation, no rendering).
 
-Breakdowns by colour (black or not), bend (``|bend| >= 20`` degrees: strong), style and the
-target tab.
+Breakdowns by colour (black or not), bend (``|bend| >= 20`` degrees: strong), style, the
+target tab, and the port's place in the row (the three at either end against the others).
 ``summary.json``, ``tabs.json`` (every tab) and ``detections.png`` go to ``out``.
 """
 
@@ -71,6 +71,7 @@ __all__ = [
 
 NOMINAL_TIP = np.array([0.0, -0.0375, 0.0])  # hinge -> tip of a mid-length (37.5 mm) tab
 STRONG_BEND_DEG = 20.0
+EDGE_PORTS = 3  # ports at either end of the row counted as edge ports (summary groups)
 _APPEARANCE_TAG = 0x62746162  # "btab"
 _PANELS = 12
 
@@ -455,6 +456,11 @@ def _per_axis(found: list[dict]) -> dict:
     }
 
 
+def _is_edge_port(port: int) -> bool:
+    columns = SceneConfig().n_columns
+    return port < EDGE_PORTS or port >= columns - EDGE_PORTS
+
+
 def summarize_pulltabs(rows: list[dict]) -> dict:
     """The summary of per-tab records (see the module docstring)."""
     found = [r for r in rows if r["found"]]
@@ -491,6 +497,10 @@ def summarize_pulltabs(rows: list[dict]) -> dict:
             "loop": _group([r for r in rows if r["style"] == "loop"]),
             "solid": _group([r for r in rows if r["style"] == "solid"]),
             "target": _group([r for r in rows if r.get("target")]),  # runs before it: none
+            # the three ports at either end of the row: the other ports' cables sweep across
+            # them; a scene's ports cluster in the middle, the targets lie uniformly
+            "edge_ports": _group([r for r in rows if _is_edge_port(r["port"])]),
+            "middle_ports": _group([r for r in rows if not _is_edge_port(r["port"])]),
         },
     }
 
