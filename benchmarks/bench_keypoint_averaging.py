@@ -22,54 +22,18 @@ from pathlib import Path
 
 import numpy as np
 
-_FIELDS = ("image", "mask", "keypoints", "prompt_box", "prompt_points", "port")
 _EDGE_PORTS = 3  # at either end of the 18-port row
 _ROW_PORTS = 18
 
 
-def load_samples(root: Path, limit: int | None) -> dict[str, np.ndarray]:
-    """The first ``limit`` samples' arrays of ``_FIELDS`` (format version 2)."""
-    from tabgrasp.data import read_manifest, read_shard
-
-    manifest = read_manifest(root)
-    parts: dict[str, list[np.ndarray]] = {name: [] for name in _FIELDS}
-    count = 0
-    for shard in manifest["shards"]:
-        if limit is not None and count >= limit:
-            break
-        arrays = read_shard(root, shard["file"], _FIELDS)
-        for name in _FIELDS:
-            parts[name].append(arrays[name])
-        count += len(arrays["image"])
-    data = {name: np.concatenate(chunks)[:limit] for name, chunks in parts.items()}
-    return data
-
-
-def first_prompt_masks(segmenter, data: dict, chunk: int = 32) -> np.ndarray:
-    """(N, S, S) masks of the first prompt (the box and its background point)."""
-    masks = []
-    for start in range(0, len(data["image"]), chunk):
-        window = slice(start, start + chunk)
-        count = len(data["image"][window])
-        masks.append(
-            segmenter.segment_batch(
-                data["image"][window],
-                data["prompt_box"][window].astype(np.float64),
-                list(data["prompt_points"][window]),
-                [np.zeros(1, dtype=np.int64)] * count,
-            )
-        )
-    return np.concatenate(masks)
-
-
-def predict(detector, data: dict, masks: np.ndarray, chunk: int = 64) -> np.ndarray:
+def predict(detector, data, masks: np.ndarray, chunk: int = 64) -> np.ndarray:
     """(N, 5, 2) key points of ``detector`` (as its ``flip_average`` says)."""
     return np.concatenate(
         [
             detector.predict(
-                data["image"][a : a + chunk],
+                data.image[a : a + chunk],
                 masks[a : a + chunk],
-                data["prompt_box"][a : a + chunk],
+                data.prompt_box[a : a + chunk],
             )[0]
             for a in range(0, len(masks), chunk)
         ]
@@ -118,6 +82,7 @@ def main() -> None:
     import torch
 
     from tabgrasp.models import SHIPPED_KEYPOINT_ENSEMBLE, KeypointDetector, PullTabSegmenter
+    from tabgrasp.models.pulltab_train import PullTabArrays, first_prompt_masks
 
     torch.set_num_threads(args.threads)
     segmenter = PullTabSegmenter.load()
@@ -127,18 +92,18 @@ def main() -> None:
     ]
     record = {"networks": [str(p.name) for p in SHIPPED_KEYPOINT_ENSEMBLE], "data": {}}
     for root in args.data:
-        data = load_samples(root, args.limit)
-        port = data["port"].astype(int)
+        data = PullTabArrays.load(root, args.limit)
+        port = data.port.astype(int)
         edge = (port < _EDGE_PORTS) | (port >= _ROW_PORTS - _EDGE_PORTS)
         results = {}
         for mask_name, masks in (
-            ("true masks", data["mask"]),
+            ("true masks", data.mask),
             ("segmenter masks, first prompt", first_prompt_masks(segmenter, data)),
         ):
             plain = [predict(p, data, masks) for p, _ in networks]
             mirrored = [predict(m, data, masks) for _, m in networks]
             results[mask_name] = {
-                name: summarise(keypoints, data["keypoints"], edge)
+                name: summarise(keypoints, data.keypoints, edge)
                 for name, keypoints in averages(plain, mirrored).items()
             }
             for name, summary in results[mask_name].items():

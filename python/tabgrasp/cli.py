@@ -166,6 +166,7 @@ def train_keypoints(args: argparse.Namespace) -> int:
         threads=args.threads,
         segmenter_mask_fraction=args.segmenter_masks,
         segmenter_weights=None if args.segmenter_weights is None else str(args.segmenter_weights),
+        edge_port_weight=args.edge_port_weight,
     )
     if args.segmenter_weights is not None and not args.segmenter_weights.is_file():
         raise ValueError(f"weights file {args.segmenter_weights} does not exist")
@@ -199,6 +200,7 @@ def train_pulltab_seg(args: argparse.Namespace) -> int:
         steps=args.steps,
         threads=args.threads,
         dark_edge_weight=args.dark_edge_weight,
+        edge_port_weight=args.edge_port_weight,
     )
     record = train_pulltab_segmenter(
         args.seed, config, args.out, args.data, args.heldout_data, progress=not args.quiet
@@ -421,6 +423,11 @@ def main(argv: list[str] | None = None) -> int:
         sub.add_argument("--heldout-data", type=Path, help="held-out data set dir")
         sub.add_argument("--out", type=Path, default=Path("results/pulltab_models") / default_out)
         sub.add_argument("--quiet", action="store_true", help="no progress bars")
+        sub.add_argument(
+            "--edge-port-weight",
+            type=float,
+            help="sampling weight factor of the samples at the edge ports (default: 1)",
+        )
         if name == "keypoints":
             sub.add_argument(
                 "--segmenter-masks",

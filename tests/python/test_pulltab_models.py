@@ -32,6 +32,7 @@ from tabgrasp.models.pulltab_train import (  # noqa: E402
     PullTabTrainConfig,
     dark_edge_weights,
     default_data_dirs,
+    draw_batch,
     ensure_dataset,
     evaluate_keypoints,
     fit_keypoints,
@@ -239,6 +240,25 @@ def test_a_few_training_steps_run_and_repeat_exactly(heldout):
         build_segmenter_network("promptseg_mnv3s"), heldout, segmenter_config, 5
     )
     assert history["seconds"] > 0
+
+
+def test_edge_port_weight_draws_the_edge_samples_that_much_more_often(heldout):
+    """Half the samples at edge ports, none centred: weight w draws them w / (w + 1) of the
+    time (the binomial truth)."""
+    import dataclasses
+
+    ports = np.where(np.arange(len(heldout)) % 2 == 0, 0, 9).astype(np.int16)
+    data = dataclasses.replace(heldout, port=ports, centred=np.zeros(len(heldout), bool))
+    config = PullTabTrainConfig(batch_size=64, max_shift=0)
+    drawn = np.concatenate(
+        [
+            draw_batch(data, dataclasses.replace(config, edge_port_weight=3.0), 1, s)[1]
+            for s in range(8)
+        ]
+    )
+    assert abs(np.mean(ports[drawn] == 0) - 0.75) < 0.06  # 512 draws: 3 sigma is 0.057
+    with pytest.raises(ValueError, match="edge_port_weight"):
+        PullTabTrainConfig(edge_port_weight=0.0)
 
 
 def test_key_point_training_reads_the_segmenters_masks_when_asked(heldout, segmenter):

@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import functools
 import json
+import math
 import os
 import platform
 import time
@@ -69,6 +70,7 @@ __all__ = [
     "default_data_dirs",
     "ensure_dataset",
     "evaluate_keypoints",
+    "first_prompt_masks",
     "evaluate_segmenter",
     "fit_keypoints",
     "fit_segmenter",
@@ -76,7 +78,16 @@ __all__ = [
     "train_pulltab_segmenter",
 ]
 
-_FIELDS = ("image", "mask", "keypoints", "prompt_box", "prompt_points", "visible", "centred")
+_FIELDS = (
+    "image",
+    "mask",
+    "keypoints",
+    "prompt_box",
+    "prompt_points",
+    "visible",
+    "centred",
+    "port",
+)
 _BATCH_TAG = 0x6B707473  # "kpts": keys the batch draws
 _REFINED_NOISE_PX = 3.0
 # Crop pixels either side of the tab's outline that dark_edge_weight reaches (the misses of
@@ -99,6 +110,12 @@ class PullTabTrainConfig:
         AdamW; linear warm-up over ``warmup_steps``, then a cosine to 1 % of the peak.
     centred_weight : float
         Sampling weight of a centred sample relative to another one.
+    edge_port_weight : float
+        Sampling weight factor of a sample at the three ports at either end of the row
+        (times ``centred_weight`` for a centred one). The planning loop's targets lie
+        uniformly along the row, a third of them there, where the other ports' cables sweep
+        across the tabs; a data set's samples cluster in the middle (15 % at the edges).
+        1 draws the batches of before.
     max_shift : int
         Shift augmentation, pixels.
     mask_jitter_px : int
@@ -129,6 +146,7 @@ class PullTabTrainConfig:
     weight_decay: float = 1e-4
     warmup_steps: int = 100
     centred_weight: float = 3.0
+    edge_port_weight: float = 1.0
     max_shift: int = 8
     mask_jitter_px: int = 2
     segmenter_mask_fraction: float = 0.5
@@ -150,6 +168,8 @@ class PullTabTrainConfig:
             raise ValueError("PullTabTrainConfig: learning_rate, centred_weight > 0")
         if self.max_shift < 0 or self.mask_jitter_px < 0 or self.eval_every < 0:
             raise ValueError("PullTabTrainConfig: max_shift, mask_jitter_px, eval_every >= 0")
+        if not (math.isfinite(self.edge_port_weight) and self.edge_port_weight > 0):
+            raise ValueError("PullTabTrainConfig.edge_port_weight must be > 0")
         if not self.dark_edge_weight >= 0:
             raise ValueError("PullTabTrainConfig.dark_edge_weight must be >= 0")
         if not 0.0 <= self.segmenter_mask_fraction <= 1.0:
@@ -158,6 +178,16 @@ class PullTabTrainConfig:
     @property
     def is_keypoints(self) -> bool:
         return self.architecture in KEYPOINT_ARCHITECTURES
+
+
+EDGE_PORTS = 3  # ports at either end of the row
+ROW_PORTS = 18  # SceneConfig().n_columns: the data sets' scenes (tabgrasp.data.pulltabs)
+
+
+def is_edge_port(port: np.ndarray) -> np.ndarray:
+    """True where ``port`` is one of the three at either end of the 18-port row."""
+    port = np.asarray(port)
+    return (port < EDGE_PORTS) | (port >= ROW_PORTS - EDGE_PORTS)
 
 
 # The shipped segmenter. The thread count changes the order of float sums, so it is part of
@@ -214,6 +244,8 @@ class PullTabArrays:
     prompt_points : (N, 1, 2) float32
     visible : (N, 5) bool
     centred : (N,) bool
+    port : (N,) int16
+        The tab's port (column of the switch's top row).
     manifest : dict
     """
 
@@ -224,6 +256,7 @@ class PullTabArrays:
     prompt_points: np.ndarray
     visible: np.ndarray
     centred: np.ndarray
+    port: np.ndarray
     manifest: dict
 
     @classmethod
@@ -281,6 +314,8 @@ def draw_batch(
         Their data set indices.
     """
     weights = np.where(data.centred, config.centred_weight, 1.0)
+    if config.edge_port_weight != 1.0:
+        weights = np.where(is_edge_port(data.port), weights * config.edge_port_weight, weights)
     rng = np.random.default_rng([_BATCH_TAG, seed, step])
     indices = rng.choice(len(data), size=config.batch_size, p=weights / weights.sum())
     augmentation = Augmentation(max_shift=config.max_shift)
@@ -608,11 +643,18 @@ def evaluate_keypoints(
     count = len(data) if limit is None else min(limit, len(data))
     scores = _keypoint_scores(detector, data, data.mask[:count], count, chunk)
     if segmenter is not None:
-        points = list(data.prompt_points[:count])
-        labels = [np.zeros(1, dtype=np.int64)] * count
-        masks = _segment_samples(segmenter, data, count, points, labels)
+        masks = first_prompt_masks(segmenter, data, count)
         scores["segmenter_masks"] = _keypoint_scores(detector, data, masks, count, chunk)
     return scores
+
+
+def first_prompt_masks(segmenter, data: PullTabArrays, count: int | None = None) -> np.ndarray:
+    """(count, S, S) masks of the first ``count`` samples (default: all) for the first
+    prompt (the box and its background point): what detection feeds the first pass."""
+    count = len(data) if count is None else min(int(count), len(data))
+    points = list(data.prompt_points[:count])
+    labels = [np.zeros(1, dtype=np.int64)] * count
+    return _segment_samples(segmenter, data, count, points, labels)
 
 
 def _segment_samples(segmenter, data: PullTabArrays, count: int, points, labels, chunk: int = 32):
@@ -852,6 +894,8 @@ def _train(
         f"tabgrasp train {command} --seed {seed} --architecture {config.architecture} "
         f"--n {config.n_samples} --steps {config.steps}"
     )
+    if config.edge_port_weight != 1.0:
+        line += f" --edge-port-weight {config.edge_port_weight}"
     if config.is_keypoints:  # the masks it read are part of what made it
         line += f" --segmenter-masks {config.segmenter_mask_fraction}"
         if config.segmenter_weights is not None:
