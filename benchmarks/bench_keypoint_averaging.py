@@ -59,6 +59,8 @@ def summarise(keypoints: np.ndarray, truth: np.ndarray, edge: np.ndarray) -> dic
 
     def row(chosen: np.ndarray) -> dict:
         e = errors[chosen]
+        if len(e) == 0:  # e.g. no sample at an edge port among the first few
+            return {"samples": 0}
         return {
             "samples": int(chosen.sum()),
             "median_px": float(np.median(e)),

@@ -31,3 +31,6 @@ def test_summaries_split_by_edge_ports():
     summary = averaging.summarise(keypoints, truth, edge)
     assert summary["edge_ports"]["median_px"] == 3.0 and summary["middle"]["median_px"] == 0.0
     assert summary["all"]["samples"] == 4 and summary["all"]["median_px"] == 1.5
+    # a group with no sample is reported empty, not a crash (a found bug: a short --limit)
+    none_at_edges = averaging.summarise(keypoints, truth, np.zeros(4, bool))
+    assert none_at_edges["edge_ports"] == {"samples": 0}
