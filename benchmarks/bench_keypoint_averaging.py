@@ -77,6 +77,12 @@ def main() -> None:
     parser.add_argument("data", type=Path, nargs="+", help="held-out pull tab data set dirs")
     parser.add_argument("--limit", type=int, help="first samples of each data set only")
     parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument(
+        "--networks",
+        type=Path,
+        nargs=2,
+        help="two key point weights files, first and second (default: the shipped pair)",
+    )
     parser.add_argument("--out", type=Path, default=Path("results/pulltab-heldout-averaging.json"))
     args = parser.parse_args()
     if args.limit is not None and not 1 <= args.limit <= 100_000:
@@ -88,11 +94,9 @@ def main() -> None:
 
     torch.set_num_threads(args.threads)
     segmenter = PullTabSegmenter.load()
-    networks = [
-        (KeypointDetector.load(path, False), KeypointDetector.load(path, True))
-        for path in SHIPPED_KEYPOINT_ENSEMBLE
-    ]
-    record = {"networks": [str(p.name) for p in SHIPPED_KEYPOINT_ENSEMBLE], "data": {}}
+    paths = SHIPPED_KEYPOINT_ENSEMBLE if args.networks is None else args.networks
+    networks = [(KeypointDetector.load(p, False), KeypointDetector.load(p, True)) for p in paths]
+    record = {"networks": [str(p) for p in paths], "data": {}}
     for root in args.data:
         data = PullTabArrays.load(root, args.limit)
         port = data.port.astype(int)

@@ -354,7 +354,8 @@ def main(argv: list[str] | None = None) -> int:
         "--keypoint-weights",
         type=Path,
         action="append",
-        help="a trained key point model (default: shipped); repeated: their ensemble (mean)",
+        help="a trained key point model (default: shipped); repeated: their ensemble, the "
+        "first mirror-averaged, the others once (as shipped)",
     )
     # Batches of two ROIs do not split well over threads: on this shared 2-core machine one
     # thread took 38 ms per tab, two 90 ms (one waits for the busier core).

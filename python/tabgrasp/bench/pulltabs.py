@@ -513,7 +513,8 @@ def load_trained_models(segmenter_weights=None, keypoint_weights=None) -> tuple:
     ----------
     segmenter_weights : path, optional
     keypoint_weights : path or sequence of paths, optional
-        Several files: a :class:`~tabgrasp.models.keypoints.KeypointEnsemble` of them.
+        Several files: a :class:`~tabgrasp.models.keypoints.KeypointEnsemble` of them, the
+        first mirror-averaged and the others once, as the shipped pair.
 
     Raises
     ------
@@ -533,8 +534,9 @@ def load_trained_models(segmenter_weights=None, keypoint_weights=None) -> tuple:
     keypoints = None
     if len(keypoint_weights) == 1:
         keypoints = KeypointDetector.load(keypoint_weights[0])
-    elif keypoint_weights:
-        keypoints = KeypointEnsemble.load(keypoint_weights)
+    elif keypoint_weights:  # mirrored as the shipped pair: the first, the others once
+        mirrored = [True] + [False] * (len(keypoint_weights) - 1)
+        keypoints = KeypointEnsemble.load(keypoint_weights, mirrored)
     return segmenter, keypoints
 
 
