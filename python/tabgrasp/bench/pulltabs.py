@@ -650,10 +650,12 @@ def _torch_threads() -> int:
 
 def describe_model(model) -> dict:
     """Class, architecture, training command and payload hash of a loaded model (of an
-    ensemble: its class and each member's description under ``members``)."""
+    ensemble: its class, which members are mirror-averaged, and each member's description
+    under ``members``)."""
     if hasattr(model, "members"):
         return {
             "class": type(model).__name__,
+            "mirrored": list(getattr(model, "mirrored", [])),
             "members": [describe_model(m) for m in model.members],
         }
     header = getattr(model, "header", {}) or {}
