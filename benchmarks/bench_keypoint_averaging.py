@@ -22,9 +22,6 @@ from pathlib import Path
 
 import numpy as np
 
-_EDGE_PORTS = 3  # at either end of the 18-port row
-_ROW_PORTS = 18
-
 
 def predict(detector, data, masks: np.ndarray, chunk: int = 64) -> np.ndarray:
     """(N, 5, 2) key points of ``detector`` (as its ``flip_average`` says)."""
@@ -89,6 +86,7 @@ def main() -> None:
         raise SystemExit("--limit must be in [1, 100000]")
     import torch
 
+    from tabgrasp.data import is_edge_port
     from tabgrasp.models import SHIPPED_KEYPOINT_ENSEMBLE, KeypointDetector, PullTabSegmenter
     from tabgrasp.models.pulltab_train import PullTabArrays, first_prompt_masks
 
@@ -100,7 +98,7 @@ def main() -> None:
     for root in args.data:
         data = PullTabArrays.load(root, args.limit)
         port = data.port.astype(int)
-        edge = (port < _EDGE_PORTS) | (port >= _ROW_PORTS - _EDGE_PORTS)
+        edge = is_edge_port(port)
         results = {}
         for mask_name, masks in (
             ("true masks", data.mask),

@@ -72,23 +72,25 @@ def time_detections(
     for shot in shots[:_WARMUP]:
         detect_pose_by_pose(*shot, segmenter, keypoints)
     results, flip_before = {}, keypoints.flip_average
-    for refine in (True, False):
-        for flip in (True, False):
-            keypoints.flip_average = flip
-            config = DetectionConfig(refine=refine, quick_first_pass=quick_first_pass)
-            seconds = []
-            for _ in range(repeats):
-                for shot in shots:
-                    started = time.perf_counter()
-                    detect_pose_by_pose(*shot, segmenter, keypoints, config)
-                    seconds.append(time.perf_counter() - started)
-            milliseconds = 1e3 * np.array(seconds)
-            results[f"{prefix}refine={refine},flip_average={flip}"] = {
-                "n": len(seconds),
-                "median_ms": float(np.median(milliseconds)),
-                "p95_ms": float(np.percentile(milliseconds, 95)),
-            }
-    keypoints.flip_average = flip_before  # the models are shared (cached)
+    try:
+        for refine in (True, False):
+            for flip in (True, False):
+                keypoints.flip_average = flip
+                config = DetectionConfig(refine=refine, quick_first_pass=quick_first_pass)
+                seconds = []
+                for _ in range(repeats):
+                    for shot in shots:
+                        started = time.perf_counter()
+                        detect_pose_by_pose(*shot, segmenter, keypoints, config)
+                        seconds.append(time.perf_counter() - started)
+                milliseconds = 1e3 * np.array(seconds)
+                results[f"{prefix}refine={refine},flip_average={flip}"] = {
+                    "n": len(seconds),
+                    "median_ms": float(np.median(milliseconds)),
+                    "p95_ms": float(np.percentile(milliseconds, 95)),
+                }
+    finally:
+        keypoints.flip_average = flip_before  # the models are shared (cached)
     return results
 
 

@@ -6,7 +6,8 @@ different models or settings compare without the scene-to-scene spread. Per key 
 (k1..k5, and ``all``: every point of every tab) the medians and p95s of both, and for k5 the
 share within 0.9 mm (about where the planning loop stops succeeding,
 ``loop_success_by_k5.py``); tabs where ``after`` is better and worse, and the two-sided
-Wilcoxon signed-rank p (SciPy) of the paired errors.
+Wilcoxon signed-rank p (SciPy) of the paired errors (for ``all``: of each tab's mean error
+over its five points).
 
     .venv/bin/python benchmarks/compare_pulltab_runs.py results/pulltabs-30-before \\
         results/pulltabs-30-after --out results/pulltabs-compare.json
@@ -60,7 +61,12 @@ def compare(before: dict, after: dict) -> dict:
     result = {"shared_tabs": len(shared)}
     for index, name in enumerate(POINTS):
         result[name] = _paired(b[:, index], a[:, index])
+    # All points: medians and p95 over every point (as bench pulltabs reports them); the
+    # better / worse counts and the test over each tab's mean of its five, since the five
+    # points of one tab are not independent samples.
     result["all"] = _paired(b.ravel(), a.ravel())
+    per_tab = _paired(b.mean(axis=1), a.mean(axis=1))
+    result["all"].update({k: per_tab[k] for k in ("better", "worse", "wilcoxon_p")})
     result["k5"]["within_0_9_mm"] = [
         float(np.mean(b[:, 4] < K5_WITHIN_MM)),
         float(np.mean(a[:, 4] < K5_WITHIN_MM)),

@@ -18,14 +18,9 @@ import json
 from pathlib import Path
 
 from compare_planning_runs import load_run
+from tabgrasp.data.pulltabs import ROW_PORTS, is_edge_port
 
 K5_WITHIN_MM = 0.9
-EDGE_PORTS = 3
-ROW_PORTS = 18
-
-
-def is_edge(port: int, row_ports: int = ROW_PORTS) -> bool:
-    return port < EDGE_PORTS or port >= row_ports - EDGE_PORTS
 
 
 def _k5_within(record: dict) -> bool:
@@ -45,7 +40,7 @@ def summarise(records: list[dict], row_ports: int = ROW_PORTS) -> dict:
         port = int(record["target_port"])
         if not 0 <= port < row_ports:
             raise ValueError(f"target port {port} outside a row of {row_ports}")
-        for row in (ports[port], places["edge" if is_edge(port, row_ports) else "middle"]):
+        for row in (ports[port], places["edge" if is_edge_port(port, row_ports) else "middle"]):
             row["scenes"] += 1
             row["successes"] += bool(record["success"])
             row["k5_within_0_9_mm"] += _k5_within(record)
@@ -61,6 +56,10 @@ def summarise(records: list[dict], row_ports: int = ROW_PORTS) -> dict:
     }
 
 
+def _percent(share: float | None) -> str:
+    return "-" if share is None else f"{share:.1%}"
+
+
 def plot(summary: dict, path: Path) -> None:
     import matplotlib
 
@@ -70,7 +69,7 @@ def plot(summary: dict, path: Path) -> None:
     ports = summary["ports"]
     x = [row["port"] for row in ports]
     rates = [row["success_rate"] or 0.0 for row in ports]
-    colours = ["tab:red" if is_edge(p, len(ports)) else "tab:blue" for p in x]
+    colours = ["tab:red" if is_edge_port(p, len(ports)) else "tab:blue" for p in x]
     figure, axis = plt.subplots(figsize=(8, 3.5))
     axis.bar(x, rates, color=colours)
     for port, row in zip(x, ports):
@@ -81,8 +80,8 @@ def plot(summary: dict, path: Path) -> None:
     axis.set_ylim(0, 1)
     places = summary["places"]
     axis.set_title(
-        f"edge {places['edge']['success_rate']:.1%} of {places['edge']['scenes']}, "
-        f"middle {places['middle']['success_rate']:.1%} of {places['middle']['scenes']}"
+        f"edge {_percent(places['edge']['success_rate'])} of {places['edge']['scenes']}, "
+        f"middle {_percent(places['middle']['success_rate'])} of {places['middle']['scenes']}"
     )
     figure.tight_layout()
     figure.savefig(path, dpi=120)
@@ -105,7 +104,7 @@ def main() -> None:
     print(
         f"edge ports {places['edge']['successes']}/{places['edge']['scenes']}, middle "
         f"{places['middle']['successes']}/{places['middle']['scenes']}; edge share of failures "
-        f"{summary['edge_share_of_failures']:.1%}"
+        f"{_percent(summary['edge_share_of_failures'])}"
     )
 
 

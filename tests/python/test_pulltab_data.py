@@ -212,6 +212,17 @@ def test_poses_in_front_of_the_target_when_asked(tmp_path):
         assert tab == scene.target_cable
 
 
+def test_edge_ports_are_the_three_at_either_end_of_the_row():
+    from tabgrasp.data import is_edge_port
+    from tabgrasp.data.pulltabs import ROW_PORTS
+    from tabgrasp.sim import SceneConfig
+
+    assert ROW_PORTS == SceneConfig().n_columns
+    edge = is_edge_port(np.arange(ROW_PORTS))
+    np.testing.assert_array_equal(np.flatnonzero(edge), [0, 1, 2, 15, 16, 17])
+    assert is_edge_port(2) is True and is_edge_port(3) is False
+
+
 def test_refined_prompt_is_the_papers_rule():
     keypoints = np.array([[10.0, 20], [30, 20], [12, 60], [28, 60], [20, 70]])
     prompt = refined_prompt(np.array([0.0, 0, 50, 80]), keypoints)

@@ -257,8 +257,9 @@ def test_edge_port_weight_draws_the_edge_samples_that_much_more_often(heldout):
         ]
     )
     assert abs(np.mean(ports[drawn] == 0) - 0.75) < 0.06  # 512 draws: 3 sigma is 0.057
-    with pytest.raises(ValueError, match="edge_port_weight"):
-        PullTabTrainConfig(edge_port_weight=0.0)
+    for bad in (0.0, None, "2", True, float("nan")):
+        with pytest.raises(ValueError, match="edge_port_weight"):
+            PullTabTrainConfig(edge_port_weight=bad)
 
 
 def test_key_point_training_reads_the_segmenters_masks_when_asked(heldout, segmenter):
@@ -315,6 +316,9 @@ def test_shipped_ensemble_is_the_mean_of_its_network_evaluations(heldout):
     assert not np.allclose(first_mirrored[0], second_alone[0], atol=1e-3)  # two networks
     quick = ensemble.predict_quick(*args)[0]
     np.testing.assert_allclose(quick, KeypointDetector.load(None, False).predict(*args)[0])
+    # neither call changes a member's own setting, so the answers repeat in any order
+    assert all(m.flip_average for m in ensemble.members)
+    np.testing.assert_array_equal(ensemble.predict(*args)[0], keypoints)
     for member in ensemble.members:
         assert evaluate_keypoints(member, heldout)["all"]["median_px"] < 2.0
     assert evaluate_keypoints(ensemble, heldout)["all"]["median_px"] < 2.0
@@ -325,13 +329,16 @@ def test_ensemble_settings_and_bad_members(tmp_path, heldout):
     plain = KeypointEnsemble.load(flip_average=False)
     alone = [KeypointDetector.load(p, False).predict(*args)[0] for p in SHIPPED_KEYPOINT_ENSEMBLE]
     np.testing.assert_allclose(plain.predict(*args)[0], 0.5 * (alone[0] + alone[1]), atol=1e-12)
-    assert KeypointEnsemble.load(SHIPPED_KEYPOINT_ENSEMBLE).mirrored == (True, True)
+    assert KeypointEnsemble.load(SHIPPED_KEYPOINT_ENSEMBLE).mirrored == (True, False)
+    assert plain.mirrored == (True, False) and not plain.flip_average
     with pytest.raises(ValueError, match="at least one"):
         KeypointEnsemble.load([])
     with pytest.raises(ValueError, match="KeypointDetector"):
         KeypointEnsemble(["not a detector"])
-    with pytest.raises(ValueError, match="one entry per member"):
+    with pytest.raises(ValueError, match="one bool per member"):
         KeypointEnsemble.load(SHIPPED_KEYPOINT_ENSEMBLE, mirrored=[True])
+    with pytest.raises(ValueError, match="sequence of bools"):
+        KeypointEnsemble.load(SHIPPED_KEYPOINT_ENSEMBLE, mirrored=True)
     with pytest.raises(FileNotFoundError):
         KeypointEnsemble.load([SHIPPED_KEYPOINT_ENSEMBLE[0], tmp_path / "missing.pt"])
 

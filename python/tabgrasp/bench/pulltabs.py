@@ -41,7 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..data.pulltabs import port_hinge
+from ..data.pulltabs import is_edge_port, port_hinge
 from ..perception.pulltab import (
     GOAL_KEYPOINTS,
     DetectionConfig,
@@ -71,7 +71,6 @@ __all__ = [
 
 NOMINAL_TIP = np.array([0.0, -0.0375, 0.0])  # hinge -> tip of a mid-length (37.5 mm) tab
 STRONG_BEND_DEG = 20.0
-EDGE_PORTS = 3  # ports at either end of the row counted as edge ports (summary groups)
 _APPEARANCE_TAG = 0x62746162  # "btab"
 _PANELS = 12
 
@@ -456,11 +455,6 @@ def _per_axis(found: list[dict]) -> dict:
     }
 
 
-def _is_edge_port(port: int) -> bool:
-    columns = SceneConfig().n_columns
-    return port < EDGE_PORTS or port >= columns - EDGE_PORTS
-
-
 def summarize_pulltabs(rows: list[dict]) -> dict:
     """The summary of per-tab records (see the module docstring)."""
     found = [r for r in rows if r["found"]]
@@ -499,8 +493,8 @@ def summarize_pulltabs(rows: list[dict]) -> dict:
             "target": _group([r for r in rows if r.get("target")]),  # runs before it: none
             # the three ports at either end of the row: the other ports' cables sweep across
             # them; a scene's ports cluster in the middle, the targets lie uniformly
-            "edge_ports": _group([r for r in rows if _is_edge_port(r["port"])]),
-            "middle_ports": _group([r for r in rows if not _is_edge_port(r["port"])]),
+            "edge_ports": _group([r for r in rows if is_edge_port(r["port"])]),
+            "middle_ports": _group([r for r in rows if not is_edge_port(r["port"])]),
         },
     }
 

@@ -13,6 +13,7 @@ from .prompts import Prompt, expected_tab_region, first_prompt, refined_prompt
 from .pulltabs import (
     PullTabDataConfig,
     generate_pulltab_dataset,
+    is_edge_port,
     read_manifest,
     read_shard,
     training_scene_seed,
@@ -26,6 +27,7 @@ __all__ = [
     "expected_tab_region",
     "first_prompt",
     "generate_pulltab_dataset",
+    "is_edge_port",
     "read_manifest",
     "read_shard",
     "refined_prompt",

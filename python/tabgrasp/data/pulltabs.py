@@ -103,6 +103,7 @@ __all__ = [
     "PullTabDataConfig",
     "crop_origin",
     "generate_pulltab_dataset",
+    "is_edge_port",
     "port_hinge",
     "read_manifest",
     "read_shard",
@@ -115,6 +116,21 @@ MANIFEST_NAME = "manifest.json"
 PULLTAB_TAG = 0x70746273  # "ptbs": keys every seed sequence of this data set
 TRAIN_SPLIT = 1
 _OCCLUSION_TOLERANCE = 0.0015  # m: a surface this much nearer than a key point hides it
+ROW_PORTS = 18  # ports of the switch's top row: tabgrasp.sim.SceneConfig().n_columns
+EDGE_PORTS = 3  # at either end of the row
+
+
+def is_edge_port(port, row_ports: int = ROW_PORTS) -> np.ndarray | bool:
+    """True where ``port`` is one of the three at either end of the row (0-2, 15-17 of 18).
+
+    There the other ports' cables sweep across the tab on their way to the bundle; the
+    planning loop's targets lie uniformly along the row (a third there), a scene's ports
+    cluster in its middle.
+    """
+    port = np.asarray(port)
+    edge = (port < EDGE_PORTS) | (port >= row_ports - EDGE_PORTS)
+    return bool(edge) if edge.ndim == 0 else edge
+
 
 # name: (per-sample shape with S for the crop size, dtype, description)
 FIELDS: dict[str, tuple[tuple, str, str]] = {

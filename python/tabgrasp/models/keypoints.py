@@ -45,8 +45,6 @@ SHIPPED_KEYPOINT_ENSEMBLE = (
     SHIPPED_KEYPOINT_WEIGHTS,
     SHIPPED_KEYPOINT_WEIGHTS.with_name("pulltab_keypoints_2.pt"),
 )
-#: Which shipped member is averaged with its mirror image (the first; see KeypointEnsemble).
-SHIPPED_ENSEMBLE_MIRRORED = (True, False)
 INPUT_SPEC = {
     "roi_size": ROI_SIZE,
     "channels": "RGB + mask, ROI of the prompt box",
@@ -214,7 +212,7 @@ class KeypointDetector:
     def predict(
         self, crops: np.ndarray, masks: np.ndarray, boxes: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Key points of the tabs in a batch of crops.
+        """Key points of the tabs in a batch of crops (mirror-averaged if ``flip_average``).
 
         Parameters
         ----------
@@ -231,6 +229,12 @@ class KeypointDetector:
         spread : (B, 5) float64 array
             Heatmap spread per point in crop pixels (0 for a regression network).
         """
+        return self.predict_mirrored(crops, masks, boxes, self.flip_average)
+
+    def predict_mirrored(
+        self, crops: np.ndarray, masks: np.ndarray, boxes: np.ndarray, mirrored: bool
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`predict` with the mirror averaging set by ``mirrored`` for this call only."""
         crops = check_crops(crops)
         masks, boxes = _check_masks_and_boxes(masks, boxes, crops)
         images = torch.from_numpy(crops).permute(0, 3, 1, 2).float() / 255.0
@@ -238,24 +242,13 @@ class KeypointDetector:
             x, origin, scale = keypoint_inputs(
                 images, torch.from_numpy(masks), torch.from_numpy(boxes)
             )
-            if self.flip_average:
+            if mirrored:
                 positions, spread = self._flip_averaged(x)
             else:
                 positions, spread = self.network.decode(self._forward(x), x.shape[-1])
             keypoints = roi_to_crop(positions, origin, scale)
             spread = spread / scale[:, None]
         return keypoints.double().numpy(), spread.double().numpy()
-
-    def predict_quick(
-        self, crops: np.ndarray, masks: np.ndarray, boxes: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`predict` without the mirror averaging: half the work, for the first pass
-        of detection, whose key points only place the refined prompt."""
-        flip, self.flip_average = self.flip_average, False
-        try:
-            return self.predict(crops, masks, boxes)
-        finally:
-            self.flip_average = flip
 
 
 class KeypointEnsemble:
@@ -275,7 +268,8 @@ class KeypointEnsemble:
     members : sequence of KeypointDetector
         At least one.
     mirrored : sequence of bool, optional
-        Per member, whether to average it with the mirror image; default: all.
+        Per member, whether to average it with the mirror image; default: the first only
+        (as the shipped pair).
 
     Attributes
     ----------
@@ -287,9 +281,12 @@ class KeypointEnsemble:
         members = list(members)
         if not members or not all(isinstance(m, KeypointDetector) for m in members):
             raise ValueError("KeypointEnsemble needs one or more KeypointDetector members")
-        mirrored = [True] * len(members) if mirrored is None else [bool(m) for m in mirrored]
-        if len(mirrored) != len(members):
-            raise ValueError(f"mirrored needs one entry per member ({len(members)})")
+        if mirrored is None:
+            mirrored = [True] + [False] * (len(members) - 1)
+        if isinstance(mirrored, (bool, str)) or not hasattr(mirrored, "__len__"):
+            raise ValueError("mirrored must be a sequence of bools, one per member")
+        if len(mirrored) != len(members) or not all(isinstance(m, bool) for m in mirrored):
+            raise ValueError(f"mirrored needs one bool per member ({len(members)})")
         self.members = members
         self.mirrored = tuple(mirrored)
         self.flip_average = True
@@ -301,10 +298,9 @@ class KeypointEnsemble:
         Parameters
         ----------
         paths : sequence of paths, optional
-            Default: the shipped pair (:data:`SHIPPED_KEYPOINT_ENSEMBLE`), the first
-            mirror-averaged (unless ``mirrored`` says otherwise).
+            Default: the shipped pair (:data:`SHIPPED_KEYPOINT_ENSEMBLE`).
         mirrored : sequence of bool, optional
-            Default: the shipped pair's (True, False); all True for given ``paths``.
+            Default: the first member mirror-averaged, the others once.
         flip_average : bool
 
         Raises
@@ -313,10 +309,7 @@ class KeypointEnsemble:
             As :meth:`KeypointDetector.load`, for the first file that fails; also for an
             empty list.
         """
-        if paths is None:
-            paths = SHIPPED_KEYPOINT_ENSEMBLE
-            mirrored = SHIPPED_ENSEMBLE_MIRRORED if mirrored is None else mirrored
-        paths = list(paths)
+        paths = list(SHIPPED_KEYPOINT_ENSEMBLE if paths is None else paths)
         if not paths:
             raise ValueError("KeypointEnsemble.load needs at least one weights file")
         ensemble = cls((KeypointDetector.load(path) for path in paths), mirrored)
@@ -329,9 +322,9 @@ class KeypointEnsemble:
         """The mean over the members' evaluations; see :meth:`KeypointDetector.predict`."""
         keypoints, spread, weights = 0.0, 0.0, 0
         for member, mirrored in zip(self.members, self.mirrored):
-            member.flip_average = mirrored and self.flip_average
-            member_keypoints, member_spread = member.predict(crops, masks, boxes)
-            weight = 2 if member.flip_average else 1
+            flip = mirrored and self.flip_average  # the members' own setting is left alone
+            member_keypoints, member_spread = member.predict_mirrored(crops, masks, boxes, flip)
+            weight = 2 if flip else 1
             keypoints = keypoints + weight * member_keypoints
             spread = spread + weight * member_spread
             weights += weight
@@ -342,4 +335,4 @@ class KeypointEnsemble:
     ) -> tuple[np.ndarray, np.ndarray]:
         """The first member alone, without mirror averaging (one network evaluation): for
         the first pass of detection, whose key points only place the refined prompt."""
-        return self.members[0].predict_quick(crops, masks, boxes)
+        return self.members[0].predict_mirrored(crops, masks, boxes, False)

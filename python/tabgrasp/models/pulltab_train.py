@@ -37,6 +37,7 @@ from __future__ import annotations
 import functools
 import json
 import math
+import numbers
 import os
 import platform
 import time
@@ -49,7 +50,7 @@ from torch.nn import functional as F
 
 from ..data.dataset import Augmentation, augment_sample
 from ..data.prompts import refined_prompt
-from ..data.pulltabs import DATASET_VERSION, read_manifest, read_shard
+from ..data.pulltabs import DATASET_VERSION, is_edge_port, read_manifest, read_shard
 from .keypoints import KeypointDetector, keypoint_inputs
 from .pulltab_nets import (
     KEYPOINT_ARCHITECTURES,
@@ -70,8 +71,8 @@ __all__ = [
     "default_data_dirs",
     "ensure_dataset",
     "evaluate_keypoints",
-    "first_prompt_masks",
     "evaluate_segmenter",
+    "first_prompt_masks",
     "fit_keypoints",
     "fit_segmenter",
     "train_keypoint_model",
@@ -168,7 +169,12 @@ class PullTabTrainConfig:
             raise ValueError("PullTabTrainConfig: learning_rate, centred_weight > 0")
         if self.max_shift < 0 or self.mask_jitter_px < 0 or self.eval_every < 0:
             raise ValueError("PullTabTrainConfig: max_shift, mask_jitter_px, eval_every >= 0")
-        if not (math.isfinite(self.edge_port_weight) and self.edge_port_weight > 0):
+        weight = self.edge_port_weight
+        if isinstance(weight, bool) or not isinstance(weight, numbers.Real):
+            raise ValueError(
+                f"PullTabTrainConfig.edge_port_weight must be a number, got {weight!r}"
+            )
+        if not (math.isfinite(weight) and weight > 0):
             raise ValueError("PullTabTrainConfig.edge_port_weight must be > 0")
         if not self.dark_edge_weight >= 0:
             raise ValueError("PullTabTrainConfig.dark_edge_weight must be >= 0")
@@ -178,16 +184,6 @@ class PullTabTrainConfig:
     @property
     def is_keypoints(self) -> bool:
         return self.architecture in KEYPOINT_ARCHITECTURES
-
-
-EDGE_PORTS = 3  # ports at either end of the row
-ROW_PORTS = 18  # SceneConfig().n_columns: the data sets' scenes (tabgrasp.data.pulltabs)
-
-
-def is_edge_port(port: np.ndarray) -> np.ndarray:
-    """True where ``port`` is one of the three at either end of the 18-port row."""
-    port = np.asarray(port)
-    return (port < EDGE_PORTS) | (port >= ROW_PORTS - EDGE_PORTS)
 
 
 # The shipped segmenter. The thread count changes the order of float sums, so it is part of

@@ -74,9 +74,13 @@ class DetectionConfig:
         Run the refinement pass (False stops after the first prompt; for measuring it).
     quick_first_pass : bool
         With ``refine``: the first key points from the key point model's ``predict_quick``
-        where it has one (one network pass; they only place the refined prompt), the
-        refined ones from its ``predict``. On the benchmark's 270 tabs the final errors were
-        the same as with the full model twice (k5 median 0.36 mm both), for 13 ms less.
+        where it has one (:class:`~tabgrasp.models.keypoints.KeypointEnsemble`: its first
+        network once; these key points only place the refined prompt), the refined ones
+        from its ``predict``. With both networks mirror-averaged on the refined pass, the
+        benchmark's 270 tabs (seed 0) came out the same with a quick first pass as with the
+        full ensemble on both passes (k5 median 0.36 mm, paired Wilcoxon p 0.47). A model
+        without ``predict_quick`` (one :class:`~tabgrasp.models.KeypointDetector`) runs its
+        ``predict`` on both passes.
     min_pair_angle_deg : float
         Degrees: two views whose rays meet at a key point at less than this do not propose
         it in the robust merge (:func:`tabgrasp.triangulate_robust`). The stereo pair's rays
