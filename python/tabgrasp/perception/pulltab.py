@@ -78,7 +78,7 @@ class DetectionConfig:
         network once; these key points only place the refined prompt), the refined ones
         from its ``predict``. With both networks mirror-averaged on the refined pass, the
         benchmark's 270 tabs (seed 0) came out the same with a quick first pass as with the
-        full ensemble on both passes (k5 median 0.36 mm, paired Wilcoxon p 0.47). A model
+        full ensemble on both passes (k5 median 0.36 mm, paired Wilcoxon p 0.44). A model
         without ``predict_quick`` (one :class:`~tabgrasp.models.KeypointDetector`) runs its
         ``predict`` on both passes.
     min_pair_angle_deg : float
