@@ -528,9 +528,8 @@ def load_trained_models(segmenter_weights=None, keypoint_weights=None) -> tuple:
     keypoints = None
     if len(keypoint_weights) == 1:
         keypoints = KeypointDetector.load(keypoint_weights[0])
-    elif keypoint_weights:  # mirrored as the shipped pair: the first, the others once
-        mirrored = [True] + [False] * (len(keypoint_weights) - 1)
-        keypoints = KeypointEnsemble.load(keypoint_weights, mirrored)
+    elif keypoint_weights:  # the ensemble's default mirroring: the shipped pair's
+        keypoints = KeypointEnsemble.load(keypoint_weights)
     return segmenter, keypoints
 
 

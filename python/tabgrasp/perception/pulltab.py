@@ -13,8 +13,8 @@ switch model and calibration):
    they only place the next prompt);
 4. the refined prompt (:func:`tabgrasp.data.prompts.refined_prompt`: background at the
    centre of k1..k4, foreground at the midpoints of k3-k5 and k4-k5, the box kept), segment
-   again, key points again (the model's full answer: the shipped ensemble of two networks,
-   each averaged with the mirror image).
+   again, key points again (the model's full answer: the shipped pair of networks, the
+   first averaged with its mirror image, the second once).
 
 The refined key points of all views are triangulated (:func:`tabgrasp.triangulate_robust`):
 from a stereo pair, a point whose reprojection error exceeds ``max_reprojection_px`` in a
