@@ -58,6 +58,7 @@ POSE_SETS = {
     "heights": ("d20z3", "d20z5", "d18z4", "d16z3", "d16z5"),
     "sideways": ("d20z3", "d20x-4z3", "d20x+4z3"),
     "second-look": ("d20z3", "d20z5"),  # the shipped pose and its second look: for retuning
+    "second-look-closer": ("d20z3", "d20z5", "d18z4", "d16z3"),  # the second look from closer
 }
 
 
