@@ -5,8 +5,10 @@ from one seed to the next it moves by more than the target's margin. This pools 
 several seeds (each a ``bench pulltabs`` output folder, its ``tabs.json``) per *group* (one
 setting, e.g. one pose or the second look), and reports per key point (k1..k5, and ``all``:
 every point of every found tab) the median and p95 with 95 % bootstrap intervals, per run
-and pooled, against the targets (median <= 0.5 mm, p95 <= 1.5 mm). The bootstrap resamples
-whole tabs (a tab's five points are not independent), 2,000 times, with a fixed seed.
+and pooled, against the targets (median <= 0.5 mm, p95 <= 1.5 mm), and pooled for the loop
+and the solid tabs and for the edge and the middle ports (``tabgrasp.data.is_edge_port``).
+The bootstrap resamples whole tabs (a tab's five points are not independent), 2,000 times,
+with a fixed seed.
 ``pooled.json`` and ``pooled.png`` (p95 and median per key point, intervals as bars, the
 targets as lines) go to ``--out``.
 
@@ -39,8 +41,8 @@ def load_run(folder: Path) -> dict:
         raise ValueError(f"{folder} holds no tabs.json and summary.json: not a bench pulltabs run")
     rows = json.loads(tabs_path.read_text())
     run = json.loads(summary_path.read_text())["run"]
-    found = [r["error_3d_mm"] for r in rows if r.get("found") and r.get("error_3d_mm")]
-    errors = np.array(found, dtype=float).reshape(-1, len(POINTS))
+    found = [r for r in rows if r.get("found") and r.get("error_3d_mm")]
+    errors = np.array([r["error_3d_mm"] for r in found], dtype=float).reshape(-1, len(POINTS))
     if not np.isfinite(errors).all():
         raise ValueError(f"{tabs_path}: a found tab without all five errors")
     return {
@@ -48,7 +50,30 @@ def load_run(folder: Path) -> dict:
         "seed": int(run["seed"]),
         "scenes": int(run["scenes"]),
         "errors": errors,
+        "style": np.array([r.get("style", "") for r in found]),
+        "port": np.array([int(r.get("port", -1)) for r in found]),
         "not_found": len(rows) - len(errors),
+    }
+
+
+def _subsets(runs: list[dict]) -> dict:
+    """Pooled statistics of the loop / solid tabs and of the edge / middle ports."""
+    from tabgrasp.data import is_edge_port
+
+    style = np.concatenate([run["style"] for run in runs])
+    port = np.concatenate([run["port"] for run in runs])
+    edge = np.array([p >= 0 and is_edge_port(int(p)) for p in port], dtype=bool)
+    masks = {
+        "loop": style == "loop",
+        "solid": style == "solid",
+        "edge_ports": edge,
+        "middle_ports": (port >= 0) & ~edge,
+    }
+    errors = np.concatenate([run["errors"] for run in runs])
+    return {
+        name: {"tabs_found": int(mask.sum()), "statistics": describe(errors[mask])}
+        for name, mask in masks.items()
+        if mask.sum() >= 2
     }
 
 
@@ -110,6 +135,7 @@ def pool_group(runs: list[dict]) -> dict:
             "tabs_found": len(pooled),
             "not_found": sum(run["not_found"] for run in runs),
             "statistics": describe(pooled),
+            "subsets": _subsets(runs),
         },
     }
 
@@ -169,6 +195,13 @@ def main() -> None:
                 f"  {point:3s} median {s['median_mm']:.2f} {s['median_interval_mm']}  "
                 f"p95 {s['p95_mm']:.2f} {s['p95_interval_mm']}"
             )
+        for subset, part in groups[name]["pooled"]["subsets"].items():
+            stats = part["statistics"]
+            line = "  ".join(
+                f"{p} {stats[p]['median_mm']:.2f}/{stats[p]['p95_mm']:.2f}"
+                for p in (*POINTS, "all")
+            )
+            print(f"  {subset} ({part['tabs_found']} tabs), median/p95: {line}")
     args.out.mkdir(parents=True, exist_ok=True)
     summary = {
         "targets_mm": {"median": TARGET_MEDIAN_MM, "p95": TARGET_P95_MM},

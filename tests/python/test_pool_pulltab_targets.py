@@ -14,8 +14,17 @@ import pool_pulltab_targets as pool  # noqa: E402
 
 
 def _write_run(folder: Path, seed: int, errors: np.ndarray, not_found: int = 0) -> Path:
+    """Tab i: port i % 18 (0-2 and 15-17 the edge ports), loop for even i, solid for odd."""
     folder.mkdir()
-    rows = [{"found": True, "error_3d_mm": e.tolist()} for e in errors]
+    rows = [
+        {
+            "found": True,
+            "error_3d_mm": e.tolist(),
+            "port": i % 18,
+            "style": ("loop", "solid")[i % 2],
+        }
+        for i, e in enumerate(errors)
+    ]
     rows += [{"found": False} for _ in range(not_found)]
     (folder / "tabs.json").write_text(json.dumps(rows))
     (folder / "summary.json").write_text(json.dumps({"run": {"seed": seed, "scenes": 3}}))
@@ -38,6 +47,18 @@ def test_pooled_statistics_are_those_of_all_tabs_together(tmp_path):
     assert stats["all"]["p95_mm"] == pytest.approx(np.percentile(both, 95), abs=1e-4)
     assert result["runs"][0]["statistics"]["k1"]["median_mm"] == pytest.approx(
         np.median(a[:, 0]), abs=1e-4
+    )
+    subsets = result["pooled"]["subsets"]
+    loops = np.concatenate([a[::2], b[::2]])
+    assert subsets["loop"]["tabs_found"] == 50
+    assert subsets["loop"]["statistics"]["k3"]["median_mm"] == pytest.approx(
+        np.median(loops[:, 2]), abs=1e-4
+    )
+    edge = np.concatenate([np.arange(40), np.arange(60)]) % 18
+    edge = (edge <= 2) | (edge >= 15)
+    assert subsets["edge_ports"]["tabs_found"] == edge.sum()
+    assert subsets["middle_ports"]["statistics"]["k5"]["p95_mm"] == pytest.approx(
+        np.percentile(both[~edge, 4], 95), abs=1e-4
     )
     for point in stats.values():
         low, high = point["p95_interval_mm"]
