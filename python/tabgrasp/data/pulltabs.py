@@ -104,6 +104,7 @@ __all__ = [
     "crop_origin",
     "generate_pulltab_dataset",
     "is_edge_port",
+    "keypoint_visibility",
     "port_hinge",
     "read_manifest",
     "read_shard",
@@ -262,8 +263,20 @@ def training_scene_seed(seed: int, index: int) -> int:
 
 
 # ====================================================================== one view
-def _keypoint_visibility(view, pixels: np.ndarray, depths: np.ndarray, tab: int) -> np.ndarray:
-    """(5,) bool: key point pixel shows this tab, or nothing nearer than the point."""
+def keypoint_visibility(view, pixels: np.ndarray, depths: np.ndarray, tab: int) -> np.ndarray:
+    """(K,) bool: each key point's pixel shows this tab, or nothing nearer than the point.
+
+    Parameters
+    ----------
+    view : tabgrasp.sim.View
+        A render with ``tab_ids`` and ``depth`` (H, W).
+    pixels : (K, 2) array
+        The key points projected into the view (u, v).
+    depths : (K,) array
+        Their depths along the camera's axis (m).
+    tab : int
+        The tab's id in ``view.tab_ids``.
+    """
     height, width = view.tab_ids.shape
     uv = np.rint(pixels).astype(int)
     inside = (uv[:, 0] >= 0) & (uv[:, 0] < width) & (uv[:, 1] >= 0) & (uv[:, 1] < height)
@@ -331,7 +344,7 @@ def view_sample(
         "image": view.rgb[v0 : v0 + crop, u0 : u0 + crop].copy(),
         "mask": mask,
         "keypoints": local.astype(np.float32),
-        "visible": _keypoint_visibility(view, pixels, camera.depth(keypoints_world), tab),
+        "visible": keypoint_visibility(view, pixels, camera.depth(keypoints_world), tab),
         "keypoints_world": np.asarray(keypoints_world, dtype=np.float64),
         "prompt_box": (prompt.box - shift).astype(np.float32),
         "prompt_points": (prompt.points - origin).astype(np.float32),

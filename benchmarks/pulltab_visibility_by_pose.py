@@ -1,0 +1,142 @@
+"""From where can the rig see a pull tab's key points? The simulator's visibility, no networks.
+
+At the switch's edge ports the other ports' cables cross in front of the tab on their way to
+the bundle, and the tip is hidden in a view far more often than in the middle. This renders
+every tab of the benchmark scenes (``tabgrasp bench pulltabs``'s scenes and appearance) with
+the rig at several heights above the nominal tip (``--heights``, cm; ``--distance`` m in
+front) and reads each key point's visibility from the render's depth and tab ids
+(:func:`tabgrasp.data.pulltabs.keypoint_visibility`, the data set's rule: nothing nearer than
+1.5 mm in front of the point). Per pose and port group (edge ports 0-2, 15-17; the middle):
+the share of tabs whose k5 is seen in both views of the pair, in at least one, and whose
+goal points k1, k2, k5 are all seen in both. ``visibility.json`` and ``visibility.png`` go to
+``--out``. The training data's rig heights are -1..5 cm (``PullTabDataConfig``): a pose above
+them would need data drawn there before a network could use it.
+
+    .venv/bin/python benchmarks/pulltab_visibility_by_pose.py --scenes 20 --seed 0 \\
+        --out results/pulltab-visibility-s0
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+DEFAULT_HEIGHTS_CM = (-1.0, 0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0)  # above 8: out of view
+GOALS = [0, 1, 4]  # k1, k2, k5: the planner's p_f and p_p
+
+
+def tab_visibility(views, keypoints: np.ndarray, tab: int) -> np.ndarray:
+    """(V, 5) bool: each key point seen in each view."""
+    from tabgrasp.data.pulltabs import keypoint_visibility
+
+    seen = []
+    for view in views:
+        camera = view.camera
+        seen.append(
+            keypoint_visibility(view, camera.project(keypoints), camera.depth(keypoints), tab)
+        )
+    return np.array(seen)
+
+
+def collect(n_scenes: int, seed: int, heights_cm, distance: float) -> dict:
+    """Visibility (tabs, poses, 2 views, 5 points) and each tab's port."""
+    from tqdm import tqdm
+
+    from tabgrasp.bench.pulltabs import NOMINAL_TIP, PullTabBenchConfig, benchmark_ports
+    from tabgrasp.sim import gantry_pose
+
+    rig = PullTabBenchConfig().rig
+    seen, ports = [], []
+    for index in tqdm(range(n_scenes), desc="scenes"):
+        for scene, tab, hinge, appearance in benchmark_ports(index, seed, None):
+            per_pose = []
+            for height in heights_cm:
+                pose = gantry_pose(hinge + NOMINAL_TIP, distance, (0.0, 0.01 * height))
+                views = scene.render(pose, rig, appearance)
+                per_pose.append(tab_visibility(views, scene.keypoints[tab], tab))
+            seen.append(per_pose)
+            ports.append(int(scene.occupied_ports[tab]))
+    return {"seen": np.array(seen, dtype=bool), "port": np.array(ports)}
+
+
+def summarize(seen: np.ndarray, ports: np.ndarray, heights_cm) -> dict:
+    """Shares per pose for all tabs, the edge ports and the middle ports.
+
+    Parameters
+    ----------
+    seen : (T, P, 2, 5) bool array
+        Tabs, poses, the pair's views, key points.
+    ports : (T,) int array
+    heights_cm : sequence of P float
+    """
+    from tabgrasp.data import is_edge_port
+
+    seen, ports = np.asarray(seen, dtype=bool), np.asarray(ports)
+    if seen.ndim != 4 or seen.shape[2:] != (2, 5) or seen.shape[1] != len(heights_cm):
+        raise ValueError(f"seen must be (tabs, {len(heights_cm)} poses, 2, 5), got {seen.shape}")
+    if ports.shape != (len(seen),):
+        raise ValueError("one port per tab")
+    edge = np.array([is_edge_port(int(p)) for p in ports], dtype=bool)
+    groups = {"all": np.ones(len(seen), bool), "edge_ports": edge, "middle_ports": ~edge}
+    result = {"heights_cm": list(heights_cm), "groups": {}}
+    for name, members in groups.items():
+        part = seen[members]
+        result["groups"][name] = {
+            "tabs": int(members.sum()),
+            "k5_both_views": part[..., 4].all(axis=2).mean(axis=0).round(4).tolist(),
+            "k5_one_view_or_more": part[..., 4].any(axis=2).mean(axis=0).round(4).tolist(),
+            "goals_both_views": part[..., GOALS].all(axis=(2, 3)).mean(axis=0).round(4).tolist(),
+        }
+    return result
+
+
+def plot(summary: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    heights = summary["heights_cm"]
+    figure, axis = plt.subplots(figsize=(7, 4))
+    for (name, group), colour in zip(summary["groups"].items(), ("k", "tab:red", "tab:blue")):
+        label = f"{name} ({group['tabs']} tabs)"
+        axis.plot(heights, group["k5_both_views"], "o-", color=colour, label=f"{label}: k5, both")
+        axis.plot(heights, group["goals_both_views"], "s--", color=colour, label="k1, k2, k5, both")
+    axis.axvspan(-1, 5, color="0.9", zorder=0, label="training data heights")
+    axis.set_xlabel("rig height above the nominal tip (cm)")
+    axis.set_ylabel("share of tabs seen")
+    axis.set_ylim(0, 1.02)
+    axis.legend(fontsize=7)
+    figure.tight_layout()
+    figure.savefig(path, dpi=120)
+    plt.close(figure)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenes", type=int, default=20)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--distance", type=float, default=0.2, help="rig distance, m")
+    parser.add_argument("--heights", type=float, nargs="+", default=list(DEFAULT_HEIGHTS_CM))
+    parser.add_argument("--out", type=Path, default=Path("results/pulltab-visibility"))
+    args = parser.parse_args()
+    if not 1 <= args.scenes <= 1000:
+        raise SystemExit("--scenes must be in [1, 1000]")
+    if not 0.1 <= args.distance <= 0.5 or not all(abs(h) <= 20 for h in args.heights):
+        raise SystemExit("--distance must be in [0.1, 0.5] m and --heights within 20 cm")
+    data = collect(args.scenes, args.seed, args.heights, args.distance)
+    summary = summarize(data["seen"], data["port"], args.heights)
+    summary.update(seed=args.seed, scenes=args.scenes, distance_m=args.distance)
+    for name, group in summary["groups"].items():
+        print(name, group["tabs"], "k5 both", group["k5_both_views"])
+        print("   goals both", group["goals_both_views"])
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "visibility.json").write_text(json.dumps(summary, indent=1) + "\n")
+    plot(summary, args.out / "visibility.png")
+
+
+if __name__ == "__main__":
+    main()
