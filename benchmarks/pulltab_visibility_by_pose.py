@@ -14,6 +14,8 @@ them would need data drawn there before a network could use it.
 
     .venv/bin/python benchmarks/pulltab_visibility_by_pose.py --scenes 20 --seed 0 \\
         --out results/pulltab-visibility-s0
+    .venv/bin/python benchmarks/pulltab_visibility_by_pose.py --scenes 200 --seed 0 \\
+        --ports target --heights 0 3 5 7 --out results/pulltab-visibility-targets-s0
 """
 
 from __future__ import annotations
@@ -41,8 +43,11 @@ def tab_visibility(views, keypoints: np.ndarray, tab: int) -> np.ndarray:
     return np.array(seen)
 
 
-def collect(n_scenes: int, seed: int, heights_cm, distance: float) -> dict:
-    """Visibility (tabs, poses, 2 views, 5 points) and each tab's port."""
+def collect(
+    n_scenes: int, seed: int, heights_cm, distance: float, target_only: bool = False
+) -> dict:
+    """Visibility (tabs, poses, 2 views, 5 points) and each tab's port (with ``target_only``
+    just each scene's target tab, the one the planning loop reaches for)."""
     from tqdm import tqdm
 
     from tabgrasp.bench.pulltabs import NOMINAL_TIP, PullTabBenchConfig, benchmark_ports
@@ -51,7 +56,7 @@ def collect(n_scenes: int, seed: int, heights_cm, distance: float) -> dict:
     rig = PullTabBenchConfig().rig
     seen, ports = [], []
     for index in tqdm(range(n_scenes), desc="scenes"):
-        for scene, tab, hinge, appearance in benchmark_ports(index, seed, None):
+        for scene, tab, hinge, appearance in benchmark_ports(index, seed, None, target_only):
             per_pose = []
             for height in heights_cm:
                 pose = gantry_pose(hinge + NOMINAL_TIP, distance, (0.0, 0.01 * height))
@@ -121,15 +126,21 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--distance", type=float, default=0.2, help="rig distance, m")
     parser.add_argument("--heights", type=float, nargs="+", default=list(DEFAULT_HEIGHTS_CM))
+    parser.add_argument(
+        "--ports",
+        choices=["all", "target"],
+        default="all",
+        help="every tab of each scene, or only its target (uniform over the row's ports)",
+    )
     parser.add_argument("--out", type=Path, default=Path("results/pulltab-visibility"))
     args = parser.parse_args()
     if not 1 <= args.scenes <= 1000:
         raise SystemExit("--scenes must be in [1, 1000]")
     if not 0.1 <= args.distance <= 0.5 or not all(abs(h) <= 20 for h in args.heights):
         raise SystemExit("--distance must be in [0.1, 0.5] m and --heights within 20 cm")
-    data = collect(args.scenes, args.seed, args.heights, args.distance)
+    data = collect(args.scenes, args.seed, args.heights, args.distance, args.ports == "target")
     summary = summarize(data["seen"], data["port"], args.heights)
-    summary.update(seed=args.seed, scenes=args.scenes, distance_m=args.distance)
+    summary.update(seed=args.seed, scenes=args.scenes, distance_m=args.distance, ports=args.ports)
     for name, group in summary["groups"].items():
         print(name, group["tabs"], "k5 both", group["k5_both_views"])
         print("   goals both", group["goals_both_views"])
