@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import sys
 from pathlib import Path
@@ -152,6 +153,39 @@ def train_cable_seg(args: argparse.Namespace) -> int:
     return 0
 
 
+def _checkpoint_options(args: argparse.Namespace) -> dict:
+    """--checkpoint / --stop-after-minutes as the training functions take them."""
+    minutes = args.stop_after_minutes
+    if minutes is not None and not (math.isfinite(minutes) and minutes > 0):
+        raise ValueError(f"--stop-after-minutes must be positive, got {minutes}")
+    if minutes is not None and args.checkpoint is None:
+        raise ValueError("--stop-after-minutes needs --checkpoint (where to resume from)")
+    return {
+        "checkpoint": args.checkpoint,
+        "stop_after_s": None if minutes is None else 60.0 * minutes,
+    }
+
+
+def _run_pulltab_training(train_function, args: argparse.Namespace, config) -> dict | None:
+    """One of the pull tab training entry points; None (and a message) if it stopped early."""
+    record = train_function(
+        args.seed,
+        config,
+        args.out,
+        args.data,
+        args.heldout_data,
+        progress=not args.quiet,
+        **_checkpoint_options(args),
+    )
+    if not record.get("paused"):
+        return record
+    print(
+        f"stopped after step {record['steps_done']}; the state is in {record['checkpoint']}: "
+        "rerun the same command to go on (no weights written yet)"
+    )
+    return None
+
+
 def train_keypoints(args: argparse.Namespace) -> int:
     """Generate the pull tab data (if missing) and train the key point network."""
     os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # see train_cable_seg
@@ -170,9 +204,9 @@ def train_keypoints(args: argparse.Namespace) -> int:
     )
     if args.segmenter_weights is not None and not args.segmenter_weights.is_file():
         raise ValueError(f"weights file {args.segmenter_weights} does not exist")
-    record = train_keypoint_model(
-        args.seed, config, args.out, args.data, args.heldout_data, progress=not args.quiet
-    )
+    record = _run_pulltab_training(train_keypoint_model, args, config)
+    if record is None:  # stopped: the state is in the checkpoint
+        return 0
     scores = record["heldout"]
     print(
         f"held-out key point error (true masks): median {scores['all']['median_px']:.2f} px, "
@@ -202,9 +236,9 @@ def train_pulltab_seg(args: argparse.Namespace) -> int:
         dark_edge_weight=args.dark_edge_weight,
         edge_port_weight=args.edge_port_weight,
     )
-    record = train_pulltab_segmenter(
-        args.seed, config, args.out, args.data, args.heldout_data, progress=not args.quiet
-    )
+    record = _run_pulltab_training(train_pulltab_segmenter, args, config)
+    if record is None:  # stopped: the state is in the checkpoint
+        return 0
     scores = record["heldout"]
     print(
         f"held-out IoU: first prompt {scores['first']['mean_iou']:.3f}, refined prompt "
@@ -428,6 +462,17 @@ def main(argv: list[str] | None = None) -> int:
             "--edge-port-weight",
             type=float,
             help="sampling weight factor of the samples at the edge ports (default: 1)",
+        )
+        sub.add_argument(
+            "--checkpoint",
+            type=Path,
+            help="write the run's state here every few minutes and resume from it if it "
+            "exists (the same weights as a run that never stopped)",
+        )
+        sub.add_argument(
+            "--stop-after-minutes",
+            type=float,
+            help="with --checkpoint: stop after this long; rerun the command to go on",
         )
         if name == "keypoints":
             sub.add_argument(

@@ -6,6 +6,7 @@ the simulator's projected key points and tab masks of scenes the models never sa
 
 from __future__ import annotations
 
+import functools
 import json
 
 import numpy as np
@@ -40,6 +41,7 @@ from tabgrasp.models.pulltab_train import (  # noqa: E402
     jitter_masks,
     mask_iou,
     segmenter_masks,
+    train_keypoint_model,
 )
 from tabgrasp.models.roi import (  # noqa: E402
     crop_to_roi,
@@ -61,11 +63,16 @@ def two_threads():
 
 
 @pytest.fixture(scope="module")
-def heldout(tmp_path_factory):
+def heldout_dir(tmp_path_factory):
     """24 samples of one scene (one rig pose, both cameras) never used in training."""
     out = tmp_path_factory.mktemp("heldout_pulltabs")
     generate_pulltab_dataset(24, HELDOUT_SEED, out, PullTabDataConfig(poses_per_scene=2), False)
-    return PullTabArrays.load(out)
+    return out
+
+
+@pytest.fixture(scope="module")
+def heldout(heldout_dir):
+    return PullTabArrays.load(heldout_dir)
 
 
 @pytest.fixture(scope="module")
@@ -240,6 +247,103 @@ def test_a_few_training_steps_run_and_repeat_exactly(heldout):
         build_segmenter_network("promptseg_mnv3s"), heldout, segmenter_config, 5
     )
     assert history["seconds"] > 0
+
+
+def _resume_until_done(fit, tmp_path, **kwargs):
+    """Stop after every step (stop_after_s 0) and resume until the run is done."""
+    calls = 0
+    while True:
+        torch.manual_seed(0)
+        network = build_keypoint_network("heatmap_mnv3s")
+        history = fit(network, checkpoint=tmp_path / "run.ckpt", stop_after_s=0.0, **kwargs)
+        calls += 1
+        if not history["paused"]:
+            return network, history, calls
+
+
+def test_a_stopped_training_run_resumes_to_the_same_weights(heldout, tmp_path):
+    """Every batch is keyed by (seed, step): four calls of one step each, resumed from the
+    checkpoint, end with exactly the weights and losses of one uninterrupted run."""
+    config = PullTabTrainConfig(steps=4, batch_size=4, warmup_steps=1, eval_every=0, log_every=1)
+    torch.manual_seed(0)
+    straight = build_keypoint_network("heatmap_mnv3s")
+    expected = fit_keypoints(straight, heldout, config, seed=5)
+    fit = functools.partial(fit_keypoints, data=heldout, config=config, seed=5)
+    resumed, history, calls = _resume_until_done(fit, tmp_path)
+    assert calls == 4 and history["steps_done"] == 4
+    for a, b in zip(straight.parameters(), resumed.parameters()):
+        assert torch.equal(a, b)
+    assert [(c["step"], c["loss"], c["lr"]) for c in history["curve"]] == [
+        (c["step"], c["loss"], c["lr"]) for c in expected["curve"]
+    ]
+    # a finished checkpoint resumes to the end at once: the same weights again
+    again, history, calls = _resume_until_done(fit, tmp_path)
+    assert calls == 1 and all(
+        torch.equal(a, b) for a, b in zip(again.parameters(), resumed.parameters())
+    )
+
+
+def test_a_checkpoint_of_another_run_or_a_broken_one_fails_clearly(heldout, tmp_path):
+    config = PullTabTrainConfig(steps=2, batch_size=4, warmup_steps=1, eval_every=0)
+    checkpoint = tmp_path / "run.ckpt"
+    network = build_keypoint_network("heatmap_mnv3s")
+    fit_keypoints(network, heldout, config, seed=5, checkpoint=checkpoint, stop_after_s=0.0)
+    longer = PullTabTrainConfig(steps=3, batch_size=4, warmup_steps=1, eval_every=0)
+    with pytest.raises(ValueError, match="another run"):
+        fit_keypoints(network, heldout, longer, seed=5, checkpoint=checkpoint)
+    with pytest.raises(ValueError, match="another run"):
+        fit_keypoints(network, heldout, config, seed=6, checkpoint=checkpoint)
+    assert checkpoint.stat().st_size > 0  # the refused run left it alone
+    checkpoint.write_bytes(checkpoint.read_bytes()[:1000])
+    with pytest.raises(ValueError, match="cannot be read"):
+        fit_keypoints(network, heldout, config, seed=5, checkpoint=checkpoint)
+    with pytest.raises(ValueError, match="needs a checkpoint"):
+        fit_keypoints(network, heldout, config, seed=5, stop_after_s=10.0)
+
+
+def test_a_stopped_training_command_writes_no_weights_and_the_rerun_finishes(heldout_dir, tmp_path):
+    """The entry point: stopped after the first step, no weights; the rerun writes the weights
+    of an uninterrupted run (truth: that run's parameters)."""
+    data_dir = tmp_path / "train"
+    generate_pulltab_dataset(
+        8, HELDOUT_SEED - 1, data_dir, PullTabDataConfig(poses_per_scene=2), False
+    )
+    config = PullTabTrainConfig(
+        n_samples=8, n_heldout=24, steps=2, batch_size=4, warmup_steps=1, eval_every=0
+    )
+    run = functools.partial(
+        train_keypoint_model,
+        HELDOUT_SEED - 1,
+        config,
+        data_dir=data_dir,
+        heldout_dir=heldout_dir,
+        progress=False,
+    )
+    straight = tmp_path / "straight.pt"
+    run(out=straight)
+    resumed, checkpoint = tmp_path / "resumed.pt", tmp_path / "run.ckpt"
+    record = run(out=resumed, checkpoint=checkpoint, stop_after_s=0.0)
+    assert record == {"paused": True, "steps_done": 1, "checkpoint": str(checkpoint)}
+    assert not resumed.exists()
+    record = run(out=resumed, checkpoint=checkpoint, stop_after_s=0.0)
+    assert "heldout" in record and resumed.exists()
+    pairs = zip(
+        KeypointDetector.load(straight).network.parameters(),
+        KeypointDetector.load(resumed).network.parameters(),
+    )
+    assert all(torch.equal(a, b) for a, b in pairs)
+
+
+def test_train_command_checks_the_stop_options_before_any_work(tmp_path, capsys):
+    from tabgrasp.cli import main
+
+    out = tmp_path / "kp.pt"
+    for extra, message in (
+        (["--stop-after-minutes", "5"], "needs --checkpoint"),
+        (["--stop-after-minutes", "-1", "--checkpoint", str(tmp_path / "c")], "positive"),
+    ):
+        assert main(["train", "keypoints", "--out", str(out), *extra]) == 2
+        assert message in capsys.readouterr().err and not out.exists()
 
 
 def test_edge_port_weight_draws_the_edge_samples_that_much_more_often(heldout):

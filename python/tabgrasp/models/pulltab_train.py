@@ -30,6 +30,13 @@ noise) with its own generator ``default_rng([seed, step, slot])``.
 Determinism: ``torch.manual_seed(seed)`` initialises the network, every draw above is keyed by
 the seed, training runs in one process with deterministic kernels and a fixed thread count:
 the same seed, data and machine reproduce the weights.
+
+Stopping and resuming (``--checkpoint PATH --stop-after-minutes M``): a run longer than the
+time at hand writes its state (network, optimiser, schedule, curves, time spent) to the
+checkpoint every ``CHECKPOINT_EVERY`` steps and when the time is up, and the same command
+run again resumes from it. Since every batch is keyed by (seed, step), the resumed run ends
+with the weights of one that never stopped (a test checks this exactly). A checkpoint
+written with other settings is refused, not overwritten.
 """
 
 from __future__ import annotations
@@ -41,7 +48,7 @@ import numbers
 import os
 import platform
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -474,6 +481,55 @@ def _segmenter_step(network, samples: list[dict], seed: int, step: int, config) 
     return bce_dice_loss(network(x), target, weight)
 
 
+CHECKPOINT_FORMAT = "tabgrasp-pulltab-train-checkpoint-1"
+CHECKPOINT_EVERY = 250  # steps between checkpoints (a few minutes of a 2-core run)
+
+
+@dataclass
+class _Progress:
+    """Where a training run stands: what a checkpoint keeps besides the tensors' states."""
+
+    step: int = 0
+    losses: list = field(default_factory=list)  # the last log_every (the curve's next mean)
+    curve: list = field(default_factory=list)
+    heldout_curve: list = field(default_factory=list)
+    seconds: float = 0.0  # of the calls before this one
+    cpu_seconds: float = 0.0
+
+
+def _save_checkpoint(path: Path, modules: dict, progress: _Progress, config, seed: int) -> None:
+    """Write atomically (a temporary file renamed), so an interruption loses nothing."""
+    payload = {
+        "format": CHECKPOINT_FORMAT,
+        "config": asdict(config),
+        "seed": seed,
+        "progress": asdict(progress),
+        **{name: module.state_dict() for name, module in modules.items()},
+    }
+    path.parent.mkdir(parents=True, exist_ok=True)
+    temporary = path.with_name(path.name + ".tmp")
+    torch.save(payload, temporary)
+    os.replace(temporary, path)
+
+
+def _load_checkpoint(path: Path, modules: dict, config, seed: int) -> _Progress:
+    """The run's state from ``path``, after checking it is this run's (config and seed)."""
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as error:  # truncated or not a torch file: say which file
+        raise ValueError(f"checkpoint {path} cannot be read ({error})") from error
+    if not isinstance(payload, dict) or payload.get("format") != CHECKPOINT_FORMAT:
+        raise ValueError(f"{path} is not a pull tab training checkpoint")
+    if payload["config"] != asdict(config) or payload["seed"] != seed:
+        raise ValueError(
+            f"checkpoint {path} was written by another run (its config or seed differ): "
+            "resume with the same settings, or give another checkpoint path"
+        )
+    for name, module in modules.items():
+        module.load_state_dict(payload[name])
+    return _Progress(**payload["progress"])
+
+
 def _fit(
     network: torch.nn.Module,
     data: PullTabArrays,
@@ -482,24 +538,50 @@ def _fit(
     evaluate,
     progress: bool,
     step_loss,
+    checkpoint: str | Path | None = None,
+    stop_after_s: float | None = None,
 ) -> dict:
     """The optimiser loop shared by both models; ``evaluate(network) -> dict`` for checks.
 
-    ``step_loss(network, samples, seed, step, config)`` is one batch's loss.
+    ``step_loss(network, samples, seed, step, config)`` is one batch's loss. With
+    ``checkpoint`` the run's state (network, optimiser, schedule, curves) is written there
+    every ``CHECKPOINT_EVERY`` steps, and a run that finds the file resumes from it; as every
+    batch is keyed by (seed, step), a resumed run ends with the same weights as one that
+    never stopped. ``stop_after_s``: after this many seconds of this call, write the
+    checkpoint and return with ``paused`` True (a session's time is limited; the next one
+    reruns the same command).
     """
     from tqdm import tqdm
 
+    if stop_after_s is not None and checkpoint is None:
+        raise ValueError("stop_after_s needs a checkpoint to resume from")
     optimizer = torch.optim.AdamW(
         network.parameters(), lr=config.learning_rate, weight_decay=config.weight_decay
     )
     scheduler = torch.optim.lr_scheduler.LambdaLR(
         optimizer, warmup_cosine(config.warmup_steps, config.steps)
     )
-    losses: list[float] = []
-    curve: list[dict] = []
-    heldout_curve: list[dict] = []
+    modules = {"network": network, "optimizer": optimizer, "scheduler": scheduler}
+    checkpoint = None if checkpoint is None else Path(checkpoint)
+    state = _Progress()
+    if checkpoint is not None and checkpoint.is_file():
+        state = _load_checkpoint(checkpoint, modules, config, seed)
     start, cpu_start = time.perf_counter(), time.process_time()
-    bar = tqdm(range(config.steps), desc=config.architecture, disable=not progress, unit="step")
+
+    def totals() -> tuple[float, float]:
+        return (
+            state.seconds + time.perf_counter() - start,
+            state.cpu_seconds + time.process_time() - cpu_start,
+        )
+
+    def save() -> None:
+        seconds, cpu_seconds = totals()
+        snapshot = replace(state, seconds=seconds, cpu_seconds=cpu_seconds)
+        _save_checkpoint(checkpoint, modules, snapshot, config, seed)
+
+    steps = range(state.step, config.steps)
+    bar = tqdm(steps, desc=config.architecture, disable=not progress, unit="step")
+    paused = False
     for step in bar:
         network.train()
         samples, _ = draw_batch(data, config, seed, step)
@@ -509,26 +591,43 @@ def _fit(
         torch.nn.utils.clip_grad_norm_(network.parameters(), 5.0)  # rare huge early gradients
         optimizer.step()
         scheduler.step()
-        losses.append(float(loss.detach()))
-        if (step + 1) % config.log_every == 0:
-            mean = float(np.mean(losses[-config.log_every :]))
-            elapsed = time.perf_counter() - start
-            curve.append(
-                {"step": step + 1, "loss": mean, "lr": scheduler.get_last_lr()[0], "s": elapsed}
+        state.losses = (state.losses + [float(loss.detach())])[-config.log_every :]
+        state.step = step + 1
+        if state.step % config.log_every == 0:
+            mean = float(np.mean(state.losses))
+            state.curve.append(
+                {
+                    "step": state.step,
+                    "loss": mean,
+                    "lr": scheduler.get_last_lr()[0],
+                    "s": totals()[0],
+                }
             )
             bar.set_postfix(loss=f"{mean:.3f}")
-        if evaluate is not None and config.eval_every and (step + 1) % config.eval_every == 0:
+        if evaluate is not None and config.eval_every and state.step % config.eval_every == 0:
             network.eval()
             scores = evaluate(network)
-            heldout_curve.append({"step": step + 1, **scores})
-            bar.write(f"step {step + 1}: {scores}")
+            state.heldout_curve.append({"step": state.step, **scores})
+            bar.write(f"step {state.step}: {scores}")
+        out_of_time = stop_after_s is not None and time.perf_counter() - start >= stop_after_s
+        if checkpoint is not None and (state.step % CHECKPOINT_EVERY == 0 or out_of_time):
+            save()
+        if out_of_time and state.step < config.steps:
+            paused = True
+            break
+    bar.close()
+    if checkpoint is not None and not paused:
+        save()  # the finished state: rerunning the command rewrites the same weights
     network.eval()
+    seconds, cpu_seconds = totals()
     return {
-        "curve": curve,
-        "heldout_curve": heldout_curve,
-        "seconds": time.perf_counter() - start,
+        "curve": state.curve,
+        "heldout_curve": state.heldout_curve,
+        "seconds": seconds,
         # On a shared machine wall time depends on the neighbours; CPU time much less.
-        "cpu_seconds": time.process_time() - cpu_start,
+        "cpu_seconds": cpu_seconds,
+        "steps_done": state.step,
+        "paused": paused,
     }
 
 
@@ -540,6 +639,8 @@ def fit_keypoints(
     heldout: PullTabArrays | None = None,
     progress: bool = False,
     segmenter: PullTabSegmenter | None = None,
+    checkpoint: str | Path | None = None,
+    stop_after_s: float | None = None,
 ) -> dict:
     """Train a key point network in place.
 
@@ -557,12 +658,17 @@ def fit_keypoints(
     segmenter : PullTabSegmenter, optional
         Answers the prompts of ``config.segmenter_mask_fraction`` of the samples (None: every
         input mask is a jittered true mask).
+    checkpoint : path, optional
+        Write the run's state here every ``CHECKPOINT_EVERY`` steps and resume from it when
+        it exists (the same weights as an uninterrupted run).
+    stop_after_s : float, optional
+        Write the checkpoint and stop after this many seconds (needs ``checkpoint``).
 
     Returns
     -------
     dict
         ``curve`` (mean loss per ``log_every`` steps), ``heldout_curve``, ``seconds``,
-        ``cpu_seconds``.
+        ``cpu_seconds`` (over every resumed call), ``steps_done``, ``paused``.
     """
     evaluate = None
     if heldout is not None:
@@ -579,7 +685,9 @@ def fit_keypoints(
     def step_loss(net, samples, seed, step, config):
         return _keypoint_step(net, samples, seed, step, config, segmenter)
 
-    return _fit(network, data, config, seed, evaluate, progress, step_loss)
+    return _fit(
+        network, data, config, seed, evaluate, progress, step_loss, checkpoint, stop_after_s
+    )
 
 
 def fit_segmenter(
@@ -589,6 +697,8 @@ def fit_segmenter(
     seed: int,
     heldout: PullTabArrays | None = None,
     progress: bool = False,
+    checkpoint: str | Path | None = None,
+    stop_after_s: float | None = None,
 ) -> dict:
     """Train a prompt segmentation network in place (as :func:`fit_keypoints`)."""
     evaluate = None
@@ -600,7 +710,9 @@ def fit_segmenter(
             )
             return {k: summary[k]["mean_iou"] for k in ("first", "refined")}
 
-    return _fit(network, data, config, seed, evaluate, progress, _segmenter_step)
+    return _fit(
+        network, data, config, seed, evaluate, progress, _segmenter_step, checkpoint, stop_after_s
+    )
 
 
 # ====================================================================== evaluation
@@ -775,6 +887,8 @@ def train_keypoint_model(
     data_dir: str | Path | None = None,
     heldout_dir: str | Path | None = None,
     progress: bool = True,
+    checkpoint: str | Path | None = None,
+    stop_after_s: float | None = None,
 ) -> dict:
     """Generate (if needed) the data, train the key point network, score it, write weights.
 
@@ -788,11 +902,15 @@ def train_keypoint_model(
     data_dir, heldout_dir : path, optional
         Data set directories (default: under :func:`default_data_dir`).
     progress : bool
+    checkpoint, stop_after_s : optional
+        Resume from / write the run's state, stop after some seconds: see
+        :func:`fit_keypoints`. A stopped run writes no weights.
 
     Returns
     -------
     dict
-        The record: command, config, data, timings, curve, held-out errors (px).
+        The record: command, config, data, timings, curve, held-out errors (px); a stopped
+        run's is only ``paused``, ``steps_done`` and ``checkpoint``.
     """
     config = PullTabTrainConfig() if config is None else config
     if not config.is_keypoints:
@@ -813,6 +931,8 @@ def train_keypoint_model(
         wrap=KeypointDetector,
         evaluate=functools.partial(evaluate_keypoints, segmenter=segmenter),
         extra={"segmenter": _weights_identity(segmenter)},
+        checkpoint=checkpoint,
+        stop_after_s=stop_after_s,
     )
 
 
@@ -833,6 +953,8 @@ def train_pulltab_segmenter(
     data_dir: str | Path | None = None,
     heldout_dir: str | Path | None = None,
     progress: bool = True,
+    checkpoint: str | Path | None = None,
+    stop_after_s: float | None = None,
 ) -> dict:
     """Like :func:`train_keypoint_model`, for the promptable tab segmenter (IoU scores)."""
     config = PullTabTrainConfig(**SEGMENTER_DEFAULTS) if config is None else config
@@ -850,6 +972,8 @@ def train_pulltab_segmenter(
         fit=fit_segmenter,
         wrap=PullTabSegmenter,
         evaluate=evaluate_segmenter,
+        checkpoint=checkpoint,
+        stop_after_s=stop_after_s,
     )
 
 
@@ -867,6 +991,8 @@ def _train(
     wrap,
     evaluate,
     extra: dict | None = None,
+    checkpoint: str | Path | None = None,
+    stop_after_s: float | None = None,
 ) -> dict:
     """The run both entry points share: data, training, held-out scores, record, weights.
 
@@ -881,7 +1007,22 @@ def _train(
     with deterministic_torch(config.threads):
         torch.manual_seed(seed)
         network = build(config.architecture)
-        history = fit(network, data, config, seed, heldout, progress)
+        history = fit(
+            network,
+            data,
+            config,
+            seed,
+            heldout,
+            progress,
+            checkpoint=checkpoint,
+            stop_after_s=stop_after_s,
+        )
+        if history["paused"]:
+            return {
+                "paused": True,
+                "steps_done": history["steps_done"],
+                "checkpoint": str(checkpoint),
+            }
         model = wrap(network, config.architecture)
         evaluation_start = time.perf_counter()
         scores = evaluate(model, heldout)
