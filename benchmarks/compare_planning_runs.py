@@ -3,7 +3,8 @@
 Each run is a ``tabgrasp bench planning`` output folder (its ``scenes.jsonl``); runs are
 compared on the scenes they share (by scene seed), one planner at a time. Also counts the
 target tabs looked at twice (``goal_poses`` > 1) and whose detected k5 is within 0.9 mm (the
-last entry of ``keypoint_error_mm``; a tab not found counts as missed).
+one the gripper went to: ``final_look_k5_error_mm`` after a final look, else the last entry of
+``keypoint_error_mm``; a tab not found counts as missed).
 
     .venv/bin/python benchmarks/compare_planning_runs.py \\
         results/planning-200-parametric-detected-v3 results/planning-200-parametric-detected-v4 \\
@@ -30,15 +31,27 @@ def load_run(folder: Path, planner: str) -> dict[int, dict]:
     return {int(r["seed"]): r for r in records if r["planner"] == planner}
 
 
+def final_k5_error_mm(record: dict) -> float | None:
+    """The detected k5's error (mm) of the goal the gripper ended on: the final look's when
+    the run took one, else the first detection's; None when the tab was not found."""
+    if record.get("final_look_k5_error_mm") is not None:
+        return float(record["final_look_k5_error_mm"])
+    errors = record.get("keypoint_error_mm")
+    return None if not errors or errors[-1] is None else float(errors[-1])
+
+
+def k5_within(record: dict) -> bool:
+    """Whether that k5 is within ``K5_WITHIN_MM`` (a tab not found is not)."""
+    error = final_k5_error_mm(record)
+    return error is not None and error < K5_WITHIN_MM
+
+
 def run_counts(records: dict[int, dict]) -> dict:
-    errors = [r.get("keypoint_error_mm") for r in records.values()]
     return {
         "scenes": len(records),
         "successes": sum(bool(r["success"]) for r in records.values()),
         "looked_twice": sum(int(r.get("goal_poses", 1)) > 1 for r in records.values()),
-        "k5_within_0_9_mm": sum(
-            1 for e in errors if e and e[-1] is not None and e[-1] < K5_WITHIN_MM
-        ),
+        "k5_within_0_9_mm": sum(k5_within(r) for r in records.values()),
     }
 
 

@@ -2,9 +2,9 @@
 
 Reads ``tabgrasp bench planning`` output folders (their ``scenes.jsonl``; one planner) and
 counts, per target port, the scenes, the successes and the targets whose detected k5 is
-within 0.9 mm (the last entry of ``keypoint_error_mm``; runs on the simulator's goals have
-none), and the same for the edge ports (the three at either end of the row) against the
-others. JSON and a bar chart.
+within 0.9 mm (the goal the gripper ended on, :func:`compare_planning_runs.k5_within`; runs
+on the simulator's goals have none), and the same for the edge ports (the three at either end
+of the row) against the others. JSON and a bar chart.
 
     .venv/bin/python benchmarks/loop_success_by_port.py \\
         results/planning-200-parametric-detected-v8 results/planning-200-s1-detected-v8 \\
@@ -17,15 +17,8 @@ import argparse
 import json
 from pathlib import Path
 
-from compare_planning_runs import load_run
+from compare_planning_runs import k5_within, load_run
 from tabgrasp.data.pulltabs import ROW_PORTS, is_edge_port
-
-K5_WITHIN_MM = 0.9
-
-
-def _k5_within(record: dict) -> bool:
-    errors = record.get("keypoint_error_mm")
-    return bool(errors) and errors[-1] is not None and errors[-1] < K5_WITHIN_MM
 
 
 def summarise(records: list[dict], row_ports: int = ROW_PORTS) -> dict:
@@ -43,7 +36,7 @@ def summarise(records: list[dict], row_ports: int = ROW_PORTS) -> dict:
         for row in (ports[port], places["edge" if is_edge_port(port, row_ports) else "middle"]):
             row["scenes"] += 1
             row["successes"] += bool(record["success"])
-            row["k5_within_0_9_mm"] += _k5_within(record)
+            row["k5_within_0_9_mm"] += k5_within(record)
     for row in [*ports, *places.values()]:
         row["success_rate"] = row["successes"] / row["scenes"] if row["scenes"] else None
     failures = sum(r["scenes"] - r["successes"] for r in places.values())

@@ -328,10 +328,17 @@ def main(argv: list[str] | None = None) -> int:
     )
     planning.add_argument(
         "--goals",
-        choices=["truth", "detected", "detected-two-poses", "detected-second-look"],
+        choices=[
+            "truth",
+            "detected",
+            "detected-two-poses",
+            "detected-second-look",
+            "detected-final-look",
+        ],
         default="truth",
         help="p_p, p_f from the simulator or the detected pull tab, seen from one rig pose, "
-        "two, or a second only when unsure (needs --tabs parametric)",
+        "two, or a second only when unsure; final-look: that, and once more when the "
+        "gripper has pushed the cables down and arrived (needs --tabs parametric)",
     )
     planning.add_argument(
         "--tabs",

@@ -11,6 +11,7 @@ import pytest
 
 from tabgrasp.bench.goals import GoalEstimate, SceneWithGoals, goals_from_keypoints
 from tabgrasp.bench.planning import run_planning, run_scene, scene_seed
+from tabgrasp.bench.strategies import run_strategy, strategy
 from tabgrasp.sim import SceneConfig, make_scene
 
 try:  # before any render (see load_pulltab_models); the model tests skip without torch
@@ -85,7 +86,10 @@ def test_two_pose_goals_look_from_the_second_height_too():
     assert _goal_looks_record("detected-second-look") == {
         "extra_heights_m": [SECOND_LOOK_HEIGHT],
         "second_look_below": SECOND_LOOK_BELOW,
+        "final_look": False,
     }
+    final = _goal_looks_record("detected-final-look")
+    assert final["final_look"] and final["second_look_below"] == SECOND_LOOK_BELOW
     assert _goal_looks_record("truth") is None
 
 
@@ -104,3 +108,77 @@ def test_a_scene_planned_on_detected_goals_records_the_detection():
             assert record["tip_error"] * 1e3 > errors[4] - 0.3
     else:
         assert record["reason"] == "tab_not_found"
+
+
+def test_a_final_goal_moves_the_gripper_there_and_none_leaves_the_run_alone(scene):
+    # Truth: the simulated tip after the run, against the goal the hook handed back.
+    plain = run_strategy(scene, strategy("tabgrasp"))
+    assert plain["plan_status"] == "found"
+
+    def stay(_):
+        return None, {"looked": True}
+
+    stayed = run_strategy(scene, strategy("tabgrasp"), final_goal=stay)
+    assert stayed.pop("looked") is True
+    assert stayed["tip_error"] == pytest.approx(plain["tip_error"], abs=1e-12)
+    assert stayed["path_length_m"] == pytest.approx(plain["path_length_m"], abs=1e-12)
+    shift = np.array([0.002, 0.0, 0.0])  # a later estimate 2 mm to the side
+
+    def move(now):
+        return now.pp + shift, {}
+
+    moved = run_strategy(scene, strategy("tabgrasp"), final_goal=move, keep_path=True)
+    assert np.linalg.norm(scene.gripper_tip - (scene.pp + shift)) < 4e-4
+    assert moved["tip_error"] > 1.5e-3 and not moved["success"]
+    np.testing.assert_allclose(moved["executed_path"][-1], scene.pp + shift, atol=1e-12)
+
+
+def test_scene_with_goals_takes_a_later_estimate(scene):
+    truth = scene.keypoints[scene.target_cable]
+    first = GoalEstimate(True, truth, *goals_from_keypoints(truth, 0.012), np.zeros(5), 0.0)
+    seen = SceneWithGoals(scene, first)
+    later_points = truth + np.array([0.0, 0.001, 0.0])
+    later = GoalEstimate(
+        True, later_points, *goals_from_keypoints(later_points, 0.012), np.full(5, 0.001), 0.0, 2
+    )
+    seen.use(later)
+    assert seen.estimate is later and seen.truth is scene
+    np.testing.assert_allclose(seen.pp, scene.pp + [0.0, 0.001, 0.0], atol=1e-12)
+    np.testing.assert_allclose(seen.keypoints[scene.target_cable], later_points)
+    with pytest.raises(ValueError, match="found"):
+        seen.use(GoalEstimate(False, *([np.nan] * 5)))
+    np.testing.assert_allclose(seen.pp, later.pp)  # a refused estimate changes nothing
+
+
+@pytest.mark.skipif(torchvision is None, reason="needs torch + torchvision")
+def test_looking_again_at_an_unchanged_scene_changes_nothing(scene):
+    # Truth: the same views twice triangulate to the same points (least squares over
+    # duplicated rows has the same solution), so the merge must give the first look back.
+    from tabgrasp.bench.goals import detect_goals, look_again
+    from tabgrasp.perception import load_pulltab_models
+
+    models = load_pulltab_models()
+    scene.reset()  # the gripper back at p0 (other tests of the module move it)
+    first = detect_goals(scene, models)
+    assert first.found, "the test scene's target should be found from one pose"
+    again = look_again(scene, models, first)
+    assert again.found and again.poses == first.poses + 1
+    assert len(again.look.views) == len(first.look.views) + 2
+    np.testing.assert_allclose(again.keypoints, first.keypoints, atol=1e-6)
+    np.testing.assert_allclose(again.keypoint_error_m, first.keypoint_error_m, atol=1e-6)
+    assert again.seconds > first.seconds
+    with pytest.raises(ValueError, match="found"):
+        look_again(scene, models, GoalEstimate(False, *([np.nan] * 5)))
+
+
+@pytest.mark.skipif(torchvision is None, reason="needs torch + torchvision")
+def test_a_final_look_run_records_what_the_look_changed():
+    seed = scene_seed(BENCH_SEED, 1)
+    (record,) = run_scene(seed, ["tabgrasp"], PARAMETRIC, goals="detected-final-look")
+    assert record["goals_found"], "the test scene's target should be found"
+    assert record["plan_status"] == "found"
+    final_k5 = record["final_look_k5_error_mm"]
+    assert 0.0 <= final_k5 < 5.0 and record["final_look_correction_mm"] >= 0.0
+    # Judged against the true p_p after the correction: at least the final k5 error less the
+    # servo's lag.
+    assert record["tip_error"] * 1e3 > final_k5 - 0.3

@@ -39,3 +39,11 @@ def test_counts_per_port_and_edge_against_middle(tmp_path):
     assert (tmp_path / "by_port.png").stat().st_size > 0
     with pytest.raises(ValueError, match="outside a row"):
         by_port.summarise([{"target_port": 18, "success": True}])
+
+
+def test_a_final_look_counts_the_k5_the_gripper_ended_on():
+    # The first detection 1.4 mm off, the final look 0.3 mm: the goal used was the second.
+    record = {"success": True, "target_port": 0, "keypoint_error_mm": [0.1] * 4 + [1.4]}
+    assert not by_port.k5_within(record)
+    assert by_port.k5_within({**record, "final_look_k5_error_mm": 0.3})
+    assert not by_port.k5_within({**record, "keypoint_error_mm": [None] * 5})

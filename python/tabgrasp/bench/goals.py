@@ -13,6 +13,12 @@ In detected mode the robot looks at the target port first, as the pull tab bench
 above the nominal tip) to every detection, ``--goals detected-second-look`` only when the
 first detection is unsure (:func:`tabgrasp.bench.pulltabs.look_and_detect`).
 
+``--goals detected-final-look`` is the second look when unsure and, once the gripper has
+arrived under the tab, one look more from the first rig pose (:func:`look_again`). At the
+edge ports the other ports' cables run across the tab on their way to their bundle, and
+the plan has just pushed them down below the gripper, so the tip is hidden less often then
+than before the plan; the gripper then moves to the ``p_p`` of the final estimate.
+
 The success check still reads the truth: the tip must end within 1 mm of the *true* ``p_p``
 with no obstacle cable above the gripper, so a key point error counts against the run. The
 start ``p_0`` stays the scene's (a free pose in front of the cables by the scene's rule).
@@ -23,14 +29,15 @@ tabs the detector was trained on, so detected goals require them.
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
+import time
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..data.pulltabs import port_hinge
-from ..perception.pulltab import GOAL_KEYPOINTS
+from ..perception.pulltab import GOAL_KEYPOINTS, merge_detections
 from ..sim import random_appearance
-from .pulltabs import PullTabBenchConfig, look_and_detect
+from .pulltabs import Look, PullTabBenchConfig, look_and_detect
 
 __all__ = [
     "DetectedGoals",
@@ -38,6 +45,7 @@ __all__ = [
     "SceneWithGoals",
     "detect_goals",
     "goals_from_keypoints",
+    "look_again",
 ]
 
 _APPEARANCE_TAG = 0x676F616C  # "goal": its own stream, not the pull tab benchmark's
@@ -61,6 +69,9 @@ class GoalEstimate:
         Detection wall time (networks and triangulation, no rendering).
     poses : int
         Rig poses the look took (2 when a second look was taken).
+    look : Look or None
+        The look itself (views and detection), which a later look merges with
+        (:func:`look_again`); not part of the record.
     """
 
     found: bool
@@ -70,6 +81,7 @@ class GoalEstimate:
     keypoint_error_m: np.ndarray
     seconds: float
     poses: int = 1
+    look: Look | None = field(default=None, repr=False, compare=False)
 
     def to_record(self) -> dict:
         """JSON-ready fields for ``scenes.jsonl`` (mm)."""
@@ -106,6 +118,16 @@ def goals_from_keypoints(
     return pp, pf
 
 
+def goal_appearance(scene):
+    """The appearance of the loop's looks at a scene's target (its own random stream, the
+    tabs' own colours); every look at the scene renders with it."""
+    stream = np.random.SeedSequence([_APPEARANCE_TAG, scene.seed]).generate_state(1)[0] >> 1
+    return dataclasses.replace(
+        random_appearance(int(stream), scene.n_cables, keep_target_red=False),
+        tab_rgb=np.array([tab.rgb for tab in scene.tab_params]),
+    )
+
+
 def detect_goals(scene, models, config: PullTabBenchConfig | None = None) -> GoalEstimate:
     """Look at the scene's target port and turn the detected tab into goals.
 
@@ -124,26 +146,70 @@ def detect_goals(scene, models, config: PullTabBenchConfig | None = None) -> Goa
         )
     config = config or PullTabBenchConfig()
     hinge = port_hinge(scene, scene.target_port)
-    appearance = dataclasses.replace(
-        random_appearance(
-            int(np.random.SeedSequence([_APPEARANCE_TAG, scene.seed]).generate_state(1)[0] >> 1),
-            scene.n_cables,
-            keep_target_red=False,
-        ),
-        tab_rgb=np.array([tab.rgb for tab in scene.tab_params]),
-    )
-    look = look_and_detect(scene, hinge, config, appearance, models)
-    detection, seconds = look.detection, look.seconds
-    truth = scene.keypoints[scene.target_cable]
-    needed = detection.found and bool(detection.ok[GOAL_KEYPOINTS].all())
-    if not needed:
+    look = look_and_detect(scene, hinge, config, goal_appearance(scene), models)
+    return _estimate(scene, look, look.seconds, look.poses)
+
+
+def _estimate(scene, look: Look, seconds: float, poses: int) -> GoalEstimate:
+    """The goals of a look's detection (not found unless k1, k2 and k5 were triangulated)."""
+    detection = look.detection
+    if not (detection.found and bool(detection.ok[GOAL_KEYPOINTS].all())):
         nan = np.full(3, np.nan)
         error = np.full(5, np.nan)
-        return GoalEstimate(False, np.full((5, 3), np.nan), nan, nan, error, seconds, look.poses)
+        return GoalEstimate(False, np.full((5, 3), np.nan), nan, nan, error, seconds, poses, look)
     keypoints = np.asarray(detection.keypoints, dtype=float)
     pp, pf = goals_from_keypoints(keypoints, scene.config.pregrasp_drop)
-    error = np.linalg.norm(keypoints - truth, axis=1)
-    return GoalEstimate(True, keypoints, pp, pf, error, seconds, look.poses)
+    error = np.linalg.norm(keypoints - scene.keypoints[scene.target_cable], axis=1)
+    return GoalEstimate(True, keypoints, pp, pf, error, seconds, poses, look)
+
+
+def look_again(
+    scene, models, first: GoalEstimate, config: PullTabBenchConfig | None = None
+) -> GoalEstimate:
+    """Look at the target once more in the scene's current state and merge with ``first``.
+
+    Meant for the moment the gripper has arrived under the tab: the cables it pushed down
+    no longer hide the tip as often. The rig takes its first pose (``config.height``), the
+    tab is detected in that pair on its own and merged with the first estimate's views
+    (:func:`tabgrasp.perception.merge_detections`); if the merge loses k1, k2 or k5, the
+    first estimate stands.
+
+    Parameters
+    ----------
+    scene : Scene
+        In the state to look at (the true scene, not a :class:`SceneWithGoals`).
+    models : tuple
+        ``(segmenter, keypoint_model)``.
+    first : GoalEstimate
+        A found estimate with its ``look``.
+    config : PullTabBenchConfig, optional
+        The rig pose and detection settings of the first look.
+
+    Returns
+    -------
+    GoalEstimate
+        The merged estimate; ``poses`` and ``seconds`` include the first look's.
+    """
+    if not first.found or first.look is None:
+        raise ValueError("look_again needs a found GoalEstimate that keeps its look")
+    config = config or PullTabBenchConfig()
+    hinge = port_hinge(scene, scene.target_port)
+    single = dataclasses.replace(config, extra_heights=(), second_look_below=None)
+    again = look_and_detect(scene, hinge, single, goal_appearance(scene), models)
+    earlier = first.look
+    started = time.perf_counter()
+    detection, used = merge_detections(
+        [earlier.detection, again.detection],
+        [[view.camera for view in earlier.views], [view.camera for view in again.views]],
+        config.detection,
+    )
+    seconds = first.seconds + again.seconds + time.perf_counter() - started
+    used_views = [view for i in used for view in (earlier, again)[i].views]
+    look = Look(used_views or earlier.views, detection, 1, seconds, 0.0)
+    merged = _estimate(scene, look, seconds, first.poses + 1)
+    if not merged.found:
+        return dataclasses.replace(first, seconds=seconds, poses=first.poses + 1)
+    return merged
 
 
 class SceneWithGoals:
@@ -152,9 +218,20 @@ class SceneWithGoals:
     included (against the true ``p_p``), is the scene's."""
 
     def __init__(self, scene, estimate: GoalEstimate) -> None:
+        self._scene = scene
+        self.use(estimate)
+
+    @property
+    def truth(self):
+        """The scene itself (its ``pp``, ``keypoints`` are the simulator's)."""
+        return self._scene
+
+    def use(self, estimate: GoalEstimate) -> None:
+        """Plan on ``estimate`` from now on (a later look's, after :func:`look_again`)."""
         if not estimate.found:
             raise ValueError("SceneWithGoals needs a found GoalEstimate")
-        self._scene = scene
+        scene = self._scene
+        self.estimate = estimate
         self.pp = estimate.pp
         self.pf = estimate.pf
         keypoints = np.array(scene.keypoints, dtype=float)
@@ -185,3 +262,22 @@ class DetectedGoals:
 
     def __call__(self, scene) -> GoalEstimate:
         return detect_goals(scene, self.models, self.config)
+
+    def final_look(self, planned: SceneWithGoals):
+        """The ``final_goal`` of :func:`tabgrasp.bench.strategies.run_strategy` for a scene
+        planned on this source's estimate: :func:`look_again` once the gripper is there,
+        then the merged estimate's p_p (the record says what the look changed)."""
+
+        def final_goal(scene) -> tuple[np.ndarray | None, dict]:
+            first = planned.estimate
+            again = look_again(planned.truth, self.models, first, self.config)
+            planned.use(again)
+            error = again.keypoint_error_m * 1e3
+            fields = {
+                "final_look_k5_error_mm": float(error[4]),
+                "final_look_correction_mm": float(np.linalg.norm(again.pp - first.pp) * 1e3),
+                "final_look_s": again.seconds - first.seconds,
+            }
+            return again.pp, fields
+
+        return final_goal

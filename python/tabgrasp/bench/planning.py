@@ -49,22 +49,20 @@ def run_scene(
     started = time.perf_counter()
     scene = make_scene(seed, config)
     build_time = time.perf_counter() - started
-    planned, goal_record = scene, {}
+    estimate, goal_record = None, {}
     if goal_source is not None:
-        from .goals import SceneWithGoals  # here: goals -> pulltabs -> planning
-
         estimate = goal_source(scene)
         goal_record = estimate.to_record()
-        planned = SceneWithGoals(scene, estimate) if estimate.found else None
     records = []
     for name in planners:
         started = time.perf_counter()
         if observer is not SIMULATOR:
             observer.last = None  # shared across scenes: no timings from the scene before
-        if planned is None:
+        if estimate is not None and not estimate.found:
             record = _not_found_record(name)
         else:
-            record = run_strategy(planned, strategy(name), observer=observer)
+            planned, final_goal = _planned_scene(scene, estimate, goal_source, goals)
+            record = run_strategy(planned, strategy(name), observer=observer, final_goal=final_goal)
         last = getattr(observer, "last", None)
         if last is not None:
             record["perception"] = perception
@@ -90,7 +88,10 @@ _GOAL_LOOKS = {
     "detected": ((), None),
     "detected-two-poses": ((SECOND_LOOK_HEIGHT,), None),
     "detected-second-look": ((SECOND_LOOK_HEIGHT,), SECOND_LOOK_BELOW),
+    "detected-final-look": ((SECOND_LOOK_HEIGHT,), SECOND_LOOK_BELOW),
 }
+# modes that look at the tab once more when the gripper has arrived (bench.goals.look_again)
+_FINAL_LOOK_GOALS = frozenset({"detected-final-look"})
 GOAL_SOURCES = ("truth", *_GOAL_LOOKS)
 
 
@@ -123,6 +124,18 @@ def _observer(perception: str | None):
 
 def _goal_source(goals: str):
     return None if goals == "truth" else _detected_goals(goals)
+
+
+def _planned_scene(scene, estimate, goal_source, goals: str):
+    """The scene a planner sees (the detected goals' stand-in, a fresh one per planner since
+    a final look updates it) and the run's ``final_goal`` hook (None: no final look)."""
+    if estimate is None:
+        return scene, None
+    from .goals import SceneWithGoals  # here: goals -> pulltabs -> planning
+
+    planned = SceneWithGoals(scene, estimate)
+    final_goal = goal_source.final_look(planned) if goals in _FINAL_LOOK_GOALS else None
+    return planned, final_goal
 
 
 def _not_found_record(name: str) -> dict:
@@ -181,7 +194,9 @@ def run_planning(
         detected in one stereo pair; needs ``config.tab_model == "parametric"``) or
         ``detected-two-poses`` (a second pair from ``SECOND_LOOK_HEIGHT`` above the nominal
         tip joins the detection) or ``detected-second-look`` (that second pair only when the
-        first detection's k1, k2 or k5 confidence is below ``SECOND_LOOK_BELOW``), see
+        first detection's k1, k2 or k5 confidence is below ``SECOND_LOOK_BELOW``) or
+        ``detected-final-look`` (that, and one look more once the gripper is under the tab,
+        merged with the first, the gripper then moved to the merged p_p), see
         :mod:`tabgrasp.bench.goals`.
 
     Returns
@@ -241,7 +256,11 @@ def _goal_looks_record(goals: str) -> dict | None:
     if goals not in _GOAL_LOOKS:
         return None
     extra_heights, below = _GOAL_LOOKS[goals]
-    return {"extra_heights_m": list(extra_heights), "second_look_below": below}
+    return {
+        "extra_heights_m": list(extra_heights),
+        "second_look_below": below,
+        "final_look": goals in _FINAL_LOOK_GOALS,
+    }
 
 
 def summarize(records: list[dict], planners: Sequence[str], **run: object) -> dict:

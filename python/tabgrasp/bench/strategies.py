@@ -384,12 +384,19 @@ def path_prefix(path: np.ndarray, length: float) -> tuple[np.ndarray, bool]:
     return path[: cut + 1], False
 
 
-def run_strategy(scene, strategy_: Strategy, keep_path: bool = False, observer=SIMULATOR) -> dict:
+def run_strategy(
+    scene, strategy_: Strategy, keep_path: bool = False, observer=SIMULATOR, final_goal=None
+) -> dict:
     """Plan and execute one strategy on a (reset) scene; returns the record of the run.
 
     The record holds the outcome (``Outcome.to_dict()``), the planning status, summed
     planning time, expansions, replans and whether the target cable was chosen right; with
     ``keep_path`` also ``executed_path`` (P, 3), the commanded tip path.
+
+    ``final_goal``, if given, is called with the scene once the gripper has arrived (before
+    any recovery) and returns ``(goal, record)``: a corrected p_p (3,) to move to straight
+    from where the tip is, or None to stay, and fields for the run's record
+    (:func:`tabgrasp.bench.goals.look_again` behind ``--goals detected-final-look``).
     """
     scene.reset()
     record = {"planner": strategy_.name, "replans": 0, "expansions": 0, "planning_time_s": 0.0}
@@ -432,6 +439,13 @@ def run_strategy(scene, strategy_: Strategy, keep_path: bool = False, observer=S
         trajectory = replanned.trajectory if replanned.found else trajectory[len(prefix) - 1 :]
     scene.move_gripper(trajectory)
     executed.append(trajectory[1:])
+    if final_goal is not None:
+        goal, fields = final_goal(scene)
+        record.update(fields)
+        if goal is not None:
+            correction = sampled_line(scene.gripper_tip, goal, 0.001)
+            scene.move_gripper(correction)
+            executed.append(correction[1:])
     for _ in range(strategy_.recoveries):
         # Look again: a cable seen over the gripper is gone over and pushed down once more.
         target_points, obstacle_points, _ = observe(scene, strategy_, observer)
