@@ -12,10 +12,17 @@ goal points k1, k2, k5 are all seen in both. ``visibility.json`` and ``visibilit
 ``--out``. The training data's rig heights are -1..5 cm (``PullTabDataConfig``): a pose above
 them would need data drawn there before a network could use it.
 
+With ``--after-plan`` (target ports only) each scene first runs the ``tabgrasp`` plan on the
+simulator's goals, so the rig looks with the gripper arrived under the tab and the cables it
+pushed down where they ended: what a final look (``--goals detected-final-look`` of the
+planning benchmark) can see. The JSON then also holds the runs' tip errors.
+
     .venv/bin/python benchmarks/pulltab_visibility_by_pose.py --scenes 20 --seed 0 \\
         --out results/pulltab-visibility-s0
     .venv/bin/python benchmarks/pulltab_visibility_by_pose.py --scenes 200 --seed 0 \\
         --ports target --heights 0 3 5 7 --out results/pulltab-visibility-targets-s0
+    .venv/bin/python benchmarks/pulltab_visibility_by_pose.py --scenes 200 --seed 0 \
+        --ports target --heights 3 5 --after-plan --out results/pulltab-visibility-after-plan-s0
 """
 
 from __future__ import annotations
@@ -44,19 +51,31 @@ def tab_visibility(views, keypoints: np.ndarray, tab: int) -> np.ndarray:
 
 
 def collect(
-    n_scenes: int, seed: int, heights_cm, distance: float, target_only: bool = False
+    n_scenes: int,
+    seed: int,
+    heights_cm,
+    distance: float,
+    target_only: bool = False,
+    after_plan: bool = False,
 ) -> dict:
     """Visibility (tabs, poses, 2 views, 5 points) and each tab's port (with ``target_only``
-    just each scene's target tab, the one the planning loop reaches for)."""
+    just each scene's target tab, the one the planning loop reaches for; with ``after_plan``
+    seen once the ``tabgrasp`` plan on the simulator's goals has run, its tip errors (m)
+    under ``tip_error``)."""
     from tqdm import tqdm
 
     from tabgrasp.bench.pulltabs import NOMINAL_TIP, PullTabBenchConfig, benchmark_ports
+    from tabgrasp.bench.strategies import run_strategy, strategy
     from tabgrasp.sim import gantry_pose
 
+    if after_plan and not target_only:
+        raise ValueError("after_plan needs target_only: the plan reaches for the target")
     rig = PullTabBenchConfig().rig
-    seen, ports = [], []
+    seen, ports, tip_errors = [], [], []
     for index in tqdm(range(n_scenes), desc="scenes"):
         for scene, tab, hinge, appearance in benchmark_ports(index, seed, None, target_only):
+            if after_plan:
+                tip_errors.append(run_strategy(scene, strategy("tabgrasp"))["tip_error"])
             per_pose = []
             for height in heights_cm:
                 pose = gantry_pose(hinge + NOMINAL_TIP, distance, (0.0, 0.01 * height))
@@ -64,7 +83,10 @@ def collect(
                 per_pose.append(tab_visibility(views, scene.keypoints[tab], tab))
             seen.append(per_pose)
             ports.append(int(scene.occupied_ports[tab]))
-    return {"seen": np.array(seen, dtype=bool), "port": np.array(ports)}
+    data = {"seen": np.array(seen, dtype=bool), "port": np.array(ports)}
+    if after_plan:
+        data["tip_error"] = np.array(tip_errors, dtype=float)
+    return data
 
 
 def summarize(seen: np.ndarray, ports: np.ndarray, heights_cm) -> dict:
@@ -132,15 +154,31 @@ def main() -> None:
         default="all",
         help="every tab of each scene, or only its target (uniform over the row's ports)",
     )
+    parser.add_argument(
+        "--after-plan",
+        action="store_true",
+        help="look once the tabgrasp plan on the simulator's goals has run (--ports target)",
+    )
     parser.add_argument("--out", type=Path, default=Path("results/pulltab-visibility"))
     args = parser.parse_args()
+    if args.after_plan and args.ports != "target":
+        raise SystemExit("--after-plan needs --ports target")
     if not 1 <= args.scenes <= 1000:
         raise SystemExit("--scenes must be in [1, 1000]")
     if not 0.1 <= args.distance <= 0.5 or not all(abs(h) <= 20 for h in args.heights):
         raise SystemExit("--distance must be in [0.1, 0.5] m and --heights within 20 cm")
-    data = collect(args.scenes, args.seed, args.heights, args.distance, args.ports == "target")
+    data = collect(
+        args.scenes, args.seed, args.heights, args.distance, args.ports == "target", args.after_plan
+    )
     summary = summarize(data["seen"], data["port"], args.heights)
     summary.update(seed=args.seed, scenes=args.scenes, distance_m=args.distance, ports=args.ports)
+    summary["after_plan"] = args.after_plan
+    if args.after_plan:
+        errors = data["tip_error"]
+        summary["plan_tip_error_mm"] = {
+            "median": float(np.nanmedian(errors) * 1e3),
+            "within_1_mm": float(np.mean(errors < 1e-3)),
+        }
     for name, group in summary["groups"].items():
         print(name, group["tabs"], "k5 both", group["k5_both_views"])
         print("   goals both", group["goals_both_views"])
