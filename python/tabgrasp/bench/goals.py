@@ -164,7 +164,11 @@ def _estimate(scene, look: Look, seconds: float, poses: int) -> GoalEstimate:
 
 
 def look_again(
-    scene, models, first: GoalEstimate, config: PullTabBenchConfig | None = None
+    scene,
+    models,
+    first: GoalEstimate,
+    config: PullTabBenchConfig | None = None,
+    second_look: bool = False,
 ) -> GoalEstimate:
     """Look at the target once more in the scene's current state and merge with ``first``.
 
@@ -184,6 +188,9 @@ def look_again(
         A found estimate with its ``look``.
     config : PullTabBenchConfig, optional
         The rig pose and detection settings of the first look.
+    second_look : bool
+        Also take ``config.extra_heights`` when this look is unsure, as the first look does
+        (False: the first pose only).
 
     Returns
     -------
@@ -194,8 +201,9 @@ def look_again(
         raise ValueError("look_again needs a found GoalEstimate that keeps its look")
     config = config or PullTabBenchConfig()
     hinge = port_hinge(scene, scene.target_port)
-    single = dataclasses.replace(config, extra_heights=(), second_look_below=None)
-    again = look_and_detect(scene, hinge, single, goal_appearance(scene), models)
+    if not second_look:
+        config = dataclasses.replace(config, extra_heights=(), second_look_below=None)
+    again = look_and_detect(scene, hinge, config, goal_appearance(scene), models)
     earlier = first.look
     started = time.perf_counter()
     detection, used = merge_detections(
@@ -205,10 +213,11 @@ def look_again(
     )
     seconds = first.seconds + again.seconds + time.perf_counter() - started
     used_views = [view for i in used for view in (earlier, again)[i].views]
-    look = Look(used_views or earlier.views, detection, 1, seconds, 0.0)
-    merged = _estimate(scene, look, seconds, first.poses + 1)
+    poses = first.poses + again.poses
+    look = Look(used_views or earlier.views, detection, poses, seconds, 0.0)
+    merged = _estimate(scene, look, seconds, poses)
     if not merged.found:
-        return dataclasses.replace(first, seconds=seconds, poses=first.poses + 1)
+        return dataclasses.replace(first, seconds=seconds, poses=poses)
     return merged
 
 
@@ -263,14 +272,14 @@ class DetectedGoals:
     def __call__(self, scene) -> GoalEstimate:
         return detect_goals(scene, self.models, self.config)
 
-    def final_look(self, planned: SceneWithGoals):
+    def final_look(self, planned: SceneWithGoals, second_look: bool = False):
         """The ``final_goal`` of :func:`tabgrasp.bench.strategies.run_strategy` for a scene
         planned on this source's estimate: :func:`look_again` once the gripper is there,
         then the merged estimate's p_p (the record says what the look changed)."""
 
         def final_goal(scene) -> tuple[np.ndarray | None, dict]:
             first = planned.estimate
-            again = look_again(planned.truth, self.models, first, self.config)
+            again = look_again(planned.truth, self.models, first, self.config, second_look)
             planned.use(again)
             error = again.keypoint_error_m * 1e3
             fields = {
