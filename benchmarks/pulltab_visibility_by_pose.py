@@ -13,9 +13,9 @@ goal points k1, k2, k5 are all seen in both. ``visibility.json`` and ``visibilit
 them would need data drawn there before a network could use it.
 
 With ``--after-plan`` (target ports only) each scene first runs the ``tabgrasp`` plan on the
-simulator's goals, so the rig looks with the gripper arrived under the tab and the cables it
-pushed down where they ended: what a final look (``--goals detected-final-look`` of the
-planning benchmark) can see. The JSON then also holds the runs' tip errors.
+simulator's goals, so the rig looks with the gripper arrived under the tab (rendered) and the
+cables it pushed down where they ended: what a final look (``--goals detected-final-look`` of
+the planning benchmark) can see. The JSON then also holds the runs' tip errors.
 
     .venv/bin/python benchmarks/pulltab_visibility_by_pose.py --scenes 20 --seed 0 \\
         --out results/pulltab-visibility-s0
@@ -79,7 +79,7 @@ def collect(
             per_pose = []
             for height in heights_cm:
                 pose = gantry_pose(hinge + NOMINAL_TIP, distance, (0.0, 0.01 * height))
-                views = scene.render(pose, rig, appearance)
+                views = scene.render(pose, rig, appearance, show_gripper=after_plan)
                 per_pose.append(tab_visibility(views, scene.keypoints[tab], tab))
             seen.append(per_pose)
             ports.append(int(scene.occupied_ports[tab]))

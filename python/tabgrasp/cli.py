@@ -334,7 +334,6 @@ def main(argv: list[str] | None = None) -> int:
             "detected-two-poses",
             "detected-second-look",
             "detected-final-look",
-            "detected-final-look-higher",
         ],
         default="truth",
         help="p_p, p_f from the simulator or the detected pull tab, seen from one rig pose, "

@@ -131,15 +131,18 @@ def test_a_final_goal_moves_the_gripper_there_and_none_leaves_the_run_alone(scen
     assert np.linalg.norm(scene.gripper_tip - (scene.pp + shift)) < 4e-4
     assert moved["tip_error"] > 1.5e-3 and not moved["success"]
     np.testing.assert_allclose(moved["executed_path"][-1], scene.pp + shift, atol=1e-12)
+    with pytest.raises(ValueError, match="finite"):
+        run_strategy(scene, strategy("tabgrasp"), final_goal=lambda now: (np.full(3, np.nan), {}))
 
 
 def test_scene_with_goals_takes_a_later_estimate(scene):
+    drop = scene.config.pregrasp_drop
     truth = scene.keypoints[scene.target_cable]
-    first = GoalEstimate(True, truth, *goals_from_keypoints(truth, 0.012), np.zeros(5), 0.0)
+    first = GoalEstimate(True, truth, *goals_from_keypoints(truth, drop), np.zeros(5), 0.0)
     seen = SceneWithGoals(scene, first)
     later_points = truth + np.array([0.0, 0.001, 0.0])
     later = GoalEstimate(
-        True, later_points, *goals_from_keypoints(later_points, 0.012), np.full(5, 0.001), 0.0, 2
+        True, later_points, *goals_from_keypoints(later_points, drop), np.full(5, 0.001), 0.0, 2
     )
     seen.use(later)
     assert seen.estimate is later and seen.truth is scene
@@ -148,6 +151,9 @@ def test_scene_with_goals_takes_a_later_estimate(scene):
     with pytest.raises(ValueError, match="found"):
         seen.use(GoalEstimate(False, *([np.nan] * 5)))
     np.testing.assert_allclose(seen.pp, later.pp)  # a refused estimate changes nothing
+    import copy
+
+    assert copy.copy(seen).pp is seen.pp  # no endless __getattr__ before __init__
 
 
 @pytest.mark.skipif(torchvision is None, reason="needs torch + torchvision")
@@ -161,8 +167,8 @@ def test_looking_again_at_an_unchanged_scene_changes_nothing(scene):
     scene.reset()  # the gripper back at p0 (other tests of the module move it)
     first = detect_goals(scene, models)
     assert first.found, "the test scene's target should be found from one pose"
-    again = look_again(scene, models, first)
-    assert again.found and again.poses == first.poses + 1
+    again, merged = look_again(scene, models, first)
+    assert merged and again.found and again.poses == first.poses + 1
     assert len(again.look.views) == len(first.look.views) + 2
     np.testing.assert_allclose(again.keypoints, first.keypoints, atol=1e-6)
     np.testing.assert_allclose(again.keypoint_error_m, first.keypoint_error_m, atol=1e-6)
@@ -178,7 +184,7 @@ def test_a_final_look_run_records_what_the_look_changed():
     assert record["goals_found"], "the test scene's target should be found"
     assert record["plan_status"] == "found"
     final_k5 = record["final_look_k5_error_mm"]
-    assert 0.0 <= final_k5 < 5.0 and record["final_look_correction_mm"] >= 0.0
-    # Judged against the true p_p after the correction: at least the final k5 error less the
-    # servo's lag.
-    assert record["tip_error"] * 1e3 > final_k5 - 0.3
+    assert final_k5 < 5.0 and record["final_look_poses"] == 1
+    # The gripper ends on the final estimate's p_p: its distance to the true p_p is the final
+    # k5 error, up to the servo's lag (under 0.2 mm over the 400 scenes of RESULTS.md).
+    assert abs(record["tip_error"] * 1e3 - final_k5) < 0.3

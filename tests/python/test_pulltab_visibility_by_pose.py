@@ -52,12 +52,24 @@ def test_a_rig_far_above_sees_nothing_and_the_shipped_pose_sees_the_target():
     assert seen.shape == (2, 5) and seen.sum() > 0
 
 
-def test_after_the_plan_the_gripper_is_at_the_target_when_the_rig_looks():
+def test_after_the_plan_the_gripper_is_at_the_target_when_the_rig_looks(monkeypatch):
     # Truth: the simulated tip of the plan on the simulator's goals (99 % within 1 mm over
-    # 200 scenes, RESULTS.md section 4); the looks are taken in that state.
+    # 200 scenes, RESULTS.md section 4), read at the moment of each render.
+    from tabgrasp.sim import Scene
+
+    renders = []
+    original = Scene.render
+
+    def spy(self, *args, **kwargs):
+        renders.append((np.linalg.norm(self.gripper_tip - self.pp), kwargs.get("show_gripper")))
+        return original(self, *args, **kwargs)
+
+    monkeypatch.setattr(Scene, "render", spy)
     data = visibility.collect(1, 0, [3.0], 0.2, target_only=True, after_plan=True)
     assert data["seen"].shape == (1, 1, 2, 5) and data["tip_error"].shape == (1,)
     assert data["tip_error"][0] < 1e-3
+    assert renders and all(gap < 1e-3 and shown for gap, shown in renders)
+    monkeypatch.setattr(Scene, "render", original)
     before = visibility.collect(1, 0, [3.0], 0.2, target_only=True)
     assert "tip_error" not in before and before["port"][0] == data["port"][0]
     with pytest.raises(ValueError, match="target_only"):

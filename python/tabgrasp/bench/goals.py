@@ -35,9 +35,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..data.pulltabs import port_hinge
-from ..perception.pulltab import GOAL_KEYPOINTS, merge_detections
+from ..perception.pulltab import GOAL_KEYPOINTS
 from ..sim import random_appearance
-from .pulltabs import Look, PullTabBenchConfig, look_and_detect
+from .pulltabs import Look, PullTabBenchConfig, look_and_detect, merge_looks
 
 __all__ = [
     "DetectedGoals",
@@ -164,19 +164,15 @@ def _estimate(scene, look: Look, seconds: float, poses: int) -> GoalEstimate:
 
 
 def look_again(
-    scene,
-    models,
-    first: GoalEstimate,
-    config: PullTabBenchConfig | None = None,
-    second_look: bool = False,
-) -> GoalEstimate:
+    scene, models, first: GoalEstimate, config: PullTabBenchConfig | None = None
+) -> tuple[GoalEstimate, bool]:
     """Look at the target once more in the scene's current state and merge with ``first``.
 
     Meant for the moment the gripper has arrived under the tab: the cables it pushed down
-    no longer hide the tip as often. The rig takes its first pose (``config.height``), the
-    tab is detected in that pair on its own and merged with the first estimate's views
-    (:func:`tabgrasp.perception.merge_detections`); if the merge loses k1, k2 or k5, the
-    first estimate stands.
+    no longer hide the tip as often. The rig takes its first pose (``config.height``) and
+    renders the gripper too; the tab is detected in that pair on its own and merged with the
+    first estimate's views (:func:`tabgrasp.bench.pulltabs.merge_looks`). If the merge loses
+    k1, k2 or k5, the first estimate stands.
 
     Parameters
     ----------
@@ -188,37 +184,34 @@ def look_again(
         A found estimate with its ``look``.
     config : PullTabBenchConfig, optional
         The rig pose and detection settings of the first look.
-    second_look : bool
-        Also take ``config.extra_heights`` when this look is unsure, as the first look does
-        (False: the first pose only).
 
     Returns
     -------
-    GoalEstimate
-        The merged estimate; ``poses`` and ``seconds`` include the first look's.
+    estimate : GoalEstimate
+        The merged estimate (or ``first``); ``poses`` and ``seconds`` include the first
+        look's.
+    merged : bool
+        Whether the merged detection gave the goals (False: ``first`` stands).
     """
     if not first.found or first.look is None:
         raise ValueError("look_again needs a found GoalEstimate that keeps its look")
     config = config or PullTabBenchConfig()
     hinge = port_hinge(scene, scene.target_port)
-    if not second_look:
-        config = dataclasses.replace(config, extra_heights=(), second_look_below=None)
-    again = look_and_detect(scene, hinge, config, goal_appearance(scene), models)
+    once = dataclasses.replace(config, extra_heights=(), second_look_below=None, show_gripper=True)
+    again = look_and_detect(scene, hinge, once, goal_appearance(scene), models)
     earlier = first.look
-    started = time.perf_counter()
-    detection, used = merge_detections(
-        [earlier.detection, again.detection],
-        [[view.camera for view in earlier.views], [view.camera for view in again.views]],
-        config.detection,
-    )
-    seconds = first.seconds + again.seconds + time.perf_counter() - started
-    used_views = [view for i in used for view in (earlier, again)[i].views]
+    started = np.array([time.perf_counter(), time.process_time()])
+    looks = [(earlier.views, earlier.detection), (again.views, again.detection)]
+    detection, views = merge_looks(looks, config.detection)
+    spent = np.array([time.perf_counter(), time.process_time()]) - started
+    seconds = first.seconds + again.seconds + float(spent[0])
+    cpu_seconds = earlier.cpu_seconds + again.cpu_seconds + float(spent[1])
     poses = first.poses + again.poses
-    look = Look(used_views or earlier.views, detection, poses, seconds, 0.0)
+    look = Look(views, detection, poses, seconds, cpu_seconds)
     merged = _estimate(scene, look, seconds, poses)
     if not merged.found:
-        return dataclasses.replace(first, seconds=seconds, poses=poses)
-    return merged
+        return dataclasses.replace(first, seconds=seconds, poses=poses), False
+    return merged, True
 
 
 class SceneWithGoals:
@@ -236,7 +229,18 @@ class SceneWithGoals:
         return self._scene
 
     def use(self, estimate: GoalEstimate) -> None:
-        """Plan on ``estimate`` from now on (a later look's, after :func:`look_again`)."""
+        """Plan on ``estimate`` from now on (a later look's, after :func:`look_again`).
+
+        Parameters
+        ----------
+        estimate : GoalEstimate
+            A found one.
+
+        Raises
+        ------
+        ValueError
+            If ``estimate`` was not found (the goals stay as they were).
+        """
         if not estimate.found:
             raise ValueError("SceneWithGoals needs a found GoalEstimate")
         scene = self._scene
@@ -249,7 +253,12 @@ class SceneWithGoals:
         self.crop_center = estimate.pp + np.asarray(scene.config.crop_center_offset, dtype=float)
 
     def __getattr__(self, name: str):
-        return getattr(self._scene, name)
+        # Only called for names not found on self; before __init__ (a copy, an unpickling)
+        # there is no _scene to ask, and asking for it here would recurse.
+        scene = self.__dict__.get("_scene")
+        if scene is None:
+            raise AttributeError(name)
+        return getattr(scene, name)
 
 
 class DetectedGoals:
@@ -272,21 +281,32 @@ class DetectedGoals:
     def __call__(self, scene) -> GoalEstimate:
         return detect_goals(scene, self.models, self.config)
 
-    def final_look(self, planned: SceneWithGoals, second_look: bool = False):
-        """The ``final_goal`` of :func:`tabgrasp.bench.strategies.run_strategy` for a scene
-        planned on this source's estimate: :func:`look_again` once the gripper is there,
-        then the merged estimate's p_p (the record says what the look changed)."""
+    def final_goal(self, planned: SceneWithGoals) -> tuple[np.ndarray, dict]:
+        """The ``final_goal`` hook of :func:`tabgrasp.bench.strategies.run_strategy` in
+        ``--goals detected-final-look``: :func:`look_again` once the gripper is there.
 
-        def final_goal(scene) -> tuple[np.ndarray | None, dict]:
-            first = planned.estimate
-            again = look_again(planned.truth, self.models, first, self.config, second_look)
-            planned.use(again)
-            error = again.keypoint_error_m * 1e3
-            fields = {
-                "final_look_k5_error_mm": float(error[4]),
-                "final_look_correction_mm": float(np.linalg.norm(again.pp - first.pp) * 1e3),
-                "final_look_s": again.seconds - first.seconds,
-            }
-            return again.pp, fields
+        Parameters
+        ----------
+        planned : SceneWithGoals
+            The scene the run plans on; it takes the final estimate (:meth:`SceneWithGoals.use`).
 
-        return final_goal
+        Returns
+        -------
+        goal : (3,) array
+            The final estimate's p_p.
+        fields : dict
+            For the run's record: the final k5 error (mm, against the truth), how far the
+            goal moved (mm), whether the merge gave the goals, the poses of the final look and
+            its detection time (s; renders excluded, as in ``goal_detection_s``).
+        """
+        first = planned.estimate
+        again, merged = look_again(planned.truth, self.models, first, self.config)
+        planned.use(again)
+        fields = {
+            "final_look_k5_error_mm": float(again.keypoint_error_m[4] * 1e3),
+            "final_look_correction_mm": float(np.linalg.norm(again.pp - first.pp) * 1e3),
+            "final_look_merged": merged,
+            "final_look_poses": again.poses - first.poses,
+            "final_look_s": again.seconds - first.seconds,
+        }
+        return again.pp, fields

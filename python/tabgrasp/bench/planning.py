@@ -89,11 +89,9 @@ _GOAL_LOOKS = {
     "detected-two-poses": ((SECOND_LOOK_HEIGHT,), None),
     "detected-second-look": ((SECOND_LOOK_HEIGHT,), SECOND_LOOK_BELOW),
     "detected-final-look": ((SECOND_LOOK_HEIGHT,), SECOND_LOOK_BELOW),
-    "detected-final-look-higher": ((SECOND_LOOK_HEIGHT,), SECOND_LOOK_BELOW),
 }
 # modes that look at the tab once more when the gripper has arrived (bench.goals.look_again)
-# -> whether that look also takes the second pose when unsure
-_FINAL_LOOK_GOALS = {"detected-final-look": False, "detected-final-look-higher": True}
+_FINAL_LOOK_GOALS = frozenset({"detected-final-look"})
 GOAL_SOURCES = ("truth", *_GOAL_LOOKS)
 
 
@@ -136,9 +134,7 @@ def _planned_scene(scene, estimate, goal_source, goals: str):
     from .goals import SceneWithGoals  # here: goals -> pulltabs -> planning
 
     planned = SceneWithGoals(scene, estimate)
-    final_goal = None
-    if goals in _FINAL_LOOK_GOALS:
-        final_goal = goal_source.final_look(planned, _FINAL_LOOK_GOALS[goals])
+    final_goal = goal_source.final_goal if goals in _FINAL_LOOK_GOALS else None
     return planned, final_goal
 
 

@@ -107,6 +107,9 @@ class PullTabBenchConfig:
     flip_average : bool
         The key point model averages each crop with its mirror image (the shipped default;
         False halves its work).
+    show_gripper : bool
+        Render the gripper (False: the robot looks before it reaches in; a final look with
+        the gripper under the tab shows it).
     detection : DetectionConfig
     rig : StereoRig
     """
@@ -119,6 +122,7 @@ class PullTabBenchConfig:
     max_tabs_per_scene: int | None = None
     ports: str = "all"
     flip_average: bool = True
+    show_gripper: bool = False
     detection: DetectionConfig = dataclasses.field(default_factory=DetectionConfig)
     rig: StereoRig = dataclasses.field(default_factory=StereoRig)
 
@@ -250,7 +254,7 @@ def render_poses(scene, hinge, config: PullTabBenchConfig, heights, appearance) 
     views = []
     for height in heights:
         pose = gantry_pose(hinge + NOMINAL_TIP, config.distance, (0.0, float(height)))
-        views.extend(scene.render(pose, config.rig, appearance))
+        views.extend(scene.render(pose, config.rig, appearance, show_gripper=config.show_gripper))
     return views
 
 
@@ -324,14 +328,28 @@ def look_and_detect(
             views = render_poses(scene, hinge, config, (height,), appearance)
             looks.append((views, detect(views)))
     started = np.array([time.perf_counter(), time.process_time()])
+    detection, used_views = merge_looks(looks, config.detection)
+    spent[:] += np.array([time.perf_counter(), time.process_time()]) - started
+    return Look(used_views, detection, len(looks), float(spent[0]), float(spent[1]))
+
+
+def merge_looks(looks: list, config: DetectionConfig) -> tuple[PullTab, list]:
+    """One detection from several looks at a tab, each ``(views, detection)``.
+
+    The found looks are triangulated together (:func:`tabgrasp.perception.merge_detections`).
+
+    Returns
+    -------
+    detection : PullTab
+    views : list of View
+        Those of the merged looks, in order (the first look's when none was found).
+    """
     detection, used = merge_detections(
         [tab for _, tab in looks],
         [[view.camera for view in views] for views, _ in looks],
-        config.detection,
+        config,
     )
-    spent[:] += np.array([time.perf_counter(), time.process_time()]) - started
-    used_views = [view for i in used or [0] for view in looks[i][0]]  # none found: the first
-    return Look(used_views, detection, len(looks), float(spent[0]), float(spent[1]))
+    return detection, [view for i in used or [0] for view in looks[i][0]]
 
 
 def benchmark_ports(index: int, seed: int, max_tabs: int | None, target_only: bool = False):

@@ -393,10 +393,19 @@ def run_strategy(
     planning time, expansions, replans and whether the target cable was chosen right; with
     ``keep_path`` also ``executed_path`` (P, 3), the commanded tip path.
 
-    ``final_goal``, if given, is called with the scene once the gripper has arrived (before
-    any recovery) and returns ``(goal, record)``: a corrected p_p (3,) to move to straight
-    from where the tip is, or None to stay, and fields for the run's record
-    (:func:`tabgrasp.bench.goals.look_again` behind ``--goals detected-final-look``).
+    Parameters
+    ----------
+    scene : Scene or SceneWithGoals
+    strategy_ : Strategy
+    keep_path : bool
+    observer : callable
+        The cable observer (the simulator's clouds by default).
+    final_goal : callable, optional
+        Called with ``scene`` once the gripper has arrived (before any recovery); returns
+        ``(goal, fields)``: a corrected p_p, (3,) array, to move to straight from where the
+        tip is (an unplanned move of about a millimetre, typically), or None to stay, and
+        fields for the record (:meth:`tabgrasp.bench.goals.DetectedGoals.final_goal`,
+        ``--goals detected-final-look``).
     """
     scene.reset()
     record = {"planner": strategy_.name, "replans": 0, "expansions": 0, "planning_time_s": 0.0}
@@ -443,6 +452,9 @@ def run_strategy(
         goal, fields = final_goal(scene)
         record.update(fields)
         if goal is not None:
+            goal = np.asarray(goal, dtype=float)
+            if goal.shape != (3,) or not np.isfinite(goal).all():
+                raise ValueError(f"final_goal must give a finite (3,) goal, got {goal!r}")
             correction = sampled_line(scene.gripper_tip, goal, 0.001)
             scene.move_gripper(correction)
             executed.append(correction[1:])
