@@ -163,9 +163,13 @@ def test_looking_again_at_an_unchanged_scene_changes_nothing(scene):
     from tabgrasp.bench.goals import detect_goals, look_again
     from tabgrasp.perception import load_pulltab_models
 
+    from tabgrasp.bench.pulltabs import PullTabBenchConfig
+
     models = load_pulltab_models()
     scene.reset()  # the gripper back at p0 (other tests of the module move it)
-    first = detect_goals(scene, models)
+    # The final look renders the gripper; the first look here does too, so both see the
+    # same images.
+    first = detect_goals(scene, models, PullTabBenchConfig(show_gripper=True))
     assert first.found, "the test scene's target should be found from one pose"
     again, merged = look_again(scene, models, first)
     assert merged and again.found and again.poses == first.poses + 1
