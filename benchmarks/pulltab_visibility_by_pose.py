@@ -21,7 +21,7 @@ the planning benchmark) can see. The JSON then also holds the runs' tip errors.
         --out results/pulltab-visibility-s0
     .venv/bin/python benchmarks/pulltab_visibility_by_pose.py --scenes 200 --seed 0 \\
         --ports target --heights 0 3 5 7 --out results/pulltab-visibility-targets-s0
-    .venv/bin/python benchmarks/pulltab_visibility_by_pose.py --scenes 200 --seed 0 \
+    .venv/bin/python benchmarks/pulltab_visibility_by_pose.py --scenes 200 --seed 0 \\
         --ports target --heights 3 5 --after-plan --out results/pulltab-visibility-after-plan-s0
 """
 

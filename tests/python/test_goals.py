@@ -161,9 +161,8 @@ def test_looking_again_at_an_unchanged_scene_changes_nothing(scene):
     # Truth: the same views twice triangulate to the same points (least squares over
     # duplicated rows has the same solution), so the merge must give the first look back.
     from tabgrasp.bench.goals import detect_goals, look_again
-    from tabgrasp.perception import load_pulltab_models
-
     from tabgrasp.bench.pulltabs import PullTabBenchConfig
+    from tabgrasp.perception import load_pulltab_models
 
     models = load_pulltab_models()
     scene.reset()  # the gripper back at p0 (other tests of the module move it)

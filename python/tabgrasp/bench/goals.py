@@ -147,12 +147,12 @@ def detect_goals(scene, models, config: PullTabBenchConfig | None = None) -> Goa
     config = config or PullTabBenchConfig()
     hinge = port_hinge(scene, scene.target_port)
     look = look_and_detect(scene, hinge, config, goal_appearance(scene), models)
-    return _estimate(scene, look, look.seconds, look.poses)
+    return _estimate(scene, look)
 
 
-def _estimate(scene, look: Look, seconds: float, poses: int) -> GoalEstimate:
+def _estimate(scene, look: Look) -> GoalEstimate:
     """The goals of a look's detection (not found unless k1, k2 and k5 were triangulated)."""
-    detection = look.detection
+    detection, seconds, poses = look.detection, look.seconds, look.poses
     if not (detection.found and bool(detection.ok[GOAL_KEYPOINTS].all())):
         nan = np.full(3, np.nan)
         error = np.full(5, np.nan)
@@ -208,7 +208,7 @@ def look_again(
     cpu_seconds = earlier.cpu_seconds + again.cpu_seconds + float(spent[1])
     poses = first.poses + again.poses
     look = Look(views, detection, poses, seconds, cpu_seconds)
-    merged = _estimate(scene, look, seconds, poses)
+    merged = _estimate(scene, look)
     if not merged.found:
         return dataclasses.replace(first, seconds=seconds, poses=poses), False
     return merged, True

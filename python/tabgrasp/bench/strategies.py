@@ -455,7 +455,7 @@ def run_strategy(
             goal = np.asarray(goal, dtype=float)
             if goal.shape != (3,) or not np.isfinite(goal).all():
                 raise ValueError(f"final_goal must give a finite (3,) goal, got {goal!r}")
-            correction = sampled_line(scene.gripper_tip, goal, 0.001)
+            correction = sampled_line(scene.gripper_tip, goal)
             scene.move_gripper(correction)
             executed.append(correction[1:])
     for _ in range(strategy_.recoveries):
