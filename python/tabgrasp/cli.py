@@ -110,6 +110,7 @@ def data_pulltabs(args: argparse.Namespace) -> int:
         poses_per_scene=args.poses_per_scene,
         crop_size=args.crop,
         target_pose_share=args.target_share,
+        offset_z_range=tuple(args.heights),
     )
     summary = generate_pulltab_dataset(
         args.n, args.seed, args.out, config, progress=not args.quiet, overwrite=args.overwrite
@@ -201,6 +202,8 @@ def train_keypoints(args: argparse.Namespace) -> int:
         segmenter_mask_fraction=args.segmenter_masks,
         segmenter_weights=None if args.segmenter_weights is None else str(args.segmenter_weights),
         edge_port_weight=args.edge_port_weight,
+        learning_rate=args.learning_rate,
+        init_weights=None if args.init_weights is None else str(args.init_weights),
     )
     if args.segmenter_weights is not None and not args.segmenter_weights.is_file():
         raise ValueError(f"weights file {args.segmenter_weights} does not exist")
@@ -235,6 +238,8 @@ def train_pulltab_seg(args: argparse.Namespace) -> int:
         threads=args.threads,
         dark_edge_weight=args.dark_edge_weight,
         edge_port_weight=args.edge_port_weight,
+        learning_rate=args.learning_rate,
+        init_weights=None if args.init_weights is None else str(args.init_weights),
     )
     record = _run_pulltab_training(train_pulltab_segmenter, args, config)
     if record is None:  # stopped: the state is in the checkpoint
@@ -420,6 +425,14 @@ def main(argv: list[str] | None = None) -> int:
         default=0.0,
         help="share of the poses in front of each scene's target tab (the rest: any tab)",
     )
+    pulltabs.add_argument(
+        "--heights",
+        type=float,
+        nargs=2,
+        metavar=("LOW", "HIGH"),
+        default=(-0.01, 0.05),
+        help="range of the rig's height above the tab's nominal tip, m (default: -0.01 0.05)",
+    )
     pulltabs.add_argument("--overwrite", action="store_true", help="replace a data set in --out")
     pulltabs.add_argument("--quiet", action="store_true", help="no progress bar")
     pulltabs.set_defaults(run=data_pulltabs)
@@ -469,6 +482,15 @@ def main(argv: list[str] | None = None) -> int:
             "--edge-port-weight",
             type=float,
             help="sampling weight factor of the samples at the edge ports (default: 1)",
+        )
+        sub.add_argument(
+            "--init-weights",
+            type=Path,
+            help="fine-tune: start from this weights file of the same network "
+            "(default: a fresh initialisation)",
+        )
+        sub.add_argument(
+            "--learning-rate", type=float, help="peak AdamW learning rate (default: 2e-3)"
         )
         sub.add_argument(
             "--checkpoint",

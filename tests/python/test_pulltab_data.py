@@ -212,6 +212,27 @@ def test_poses_in_front_of_the_target_when_asked(tmp_path):
         assert tab == scene.target_cable
 
 
+def _rig_heights(root):
+    """Height of the rig above the centred tab's tip, per centred sample (m)."""
+    arrays = all_arrays(root)
+    centred = arrays["centred"]
+    return (arrays["T_world_camera"][:, 2, 3] - arrays["keypoints_world"][:, 4, 2])[centred]
+
+
+def test_heights_option_puts_the_rig_that_high_above_the_tip(dataset_dir, tmp_path):
+    """``--heights LOW HIGH``: every centred pose's cameras sit that high above its tab's tip
+    (the cameras only translate, so their height is the rig's); the default range is lower."""
+    out = tmp_path / "high"
+    argv = ["data", "pulltabs", "--n", "6", "--seed", str(SEED), "--out", str(out)]
+    assert main([*argv, "--poses-per-scene", "2", "--heights", "0.06", "0.08", "--quiet"]) == 0
+    assert read_manifest(out)["generator"]["offset_z_range"] == [0.06, 0.08]
+    high = _rig_heights(out)
+    assert high.size and np.all((high >= 0.06 - 1e-9) & (high <= 0.08 + 1e-9))
+    default = _rig_heights(dataset_dir)
+    assert default.size and np.all((default >= -0.01 - 1e-9) & (default <= 0.05 + 1e-9))
+    assert main([*argv[:-1], str(tmp_path / "bad"), "--heights", "0.05", "0.01"]) == 2
+
+
 def test_edge_ports_are_the_three_at_either_end_of_the_row():
     from tabgrasp.data import is_edge_port
     from tabgrasp.data.pulltabs import ROW_PORTS

@@ -6,6 +6,7 @@ the simulator's projected key points and tab masks of scenes the models never sa
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import json
 
@@ -18,6 +19,7 @@ pytest.importorskip("torchvision")
 from tabgrasp.data import PullTabDataConfig, generate_pulltab_dataset, refined_prompt  # noqa: E402
 from tabgrasp.models.keypoints import (  # noqa: E402
     SHIPPED_KEYPOINT_ENSEMBLE,
+    SHIPPED_KEYPOINT_WEIGHTS,
     KeypointDetector,
     KeypointEnsemble,
 )
@@ -332,6 +334,64 @@ def test_a_stopped_training_command_writes_no_weights_and_the_rerun_finishes(hel
         KeypointDetector.load(resumed).network.parameters(),
     )
     assert all(torch.equal(a, b) for a, b in pairs)
+
+
+def _parameters(network) -> torch.Tensor:
+    return torch.cat([p.detach().flatten() for p in network.parameters()])
+
+
+def test_fine_tuning_starts_from_the_given_weights(heldout_dir, tmp_path):
+    """``init_weights``: one step at a vanishing learning rate ends where the file began (the
+    shipped network's parameters), while the same run from the seed's initialisation does not;
+    the record names the file it started from."""
+    data_dir = tmp_path / "train"
+    generate_pulltab_dataset(
+        8, HELDOUT_SEED - 1, data_dir, PullTabDataConfig(poses_per_scene=2), False
+    )
+    config = PullTabTrainConfig(
+        n_samples=8,
+        n_heldout=24,
+        steps=1,
+        batch_size=4,
+        warmup_steps=1,
+        eval_every=0,
+        learning_rate=1e-12,
+    )
+    run = functools.partial(
+        train_keypoint_model,
+        HELDOUT_SEED - 1,
+        data_dir=data_dir,
+        heldout_dir=heldout_dir,
+        progress=False,
+    )
+    shipped = KeypointDetector.load()
+    tuned_config = dataclasses.replace(config, init_weights=str(SHIPPED_KEYPOINT_WEIGHTS))
+    record = run(tuned_config, out=tmp_path / "tuned.pt")
+    tuned = _parameters(KeypointDetector.load(tmp_path / "tuned.pt").network)
+    assert torch.allclose(tuned, _parameters(shipped.network), atol=1e-7)
+    assert record["init_weights"]["payload_sha256"] == shipped.header["payload_sha256"]
+    assert f"--init-weights {SHIPPED_KEYPOINT_WEIGHTS}" in record["command"]
+    fresh_record = run(config, out=tmp_path / "fresh.pt")
+    fresh = _parameters(KeypointDetector.load(tmp_path / "fresh.pt").network)
+    assert (fresh - _parameters(shipped.network)).abs().max() > 1e-2
+    assert "init_weights" not in fresh_record
+
+
+def test_fine_tuning_refuses_weights_of_another_model_before_any_work(tmp_path, capsys):
+    from tabgrasp.cli import main
+    from tabgrasp.models.pulltab_seg import SHIPPED_SEGMENTER_WEIGHTS
+
+    out, data = tmp_path / "kp.pt", tmp_path / "never_generated"
+    argv = ["train", "keypoints", "--out", str(out), "--data", str(data), "--init-weights"]
+    assert main([*argv, str(SHIPPED_SEGMENTER_WEIGHTS)]) == 2
+    assert "'pulltab_seg' network" in capsys.readouterr().err
+    assert main([*argv, str(tmp_path / "missing.pt")]) == 2
+    assert "missing.pt" in capsys.readouterr().err
+    regression = tmp_path / "regression.pt"
+    KeypointDetector(build_keypoint_network("regress_mnv3s"), "regress_mnv3s").save(regression)
+    assert main([*argv, str(regression)]) == 2
+    assert "--architecture regress_mnv3s" in capsys.readouterr().err
+    assert not out.exists() and not data.exists()
 
 
 def test_train_command_checks_the_stop_options_before_any_work(tmp_path, capsys):

@@ -143,6 +143,11 @@ class PullTabTrainConfig:
         samples (0: none during training).
     threads : int
         torch CPU threads.
+    init_weights : str or None
+        Fine-tuning: a weights file of the same architecture whose parameters the run starts
+        from (None: a fresh initialisation from the seed). A model trained on one range of
+        rig poses learns a wider one in a fraction of a full run; with a lower
+        ``learning_rate`` it keeps most of what it knew.
     """
 
     architecture: str = "heatmap_mnv3s"
@@ -164,6 +169,7 @@ class PullTabTrainConfig:
     eval_every: int = 1000
     eval_samples: int = 500
     threads: int = 2
+    init_weights: str | None = None
 
     def __post_init__(self) -> None:
         known = {**KEYPOINT_ARCHITECTURES, **SEGMENTER_ARCHITECTURES}
@@ -187,6 +193,8 @@ class PullTabTrainConfig:
             raise ValueError("PullTabTrainConfig.dark_edge_weight must be >= 0")
         if not 0.0 <= self.segmenter_mask_fraction <= 1.0:
             raise ValueError("PullTabTrainConfig.segmenter_mask_fraction must be in [0, 1]")
+        if self.init_weights is not None and not Path(self.init_weights).is_file():
+            raise ValueError(f"PullTabTrainConfig.init_weights {self.init_weights} does not exist")
 
     @property
     def is_keypoints(self) -> bool:
@@ -1001,12 +1009,15 @@ def _train(
     scores and that is written to ``out``; ``command`` names the CLI subcommand.
     """
     seed = _check_seed(seed)
+    base = _base_model(wrap, config)  # before the data: a wrong file fails at once
     started = time.perf_counter()
     data, heldout, data_dir, heldout_dir = _load_data(seed, config, data_dir, heldout_dir, progress)
     data_seconds = time.perf_counter() - started
     with deterministic_torch(config.threads):
         torch.manual_seed(seed)
         network = build(config.architecture)
+        if base is not None:
+            network.load_state_dict(base.network.state_dict())
         history = fit(
             network,
             data,
@@ -1033,6 +1044,10 @@ def _train(
     )
     if config.edge_port_weight != 1.0:
         line += f" --edge-port-weight {config.edge_port_weight}"
+    if config.learning_rate != PullTabTrainConfig.learning_rate:
+        line += f" --learning-rate {config.learning_rate}"
+    if config.init_weights is not None:
+        line += f" --init-weights {config.init_weights}"
     if config.is_keypoints:  # the masks it read are part of what made it
         line += f" --segmenter-masks {config.segmenter_mask_fraction}"
         if config.segmenter_weights is not None:
@@ -1054,10 +1069,28 @@ def _train(
         "curve": history["curve"],
         "heldout_curve": history["heldout_curve"],
         "environment": _environment(config.threads),
+        **({} if base is None else {"init_weights": _weights_identity(base)}),
         **(extra or {}),
     }
     _write(model, out, record)
     return record
+
+
+def _base_model(wrap, config: PullTabTrainConfig):
+    """The model of ``config.init_weights`` (None without), checked against the architecture.
+
+    ``wrap`` is the model class (:class:`KeypointDetector` or :class:`PullTabSegmenter`);
+    its loader refuses a file of the other task with a ``ValueError``.
+    """
+    if config.init_weights is None:
+        return None
+    base = wrap.load(config.init_weights)
+    if base.architecture != config.architecture:
+        raise ValueError(
+            f"init weights {config.init_weights} are a {base.architecture!r} network, "
+            f"not {config.architecture!r}: pass --architecture {base.architecture}"
+        )
+    return base
 
 
 def _write(model, out: str | Path, record: dict) -> None:
