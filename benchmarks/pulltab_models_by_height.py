@@ -42,7 +42,17 @@ def camera_heights(root: Path) -> np.ndarray:
 def height_bins(heights_m: np.ndarray, edges_cm) -> np.ndarray:
     """(N,) bin index of each height in ``edges_cm`` (-1: outside every bin).
 
-    A bin holds ``[low, high)``, the last one also its upper edge.
+    Parameters
+    ----------
+    heights_m : (N,) array
+        Heights, m.
+    edges_cm : (B + 1,) sequence of float
+        Increasing bin edges, cm. A bin holds ``[low, high)``, the last one also its top.
+
+    Raises
+    ------
+    ValueError
+        Fewer than two edges, or edges not increasing.
     """
     edges = np.asarray(edges_cm, dtype=float) / 100.0
     if edges.ndim != 1 or len(edges) < 2 or np.any(np.diff(edges) <= 0):
@@ -94,7 +104,23 @@ def _error_stats(errors: np.ndarray) -> dict:
 
 
 def summarize(scores: dict[str, np.ndarray], bins: np.ndarray, edges_cm) -> list[dict]:
-    """One row per height bin (and one for every sample): counts, IoU, key point errors."""
+    """One row per height bin, then one (``"all"``) for every binned sample.
+
+    Parameters
+    ----------
+    scores : dict
+        :func:`sample_scores` of N samples.
+    bins : (N,) int array
+        :func:`height_bins` of the samples (-1: left out).
+    edges_cm : sequence of float
+        The bins' edges (cm), for the row labels.
+
+    Returns
+    -------
+    list of dict
+        ``heights`` (label), ``samples``; where there are any, ``iou_mean``, ``iou_median``
+        and per mask kind the median / p95 error (px), overall and per key point.
+    """
     rows = []
     labels = [f"{a:g}..{b:g} cm" for a, b in zip(edges_cm[:-1], edges_cm[1:])]
     for index, label in [*enumerate(labels), (None, "all")]:
@@ -110,6 +136,7 @@ def summarize(scores: dict[str, np.ndarray], bins: np.ndarray, edges_cm) -> list
 
 
 def plot(result: dict, out: Path) -> None:
+    """IoU, median and k5 p95 errors per height bin, one line per model, to ``out`` (PNG)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -155,7 +182,13 @@ def main(argv=None) -> int:
         metavar="NAME SEGMENTER KEYPOINTS",
         help="a name, the segmenter file and one or more key point files (or 'shipped')",
     )
-    parser.add_argument("--bins", type=float, nargs="+", default=list(DEFAULT_BINS_CM))
+    parser.add_argument(
+        "--bins",
+        type=float,
+        nargs="+",
+        default=list(DEFAULT_BINS_CM),
+        help="height bin edges, cm above the tip (default: %(default)s)",
+    )
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--out", type=Path, required=True, help="output folder")
     args = parser.parse_args(argv)
@@ -167,9 +200,12 @@ def main(argv=None) -> int:
 
     from tabgrasp.models.pulltab_train import PullTabArrays
 
+    height_bins(np.zeros(1), args.bins)  # bad edges fail before any data is read
     torch.set_num_threads(args.threads)
     datasets = [PullTabArrays.load(root) for root in args.data]
     bins = height_bins(np.concatenate([camera_heights(r) for r in args.data]), args.bins)
+    if not np.any(bins >= 0):
+        raise SystemExit(f"no sample lies within the bins {args.bins} cm")
     result = {"data": [str(r) for r in args.data], "bins_cm": args.bins, "models": {}}
     for name, segmenter_path, *keypoint_paths in tqdm(args.model, desc="models"):
         segmenter, keypoints = load_models(segmenter_path, keypoint_paths)

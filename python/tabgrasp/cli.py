@@ -106,6 +106,9 @@ def show(args: argparse.Namespace) -> int:
 def data_pulltabs(args: argparse.Namespace) -> int:
     from .data import PullTabDataConfig, generate_pulltab_dataset
 
+    low, high = args.heights
+    if not low < high:
+        raise ValueError(f"--heights LOW HIGH needs LOW < HIGH, got {low} {high}")
     config = PullTabDataConfig(
         poses_per_scene=args.poses_per_scene,
         crop_size=args.crop,

@@ -219,7 +219,7 @@ def _rig_heights(root):
     return (arrays["T_world_camera"][:, 2, 3] - arrays["keypoints_world"][:, 4, 2])[centred]
 
 
-def test_heights_option_puts_the_rig_that_high_above_the_tip(dataset_dir, tmp_path):
+def test_heights_option_puts_the_rig_that_high_above_the_tip(dataset_dir, tmp_path, capsys):
     """``--heights LOW HIGH``: every centred pose's cameras sit that high above its tab's tip
     (the cameras only translate, so their height is the rig's); the default range is lower."""
     out = tmp_path / "high"
@@ -230,7 +230,9 @@ def test_heights_option_puts_the_rig_that_high_above_the_tip(dataset_dir, tmp_pa
     assert high.size and np.all((high >= 0.06 - 1e-9) & (high <= 0.08 + 1e-9))
     default = _rig_heights(dataset_dir)
     assert default.size and np.all((default >= -0.01 - 1e-9) & (default <= 0.05 + 1e-9))
+    capsys.readouterr()
     assert main([*argv[:-1], str(tmp_path / "bad"), "--heights", "0.05", "0.01"]) == 2
+    assert "--heights" in capsys.readouterr().err and not (tmp_path / "bad").exists()
 
 
 def test_edge_ports_are_the_three_at_either_end_of_the_row():

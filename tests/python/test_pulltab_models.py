@@ -73,6 +73,14 @@ def heldout_dir(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
+def data_dir(tmp_path_factory):
+    """8 training samples of another scene, for runs of the training entry point."""
+    out = tmp_path_factory.mktemp("train_pulltabs")
+    generate_pulltab_dataset(8, HELDOUT_SEED - 1, out, PullTabDataConfig(poses_per_scene=2), False)
+    return out
+
+
+@pytest.fixture(scope="module")
 def heldout(heldout_dir):
     return PullTabArrays.load(heldout_dir)
 
@@ -303,13 +311,11 @@ def test_a_checkpoint_of_another_run_or_a_broken_one_fails_clearly(heldout, tmp_
         fit_keypoints(network, heldout, config, seed=5, stop_after_s=10.0)
 
 
-def test_a_stopped_training_command_writes_no_weights_and_the_rerun_finishes(heldout_dir, tmp_path):
+def test_a_stopped_training_command_writes_no_weights_and_the_rerun_finishes(
+    heldout_dir, data_dir, tmp_path
+):
     """The entry point: stopped after the first step, no weights; the rerun writes the weights
     of an uninterrupted run (truth: that run's parameters)."""
-    data_dir = tmp_path / "train"
-    generate_pulltab_dataset(
-        8, HELDOUT_SEED - 1, data_dir, PullTabDataConfig(poses_per_scene=2), False
-    )
     config = PullTabTrainConfig(
         n_samples=8, n_heldout=24, steps=2, batch_size=4, warmup_steps=1, eval_every=0
     )
@@ -340,14 +346,10 @@ def _parameters(network) -> torch.Tensor:
     return torch.cat([p.detach().flatten() for p in network.parameters()])
 
 
-def test_fine_tuning_starts_from_the_given_weights(heldout_dir, tmp_path):
+def test_fine_tuning_starts_from_the_given_weights(heldout_dir, data_dir, tmp_path):
     """``init_weights``: one step at a vanishing learning rate ends where the file began (the
     shipped network's parameters), while the same run from the seed's initialisation does not;
     the record names the file it started from."""
-    data_dir = tmp_path / "train"
-    generate_pulltab_dataset(
-        8, HELDOUT_SEED - 1, data_dir, PullTabDataConfig(poses_per_scene=2), False
-    )
     config = PullTabTrainConfig(
         n_samples=8,
         n_heldout=24,
@@ -391,6 +393,9 @@ def test_fine_tuning_refuses_weights_of_another_model_before_any_work(tmp_path, 
     KeypointDetector(build_keypoint_network("regress_mnv3s"), "regress_mnv3s").save(regression)
     assert main([*argv, str(regression)]) == 2
     assert "--architecture regress_mnv3s" in capsys.readouterr().err
+    for rate in ("inf", "0", "nan"):
+        assert main([*argv[:-1], "--learning-rate", rate]) == 2
+        assert "--learning-rate" in capsys.readouterr().err
     assert not out.exists() and not data.exists()
 
 

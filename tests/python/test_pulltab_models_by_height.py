@@ -58,4 +58,6 @@ def test_scores_by_height_agree_with_the_library_evaluators(tmp_path):
     )
     expected = first["segmenter_masks"]["all"]["median_px"]
     assert low_rows[0]["error_segmenter_masks"]["median_px"] == pytest.approx(expected, abs=1e-4)
+    expected = first["all"]["median_px"]  # the true masks
+    assert low_rows[0]["error_true_masks"]["median_px"] == pytest.approx(expected, abs=1e-4)
     assert (out / "by_height.png").stat().st_size > 1000

@@ -144,10 +144,10 @@ class PullTabTrainConfig:
     threads : int
         torch CPU threads.
     init_weights : str or None
-        Fine-tuning: a weights file of the same architecture whose parameters the run starts
-        from (None: a fresh initialisation from the seed). A model trained on one range of
-        rig poses learns a wider one in a fraction of a full run; with a lower
-        ``learning_rate`` it keeps most of what it knew.
+        Fine-tuning: a weights file of ``architecture`` whose parameters the run starts from
+        (None: a fresh initialisation from the seed), e.g. to teach a shipped model a wider
+        range of rig poses in a fraction of a full run. The path is part of the run's
+        identity that a checkpoint is checked against; the record names the file's hash.
     """
 
     architecture: str = "heatmap_mnv3s"
@@ -178,8 +178,13 @@ class PullTabTrainConfig:
         for name in ("n_samples", "n_heldout", "steps", "batch_size", "log_every", "threads"):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"PullTabTrainConfig.{name} must be >= 1")
-        if not (self.learning_rate > 0 and self.weight_decay >= 0 and self.centred_weight > 0):
-            raise ValueError("PullTabTrainConfig: learning_rate, centred_weight > 0")
+        if not (math.isfinite(self.learning_rate) and self.learning_rate > 0):
+            raise ValueError(
+                f"PullTabTrainConfig.learning_rate (--learning-rate) must be a finite number "
+                f"> 0, got {self.learning_rate!r}"
+            )
+        if not (self.weight_decay >= 0 and self.centred_weight > 0):
+            raise ValueError("PullTabTrainConfig: weight_decay >= 0, centred_weight > 0")
         if self.max_shift < 0 or self.mask_jitter_px < 0 or self.eval_every < 0:
             raise ValueError("PullTabTrainConfig: max_shift, mask_jitter_px, eval_every >= 0")
         weight = self.edge_port_weight
