@@ -379,6 +379,40 @@ def test_fine_tuning_starts_from_the_given_weights(heldout_dir, data_dir, tmp_pa
     assert "init_weights" not in fresh_record
 
 
+def test_a_fine_tune_does_not_resume_from_other_initial_weights(heldout_dir, data_dir, tmp_path):
+    """The checkpoint knows the initial weights by their hash: another file at the same path
+    after a stop is refused; the same file resumes."""
+    import shutil
+
+    base = tmp_path / "base.pt"
+    shutil.copyfile(SHIPPED_KEYPOINT_WEIGHTS, base)
+    config = PullTabTrainConfig(
+        n_samples=8,
+        n_heldout=24,
+        steps=2,
+        batch_size=4,
+        warmup_steps=1,
+        eval_every=0,
+        init_weights=str(base),
+    )
+    run = functools.partial(
+        train_keypoint_model,
+        HELDOUT_SEED - 1,
+        config,
+        out=tmp_path / "tuned.pt",
+        data_dir=data_dir,
+        heldout_dir=heldout_dir,
+        progress=False,
+        checkpoint=tmp_path / "run.ckpt",
+    )
+    assert run(stop_after_s=0.0)["paused"]
+    shutil.copyfile(SHIPPED_KEYPOINT_ENSEMBLE[1], base)  # another network, the same path
+    with pytest.raises(ValueError, match="initial weights"):
+        run()
+    shutil.copyfile(SHIPPED_KEYPOINT_WEIGHTS, base)
+    assert "heldout" in run()
+
+
 def test_fine_tuning_refuses_weights_of_another_model_before_any_work(tmp_path, capsys):
     from tabgrasp.cli import main
     from tabgrasp.models.pulltab_seg import SHIPPED_SEGMENTER_WEIGHTS

@@ -510,12 +510,15 @@ class _Progress:
     cpu_seconds: float = 0.0
 
 
-def _save_checkpoint(path: Path, modules: dict, progress: _Progress, config, seed: int) -> None:
+def _save_checkpoint(
+    path: Path, modules: dict, progress: _Progress, config, seed: int, identity: dict
+) -> None:
     """Write atomically (a temporary file renamed), so an interruption loses nothing."""
     payload = {
         "format": CHECKPOINT_FORMAT,
         "config": asdict(config),
         "seed": seed,
+        "identity": identity,
         "progress": asdict(progress),
         **{name: module.state_dict() for name, module in modules.items()},
     }
@@ -525,17 +528,20 @@ def _save_checkpoint(path: Path, modules: dict, progress: _Progress, config, see
     os.replace(temporary, path)
 
 
-def _load_checkpoint(path: Path, modules: dict, config, seed: int) -> _Progress:
-    """The run's state from ``path``, after checking it is this run's (config and seed)."""
+def _load_checkpoint(path: Path, modules: dict, config, seed: int, identity: dict) -> _Progress:
+    """The run's state from ``path``, after checking it is this run's (config, seed and the
+    ``identity`` of its inputs; a checkpoint written before identities were kept has none)."""
     try:
         payload = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as error:  # truncated or not a torch file: say which file
         raise ValueError(f"checkpoint {path} cannot be read ({error})") from error
     if not isinstance(payload, dict) or payload.get("format") != CHECKPOINT_FORMAT:
         raise ValueError(f"{path} is not a pull tab training checkpoint")
-    if payload["config"] != asdict(config) or payload["seed"] != seed:
+    same = payload["config"] == asdict(config) and payload["seed"] == seed
+    if not same or payload.get("identity", {}) != identity:
         raise ValueError(
-            f"checkpoint {path} was written by another run (its config or seed differ): "
+            f"checkpoint {path} was written by another run (its config, seed or initial "
+            "weights differ): "
             "resume with the same settings, or give another checkpoint path"
         )
     for name, module in modules.items():
@@ -553,6 +559,7 @@ def _fit(
     step_loss,
     checkpoint: str | Path | None = None,
     stop_after_s: float | None = None,
+    run_identity: dict | None = None,
 ) -> dict:
     """The optimiser loop shared by both models; ``evaluate(network) -> dict`` for checks.
 
@@ -562,10 +569,12 @@ def _fit(
     batch is keyed by (seed, step), a resumed run ends with the same weights as one that
     never stopped. ``stop_after_s``: after this many seconds of this call, write the
     checkpoint and return with ``paused`` True (a session's time is limited; the next one
-    reruns the same command).
+    reruns the same command). ``run_identity``: what else names the run's inputs (e.g. the
+    hash of the weights it started from), kept in the checkpoint and checked on resume.
     """
     from tqdm import tqdm
 
+    identity = dict(run_identity or {})
     if stop_after_s is not None and checkpoint is None:
         raise ValueError("stop_after_s needs a checkpoint to resume from")
     optimizer = torch.optim.AdamW(
@@ -578,7 +587,7 @@ def _fit(
     checkpoint = None if checkpoint is None else Path(checkpoint)
     state = _Progress()
     if checkpoint is not None and checkpoint.is_file():
-        state = _load_checkpoint(checkpoint, modules, config, seed)
+        state = _load_checkpoint(checkpoint, modules, config, seed, identity)
     start, cpu_start = time.perf_counter(), time.process_time()
 
     def totals() -> tuple[float, float]:
@@ -590,7 +599,7 @@ def _fit(
     def save() -> None:
         seconds, cpu_seconds = totals()
         snapshot = replace(state, seconds=seconds, cpu_seconds=cpu_seconds)
-        _save_checkpoint(checkpoint, modules, snapshot, config, seed)
+        _save_checkpoint(checkpoint, modules, snapshot, config, seed, identity)
 
     steps = range(state.step, config.steps)
     bar = tqdm(steps, desc=config.architecture, disable=not progress, unit="step")
@@ -654,6 +663,7 @@ def fit_keypoints(
     segmenter: PullTabSegmenter | None = None,
     checkpoint: str | Path | None = None,
     stop_after_s: float | None = None,
+    run_identity: dict | None = None,
 ) -> dict:
     """Train a key point network in place.
 
@@ -676,6 +686,9 @@ def fit_keypoints(
         it exists (the same weights as an uninterrupted run).
     stop_after_s : float, optional
         Write the checkpoint and stop after this many seconds (needs ``checkpoint``).
+    run_identity : dict, optional
+        Kept in the checkpoint and checked on resume, besides the config and seed (the
+        entry points put the hash of ``config.init_weights`` there).
 
     Returns
     -------
@@ -699,7 +712,16 @@ def fit_keypoints(
         return _keypoint_step(net, samples, seed, step, config, segmenter)
 
     return _fit(
-        network, data, config, seed, evaluate, progress, step_loss, checkpoint, stop_after_s
+        network,
+        data,
+        config,
+        seed,
+        evaluate,
+        progress,
+        step_loss,
+        checkpoint,
+        stop_after_s,
+        run_identity,
     )
 
 
@@ -712,6 +734,7 @@ def fit_segmenter(
     progress: bool = False,
     checkpoint: str | Path | None = None,
     stop_after_s: float | None = None,
+    run_identity: dict | None = None,
 ) -> dict:
     """Train a prompt segmentation network in place (as :func:`fit_keypoints`)."""
     evaluate = None
@@ -724,7 +747,16 @@ def fit_segmenter(
             return {k: summary[k]["mean_iou"] for k in ("first", "refined")}
 
     return _fit(
-        network, data, config, seed, evaluate, progress, _segmenter_step, checkpoint, stop_after_s
+        network,
+        data,
+        config,
+        seed,
+        evaluate,
+        progress,
+        _segmenter_step,
+        checkpoint,
+        stop_after_s,
+        run_identity,
     )
 
 
@@ -1032,6 +1064,8 @@ def _train(
             progress,
             checkpoint=checkpoint,
             stop_after_s=stop_after_s,
+            # the file a path names can change between a stop and the resume
+            run_identity=None if base is None else {"init_weights": _weights_identity(base)},
         )
         if history["paused"]:
             return {
