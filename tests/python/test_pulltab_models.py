@@ -346,19 +346,17 @@ def _parameters(network) -> torch.Tensor:
     return torch.cat([p.detach().flatten() for p in network.parameters()])
 
 
+def _entry_point_config(**fields) -> PullTabTrainConfig:
+    """A run of the entry point on the ``data_dir`` / ``heldout_dir`` fixtures."""
+    defaults = dict(n_samples=8, n_heldout=24, batch_size=4, warmup_steps=1, eval_every=0)
+    return PullTabTrainConfig(**{**defaults, **fields})
+
+
 def test_fine_tuning_starts_from_the_given_weights(heldout_dir, data_dir, tmp_path):
     """``init_weights``: one step at a vanishing learning rate ends where the file began (the
     shipped network's parameters), while the same run from the seed's initialisation does not;
     the record names the file it started from."""
-    config = PullTabTrainConfig(
-        n_samples=8,
-        n_heldout=24,
-        steps=1,
-        batch_size=4,
-        warmup_steps=1,
-        eval_every=0,
-        learning_rate=1e-12,
-    )
+    config = _entry_point_config(steps=1, learning_rate=1e-12)
     run = functools.partial(
         train_keypoint_model,
         HELDOUT_SEED - 1,
@@ -386,15 +384,7 @@ def test_a_fine_tune_does_not_resume_from_other_initial_weights(heldout_dir, dat
 
     base = tmp_path / "base.pt"
     shutil.copyfile(SHIPPED_KEYPOINT_WEIGHTS, base)
-    config = PullTabTrainConfig(
-        n_samples=8,
-        n_heldout=24,
-        steps=2,
-        batch_size=4,
-        warmup_steps=1,
-        eval_every=0,
-        init_weights=str(base),
-    )
+    config = _entry_point_config(steps=2, init_weights=str(base))
     run = functools.partial(
         train_keypoint_model,
         HELDOUT_SEED - 1,
