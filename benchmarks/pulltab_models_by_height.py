@@ -32,9 +32,9 @@ def camera_heights(root: Path) -> np.ndarray:
     """(N,) height of each sample's camera above its tab's tip k5 (m), in data set order."""
     from tabgrasp.data import read_manifest, read_shard
 
-    parts = []
+    parts, fields = [], ("T_world_camera", "keypoints_world")
     for shard in read_manifest(root)["shards"]:
-        arrays = read_shard(root, shard["file"])
+        arrays = read_shard(root, shard["file"], fields)  # not the images again
         parts.append(arrays["T_world_camera"][:, 2, 3] - arrays["keypoints_world"][:, 4, 2])
     return np.concatenate(parts)
 
@@ -73,25 +73,18 @@ def load_models(segmenter_path: str, keypoint_paths: list[str]):
     return segmenter, KeypointEnsemble.load(paths)
 
 
-def sample_scores(segmenter, keypoints, data, chunk: int = 64) -> dict[str, np.ndarray]:
+def sample_scores(segmenter, keypoints, data) -> dict[str, np.ndarray]:
     """Per sample: ``iou`` (N,) of the first-prompt mask, ``error_segmenter_masks`` and
     ``error_true_masks`` (N, 5) key point errors (crop px)."""
-    from tabgrasp.models.pulltab_train import first_prompt_masks
+    from tabgrasp.models.pulltab_train import first_prompt_masks, keypoint_errors
     from tabgrasp.models.training import mask_iou
 
     masks = first_prompt_masks(segmenter, data)
-    errors = {}
-    for name, given in (("error_segmenter_masks", masks), ("error_true_masks", data.mask)):
-        predicted = np.concatenate(
-            [
-                keypoints.predict(
-                    data.image[a : a + chunk], given[a : a + chunk], data.prompt_box[a : a + chunk]
-                )[0]
-                for a in range(0, len(data), chunk)
-            ]
-        )
-        errors[name] = np.linalg.norm(predicted - data.keypoints, axis=-1)
-    return {"iou": mask_iou(masks, data.mask), **errors}
+    return {
+        "iou": mask_iou(masks, data.mask),
+        "error_segmenter_masks": keypoint_errors(keypoints, data, masks),
+        "error_true_masks": keypoint_errors(keypoints, data, data.mask),
+    }
 
 
 def _error_stats(errors: np.ndarray) -> dict:

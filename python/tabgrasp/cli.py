@@ -113,7 +113,7 @@ def data_pulltabs(args: argparse.Namespace) -> int:
         poses_per_scene=args.poses_per_scene,
         crop_size=args.crop,
         target_pose_share=args.target_share,
-        offset_z_range=tuple(args.heights),
+        offset_z_range=(low, high),
     )
     summary = generate_pulltab_dataset(
         args.n, args.seed, args.out, config, progress=not args.quiet, overwrite=args.overwrite

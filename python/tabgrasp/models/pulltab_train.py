@@ -146,8 +146,8 @@ class PullTabTrainConfig:
     init_weights : str or None
         Fine-tuning: a weights file of ``architecture`` whose parameters the run starts from
         (None: a fresh initialisation from the seed), e.g. to teach a shipped model a wider
-        range of rig poses in a fraction of a full run. The path is part of the run's
-        identity that a checkpoint is checked against; the record names the file's hash.
+        range of rig poses in a fraction of a full run. A checkpoint resumes only with the
+        same path and the same file (its hash); the record names the file's hash.
     """
 
     architecture: str = "heatmap_mnv3s"
@@ -826,14 +826,32 @@ def _segment_samples(segmenter, data: PullTabArrays, count: int, points, labels,
     )
 
 
-def _keypoint_scores(detector, data: PullTabArrays, masks: np.ndarray, count: int, chunk: int):
+def keypoint_errors(
+    detector, data: PullTabArrays, masks: np.ndarray, count: int | None = None, chunk: int = 64
+) -> np.ndarray:
+    """(count, 5) pixel error of each key point of the first ``count`` samples (default: all).
+
+    Parameters
+    ----------
+    detector : KeypointDetector or KeypointEnsemble
+    data : PullTabArrays
+    masks : (>= count, S, S) bool
+        The input masks (the true ones, or a segmenter's).
+    count, chunk : int, optional
+        Samples scored; samples per network call.
+    """
+    count = len(data) if count is None else min(int(count), len(data))
     parts = []
     for start in range(0, count, chunk):
         window = slice(start, min(start + chunk, count))
         parts.append(
             detector.predict(data.image[window], masks[window], data.prompt_box[window])[0]
         )
-    errors = np.linalg.norm(np.concatenate(parts) - data.keypoints[:count], axis=-1)
+    return np.linalg.norm(np.concatenate(parts) - data.keypoints[:count], axis=-1)
+
+
+def _keypoint_scores(detector, data: PullTabArrays, masks: np.ndarray, count: int, chunk: int):
+    errors = keypoint_errors(detector, data, masks, count, chunk)
     centred = data.centred[:count]
     return {"all": _error_summary(errors), "centred": _error_summary(errors[centred])}
 
@@ -1047,6 +1065,8 @@ def _train(
     """
     seed = _check_seed(seed)
     base = _base_model(wrap, config)  # before the data: a wrong file fails at once
+    # the file a path names can change between a stop and the resume: know it by its hash
+    init = {} if base is None else {"init_weights": _weights_identity(base)}
     started = time.perf_counter()
     data, heldout, data_dir, heldout_dir = _load_data(seed, config, data_dir, heldout_dir, progress)
     data_seconds = time.perf_counter() - started
@@ -1064,8 +1084,7 @@ def _train(
             progress,
             checkpoint=checkpoint,
             stop_after_s=stop_after_s,
-            # the file a path names can change between a stop and the resume
-            run_identity=None if base is None else {"init_weights": _weights_identity(base)},
+            run_identity=init,
         )
         if history["paused"]:
             return {
@@ -1108,7 +1127,7 @@ def _train(
         "curve": history["curve"],
         "heldout_curve": history["heldout_curve"],
         "environment": _environment(config.threads),
-        **({} if base is None else {"init_weights": _weights_identity(base)}),
+        **init,
         **(extra or {}),
     }
     _write(model, out, record)
