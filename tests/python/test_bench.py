@@ -71,6 +71,7 @@ def test_short_run_writes_results_and_is_deterministic(tmp_path):
 
     assert [untimed(r) for r in records] == [untimed(r) for r in repeated]
     assert summary["planners"]["paper"]["scenes"] == 3
+    assert saved["run"]["environment"]["cpu"]["model"]  # which machine gave these numbers
 
 
 def test_cli_bench_and_show(tmp_path, capsys):
@@ -209,3 +210,19 @@ def test_push_under_setback_shrinks_when_the_advance_would_slide_under_or_sweep_
     # 3 mm back sweeps over it (1 mm inflation), from 2 mm back it does not (rule 1).
     in_path = np.array([[0.0, pp[1] - 0.0035, pp[2]]])
     assert setback(cable, target=in_path) == pytest.approx(0.002)
+
+
+def test_the_cpu_is_read_from_cpuinfo_and_missing_cpuinfo_is_no_error(tmp_path):
+    from tabgrasp._environment import cpu_description, describe_environment
+
+    cpuinfo = tmp_path / "cpuinfo"
+    cpuinfo.write_text(
+        "processor\t: 0\nmodel name\t: Test CPU @ 2.00GHz\nflags\t\t: fpu sse2 avx avx2 fma\n\n"
+        "processor\t: 1\nmodel name\t: Other CPU\nflags\t\t: avx512f\n"
+    )
+    assert cpu_description(cpuinfo) == {
+        "model": "Test CPU @ 2.00GHz",
+        "simd": ["avx", "avx2", "fma"],
+    }
+    assert cpu_description(tmp_path / "missing")["simd"] is None
+    assert describe_environment(3)["threads"] == 3 and "threads" not in describe_environment()

@@ -371,6 +371,7 @@ def test_fine_tuning_starts_from_the_given_weights(heldout_dir, data_dir, tmp_pa
     assert torch.allclose(tuned, _parameters(shipped.network), atol=1e-7)
     assert record["init_weights"]["payload_sha256"] == shipped.header["payload_sha256"]
     assert f"--init-weights {SHIPPED_KEYPOINT_WEIGHTS}" in record["command"]
+    assert record["environment"]["torch"] == torch.__version__ and record["environment"]["cpu"]
     fresh_record = run(config, out=tmp_path / "fresh.pt")
     fresh = _parameters(KeypointDetector.load(tmp_path / "fresh.pt").network)
     assert (fresh - _parameters(shipped.network)).abs().max() > 1e-2

@@ -389,6 +389,26 @@ def test_benchmark_runs_and_summarises(tmp_path):
 
 
 @pytest.mark.skipif(torchvision is None, reason="needs torch and torchvision")
+def test_benchmark_repeats_itself_and_names_its_machine(tmp_path):
+    """The same seed on the same machine gives the same tabs, second look included (a
+    rerun on another session's machine once moved one confidence across the threshold)."""
+    from tabgrasp.bench.pulltabs import PullTabBenchConfig, run_pulltabs
+
+    config = PullTabBenchConfig(max_tabs_per_scene=1, extra_heights=(0.05,), second_look_below=1.0)
+    runs = []
+    for name in ("first", "again"):
+        summary = run_pulltabs(1, BENCH_SEED + 3, tmp_path / name, config, progress=False)
+        rows = json.loads((tmp_path / name / "tabs.json").read_text())
+        for row in rows:  # the clock is the one thing allowed to differ
+            del row["seconds"], row["cpu_seconds"]
+        runs.append(rows)
+    assert runs[0] == runs[1] and runs[0][0]["poses"] == 2
+    environment = summary["run"]["environment"]
+    assert environment["cpu"]["model"] and environment["threads"] >= 1
+    assert environment["torch"] and environment["numpy"] == np.__version__
+
+
+@pytest.mark.skipif(torchvision is None, reason="needs torch and torchvision")
 def test_bench_pulltabs_runs_the_weights_it_is_given(tmp_path, capsys):
     from tabgrasp.cli import main
     from tabgrasp.models.keypoints import SHIPPED_KEYPOINT_WEIGHTS, KeypointDetector

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._environment import describe_environment
 from ..sim import SceneConfig, make_scene
 from .perception import make_observer
 from .stats import wilson_interval
@@ -245,6 +246,7 @@ def run_planning(
         goals=goals,
         goal_looks=_goal_looks_record(goals),
         tab_model=(config or SceneConfig()).tab_model,
+        environment=describe_environment(),
     )
     if out is not None:
         write_results(Path(out), records, summary)

@@ -41,6 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._environment import describe_environment
 from ..data.pulltabs import is_edge_port, port_hinge
 from ..perception.pulltab import (
     GOAL_KEYPOINTS,
@@ -642,6 +643,7 @@ def run_pulltabs(
             "detection": dataclasses.asdict(config.detection),
         },
         "models": [describe_model(m) for m in models],
+        "environment": describe_environment(_torch_threads()),
         "wall_time_s": time.perf_counter() - started,
     }
     if out is not None:

@@ -46,7 +46,6 @@ import json
 import math
 import numbers
 import os
-import platform
 import time
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
@@ -55,6 +54,7 @@ import numpy as np
 import torch
 from torch.nn import functional as F
 
+from .._environment import describe_environment
 from ..data.dataset import Augmentation, augment_sample
 from ..data.prompts import refined_prompt
 from ..data.pulltabs import DATASET_VERSION, is_edge_port, read_manifest, read_shard
@@ -888,15 +888,6 @@ def evaluate_segmenter(
 
 
 # ====================================================================== entry points
-def _environment(threads: int) -> dict:
-    return {
-        "torch": torch.__version__,
-        "python": platform.python_version(),
-        "machine": platform.machine(),
-        "threads": threads,
-    }
-
-
 def default_data_dirs(n_samples: int, n_heldout: int, seed: int) -> tuple[Path, Path]:
     """Training and held-out data set directories under :func:`default_data_dir`.
 
@@ -1126,7 +1117,7 @@ def _train(
         },
         "curve": history["curve"],
         "heldout_curve": history["heldout_curve"],
-        "environment": _environment(config.threads),
+        "environment": describe_environment(config.threads),
         **init,
         **(extra or {}),
     }

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import json
 import os
-import platform
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -25,6 +24,7 @@ import numpy as np
 import torch
 from torch.nn import functional as F
 
+from .._environment import describe_environment
 from .augment import CropSampler
 from .cable_seg import ARCHITECTURES, CableSegmenter, build_network, normalize, parameter_count
 from .data import SegmentationData, render_dataset, scene_seeds
@@ -415,12 +415,7 @@ def train_cable_segmenter(
         },
         "curve": history["curve"],
         "validation_curve": history["validation_curve"],
-        "environment": {
-            "torch": torch.__version__,
-            "python": platform.python_version(),
-            "machine": platform.machine(),
-            "threads": config.threads,
-        },
+        "environment": describe_environment(config.threads),
     }
     segmenter.save(
         out,

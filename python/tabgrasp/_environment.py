@@ -1,0 +1,76 @@
+"""What a run record says about the machine it ran on.
+
+Torch and OpenCV choose their CPU kernels by the instruction sets they find, so the same seed
+on another CPU can differ in the last bits of a float, and a value near a threshold (a
+detection's confidence against ``second_look_below``) can fall the other way. Runs that are to
+be compared bit for bit must come from the same machine; the record says which it was.
+"""
+
+from __future__ import annotations
+
+import platform
+import sys
+from pathlib import Path
+
+#: The instruction set flags that change which float kernels the libraries pick.
+SIMD_FLAGS = ("avx", "avx2", "fma", "avx512f", "avx512_vnni", "avx512_bf16", "amx_tile")
+
+
+def cpu_description(cpuinfo: str | Path = "/proc/cpuinfo") -> dict:
+    """The CPU's model name and which of :data:`SIMD_FLAGS` it has.
+
+    Parameters
+    ----------
+    cpuinfo : str or Path
+        Linux's CPU description; where it cannot be read, ``platform.processor()`` names the
+        CPU and the flags are unknown (``None``).
+
+    Returns
+    -------
+    dict
+        ``{"model": str, "simd": list[str] | None}``.
+    """
+    try:
+        text = Path(cpuinfo).read_text()
+    except OSError:
+        return {"model": platform.processor() or platform.machine(), "simd": None}
+    fields: dict[str, str] = {}
+    for line in text.splitlines():
+        key, sep, value = line.partition(":")
+        if sep and key.strip() not in fields:  # the first CPU's entry
+            fields[key.strip()] = value.strip()
+    flags = set(fields.get("flags", "").split())
+    return {
+        "model": fields.get("model name", platform.machine()),
+        "simd": [flag for flag in SIMD_FLAGS if flag in flags],
+    }
+
+
+def describe_environment(threads: int | None = None) -> dict:
+    """Versions and CPU of this run, for a result or weights record.
+
+    Parameters
+    ----------
+    threads : int, optional
+        The torch threads the run used.
+
+    Returns
+    -------
+    dict
+        ``python``, ``machine``, ``cpu`` (see :func:`cpu_description`), ``numpy``, and
+        ``torch`` / ``threads`` where torch is loaded or threads are given.
+    """
+    import numpy
+
+    environment = {
+        "python": platform.python_version(),
+        "machine": platform.machine(),
+        "cpu": cpu_description(),
+        "numpy": numpy.__version__,
+    }
+    torch = sys.modules.get("torch")  # not imported here: a record must not load torch
+    if torch is not None:
+        environment["torch"] = torch.__version__
+    if threads is not None:
+        environment["threads"] = threads
+    return environment
