@@ -8,6 +8,7 @@ be compared bit for bit must come from the same machine; the record says which i
 
 from __future__ import annotations
 
+import importlib.metadata
 import platform
 import sys
 from pathlib import Path
@@ -39,11 +40,11 @@ def cpu_description(cpuinfo: str | Path = "/proc/cpuinfo") -> dict:
         key, sep, value = line.partition(":")
         if sep and key.strip() not in fields:  # the first CPU's entry
             fields[key.strip()] = value.strip()
-    flags = set(fields.get("flags", "").split())
-    return {
-        "model": fields.get("model name", platform.machine()),
-        "simd": [flag for flag in SIMD_FLAGS if flag in flags],
-    }
+    model = fields.get("model name", platform.processor() or platform.machine())
+    if "flags" not in fields:  # not an x86 entry (ARM says "Features"): unknown, not none
+        return {"model": model, "simd": None}
+    flags = set(fields["flags"].split())
+    return {"model": model, "simd": [flag for flag in SIMD_FLAGS if flag in flags]}
 
 
 def describe_environment(threads: int | None = None) -> dict:
@@ -58,7 +59,7 @@ def describe_environment(threads: int | None = None) -> dict:
     -------
     dict
         ``python``, ``machine``, ``cpu`` (see :func:`cpu_description`), ``numpy``, and
-        ``torch`` / ``threads`` where torch is loaded or threads are given.
+        ``torch`` where it is installed, ``threads`` where given.
     """
     import numpy
 
@@ -68,9 +69,14 @@ def describe_environment(threads: int | None = None) -> dict:
         "cpu": cpu_description(),
         "numpy": numpy.__version__,
     }
-    torch = sys.modules.get("torch")  # not imported here: a record must not load torch
-    if torch is not None:
+    torch = sys.modules.get("torch")
+    if torch is not None:  # its own version names the build ("+cpu", "+cu130")
         environment["torch"] = torch.__version__
+    else:  # the installed one, without importing torch into a process that needs none
+        try:
+            environment["torch"] = importlib.metadata.version("torch")
+        except importlib.metadata.PackageNotFoundError:
+            pass
     if threads is not None:
         environment["threads"] = threads
     return environment

@@ -225,4 +225,6 @@ def test_the_cpu_is_read_from_cpuinfo_and_missing_cpuinfo_is_no_error(tmp_path):
         "simd": ["avx", "avx2", "fma"],
     }
     assert cpu_description(tmp_path / "missing")["simd"] is None
+    cpuinfo.write_text("processor\t: 0\nFeatures\t: fp asimd\n")  # ARM: no x86 flags line
+    assert cpu_description(cpuinfo)["simd"] is None
     assert describe_environment(3)["threads"] == 3 and "threads" not in describe_environment()

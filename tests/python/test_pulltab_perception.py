@@ -390,8 +390,10 @@ def test_benchmark_runs_and_summarises(tmp_path):
 
 @pytest.mark.skipif(torchvision is None, reason="needs torch and torchvision")
 def test_benchmark_repeats_itself_and_names_its_machine(tmp_path):
-    """The same seed on the same machine gives the same tabs, second look included (a
-    rerun on another session's machine once moved one confidence across the threshold)."""
+    """The same seed in one process gives the same tabs, bit for bit, second look included
+    (every tab takes it here). Across machines the floats may differ (a rerun on another
+    session's machine once moved one confidence across the threshold), so the summary names
+    the CPU and the versions."""
     from tabgrasp.bench.pulltabs import PullTabBenchConfig, run_pulltabs
 
     config = PullTabBenchConfig(max_tabs_per_scene=1, extra_heights=(0.05,), second_look_below=1.0)

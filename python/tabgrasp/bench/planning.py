@@ -203,9 +203,10 @@ def run_planning(
     Returns
     -------
     dict
-        ``{"run": {"n_scenes", "seed", "workers", "wall_time_s"}, "planners": {name: {...}}}``
-        with per planner ``success_rate``, ``wilson_95``, ``failures``, ``success_per_port``,
-        ``median_planning_time_s``, ``total_wall_time_s`` (core seconds) and more.
+        ``{"run": {"n_scenes", "seed", "workers", "wall_time_s", "environment", ...},
+        "planners": {name: {...}}}`` with per planner ``success_rate``, ``wilson_95``,
+        ``failures``, ``success_per_port``, ``median_planning_time_s``, ``total_wall_time_s``
+        (core seconds) and more.
     """
     if isinstance(n_scenes, bool) or int(n_scenes) != n_scenes or n_scenes < 1:
         raise ValueError(f"n_scenes must be a positive integer, got {n_scenes!r}")
