@@ -62,15 +62,6 @@ POSE_SETS = {
 }
 
 
-def load_models(segmenter_weights: Path | None, keypoint_weights: list[Path] | None) -> tuple:
-    """The shipped models, or those of the given weights files (before the first render)."""
-    from tabgrasp.bench.pulltabs import load_trained_models
-
-    shipped = load_pulltab_models()
-    trained = load_trained_models(segmenter_weights, keypoint_weights)
-    return tuple(shipped[i] if trained[i] is None else trained[i] for i in range(2))
-
-
 def collect(n_scenes: int, seed: int, models: tuple, poses=POSES) -> dict:
     """Render every tab from every pose and detect it per pose with ``models`` (segmenter,
     key point model); arrays keyed by name."""
@@ -283,7 +274,7 @@ def main() -> None:
     else:
         from tabgrasp.bench.pulltabs import describe_model
 
-        loaded = load_models(args.segmenter_weights, args.keypoint_weights)
+        loaded = load_pulltab_models(args.segmenter_weights, args.keypoint_weights)
         models = [describe_model(model) for model in loaded]
         data = collect(args.scenes, args.seed, loaded, poses)
         names = np.array([p[0] for p in poses])

@@ -54,6 +54,8 @@ def bench_planning(args: argparse.Namespace) -> int:
         progress=not args.quiet,
         perception=args.perception,
         goals=args.goals,
+        segmenter_weights=args.segmenter_weights,
+        keypoint_weights=args.keypoint_weights,
     )
     for name, row in summary["planners"].items():
         low, high = row["wilson_95"]
@@ -259,7 +261,7 @@ def train_pulltab_seg(args: argparse.Namespace) -> int:
 def _pulltab_models_from(args: argparse.Namespace) -> tuple:
     """The segmenter and key point model of ``--segmenter-weights`` / ``--keypoint-weights``
     (None: the shipped one), loaded before anything renders (see ``load_pulltab_models``)."""
-    from .bench.pulltabs import load_trained_models
+    from .perception.pulltab import load_trained_models
 
     if args.masks == "truth" and args.segmenter_weights is not None:
         raise ValueError("--segmenter-weights has no use with --masks truth (no segmenter runs)")
@@ -303,6 +305,21 @@ def bench_pulltabs(args: argparse.Namespace) -> int:
         f"{summary['time_per_tab_ms']['median']:.0f} ms per tab; results in {args.out}"
     )
     return 0
+
+
+def _add_pulltab_weights_options(parser: argparse.ArgumentParser, when: str = "") -> None:
+    parser.add_argument(
+        "--segmenter-weights",
+        type=Path,
+        help=f"{when}a trained pull tab segmenter (default: the shipped one)",
+    )
+    parser.add_argument(
+        "--keypoint-weights",
+        type=Path,
+        action="append",
+        help=f"{when}a trained key point model (default: shipped); repeated: their ensemble, "
+        "the first mirror-averaged, the others once (as shipped)",
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -354,6 +371,7 @@ def main(argv: list[str] | None = None) -> int:
         default="boxes",
         help="pull tab model of the scenes (the published figures use boxes)",
     )
+    _add_pulltab_weights_options(planning, "with --goals detected*: ")
     planning.set_defaults(run=bench_planning)
 
     perception = bench.add_parser("perception", help="cable perception against the truth")
@@ -396,16 +414,7 @@ def main(argv: list[str] | None = None) -> int:
         default="all",
         help="every tab of each scene, or only its target (the tab the planning loop reaches for)",
     )
-    pulltabs_bench.add_argument(
-        "--segmenter-weights", type=Path, help="a trained segmenter (default: the shipped one)"
-    )
-    pulltabs_bench.add_argument(
-        "--keypoint-weights",
-        type=Path,
-        action="append",
-        help="a trained key point model (default: shipped); repeated: their ensemble, the "
-        "first mirror-averaged, the others once (as shipped)",
-    )
+    _add_pulltab_weights_options(pulltabs_bench)
     # Batches of two ROIs do not split well over threads: on this shared 2-core machine one
     # thread took 38 ms per tab, two 90 ms (one waits for the busier core).
     pulltabs_bench.add_argument("--threads", type=int, default=1, help="torch threads (1)")

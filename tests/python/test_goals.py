@@ -66,6 +66,56 @@ def test_detected_goals_need_parametric_tabs():
         run_planning(1, 0, ["paper"], config=PARAMETRIC, goals="seen", progress=False)
 
 
+def test_planning_refuses_pull_tab_weights_it_cannot_use(tmp_path):
+    weights = tmp_path / "segmenter.pt"
+    weights.write_bytes(b"")
+    with pytest.raises(ValueError, match="no use"):  # the simulator's goals detect nothing
+        run_planning(1, 0, ["paper"], segmenter_weights=weights, progress=False)
+    with pytest.raises(ValueError, match="does not exist"):
+        run_planning(
+            1,
+            0,
+            ["paper"],
+            config=PARAMETRIC,
+            goals="detected",
+            keypoint_weights=[tmp_path / "missing.pt"],
+            progress=False,
+        )
+
+
+@pytest.mark.skipif(torchvision is None, reason="needs torch + torchvision")
+def test_detected_goals_come_from_the_given_segmenter(tmp_path):
+    # Truth: a segmenter whose head marks no pixel as tab cannot find the target, whatever
+    # the scene; the summary names the file's own tensors (its payload hash).
+    import torch
+
+    from tabgrasp.models import PullTabSegmenter
+
+    blind = PullTabSegmenter.load()
+    with torch.no_grad():
+        blind.network.head.weight.zero_()
+        blind.network.head.bias.fill_(-30.0)
+    header = blind.save(tmp_path / "blind.pt")
+    summary = run_planning(
+        1,
+        BENCH_SEED,
+        ["paper"],
+        config=PARAMETRIC,
+        goals="detected",
+        segmenter_weights=tmp_path / "blind.pt",
+        progress=False,
+    )
+    assert summary["planners"]["paper"]["failures"] == {"tab_not_found": 1}
+    models = summary["run"]["pulltab_models"]
+    assert models["segmenter"]["payload_sha256"] == header["payload_sha256"]
+    shipped_keypoints = [m["payload_sha256"] for m in models["keypoints"]["members"]]
+    from tabgrasp.models import KeypointEnsemble
+
+    assert shipped_keypoints == [
+        m.header["payload_sha256"] for m in KeypointEnsemble.load().members
+    ]
+
+
 @pytest.mark.skipif(torchvision is None, reason="needs torch + torchvision")
 def test_two_pose_goals_look_from_the_second_height_too():
     from tabgrasp.bench.planning import (

@@ -15,7 +15,7 @@ import pytest
 
 from tabgrasp import triangulate
 from tabgrasp.data.pulltabs import port_hinge
-from tabgrasp.perception import DetectionConfig, detect_pulltab
+from tabgrasp.perception import DetectionConfig, detect_pulltab, load_pulltab_models
 from tabgrasp.sim import SceneConfig, StereoRig, gantry_pose, make_scene
 
 try:  # before any render (see load_pulltab_models); the model tests skip without torch
@@ -323,6 +323,25 @@ def test_loading_the_models_after_a_render_is_refused_not_a_crash():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert out.returncode == 0 and out.stdout.strip() == "refused"
+
+
+@pytest.mark.skipif(torchvision is None, reason="needs torch and torchvision")
+def test_given_weights_files_replace_only_their_own_shipped_model(tmp_path):
+    from tabgrasp.models import SHIPPED_KEYPOINT_WEIGHTS, KeypointDetector
+
+    shipped_segmenter, shipped_keypoints = load_pulltab_models()
+    assert load_pulltab_models() == (shipped_segmenter, shipped_keypoints)  # loaded once
+    segmenter, keypoints = load_pulltab_models(keypoint_weights=SHIPPED_KEYPOINT_WEIGHTS)
+    assert segmenter is shipped_segmenter
+    assert isinstance(keypoints, KeypointDetector)  # one file: that network alone
+    assert (
+        keypoints.header["payload_sha256"] == shipped_keypoints.members[0].header["payload_sha256"]
+    )
+    with pytest.raises(ValueError, match="does not exist"):
+        load_pulltab_models(segmenter_weights=tmp_path / "missing.pt")
+    (tmp_path / "empty.pt").write_bytes(b"")
+    with pytest.raises(ValueError, match="not a tabgrasp weights file"):
+        load_pulltab_models(keypoint_weights=[tmp_path / "empty.pt", SHIPPED_KEYPOINT_WEIGHTS])
 
 
 def test_perception_does_not_import_the_simulator():

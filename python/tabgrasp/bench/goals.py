@@ -37,7 +37,7 @@ import numpy as np
 from ..data.pulltabs import port_hinge
 from ..perception.pulltab import GOAL_KEYPOINTS
 from ..sim import random_appearance
-from .pulltabs import Look, PullTabBenchConfig, look_and_detect, merge_looks
+from .pulltabs import Look, PullTabBenchConfig, describe_model, look_and_detect, merge_looks
 
 __all__ = [
     "DetectedGoals",
@@ -264,15 +264,30 @@ class SceneWithGoals:
 class DetectedGoals:
     """Goal source of the planning benchmark in detected mode: loads the pull tab models
     once per process (before the process's first render, see
-    :func:`tabgrasp.perception.load_pulltab_models`) and detects each scene's target tab."""
+    :func:`tabgrasp.perception.load_pulltab_models`) and detects each scene's target tab.
 
-    def __init__(self, config: PullTabBenchConfig | None = None) -> None:
+    Parameters
+    ----------
+    config : PullTabBenchConfig, optional
+        Rig poses and detection settings.
+    segmenter_weights : path, optional
+        A trained segmenter (None: the shipped one).
+    keypoint_weights : path or sequence of paths, optional
+        Trained key point networks (None or empty: the shipped pair).
+    """
+
+    def __init__(
+        self,
+        config: PullTabBenchConfig | None = None,
+        segmenter_weights=None,
+        keypoint_weights=None,
+    ) -> None:
         import torch
 
         from ..perception.pulltab import load_pulltab_models
 
         self.config = config or PullTabBenchConfig()
-        self.models = load_pulltab_models()
+        self.models = load_pulltab_models(segmenter_weights, keypoint_weights)
         # One thread per benchmark worker: the networks see batches of two crops, and two
         # workers with OpenMP pools each oversubscribe the cores (7 s per tab measured with
         # torch's default threads and 2 workers, against ~50 ms with one).
@@ -280,6 +295,12 @@ class DetectedGoals:
 
     def __call__(self, scene) -> GoalEstimate:
         return detect_goals(scene, self.models, self.config)
+
+    def describe(self) -> dict:
+        """What each model is (:func:`tabgrasp.bench.pulltabs.describe_model`): class,
+        architecture, training command, payload hash."""
+        segmenter, keypoint_model = self.models
+        return {"segmenter": describe_model(segmenter), "keypoints": describe_model(keypoint_model)}
 
     def final_goal(self, planned: SceneWithGoals) -> tuple[np.ndarray, dict]:
         """The ``final_goal`` hook of :func:`tabgrasp.bench.strategies.run_strategy` in

@@ -35,17 +35,22 @@ def run_scene(
     config: SceneConfig | None = None,
     perception: str | None = None,
     goals: str = "truth",
+    segmenter_weights: str | Path | None = None,
+    keypoint_weights: Sequence[str | Path] | str | Path | None = None,
 ) -> list[dict]:
     """Every planner on the scene built from ``seed``; one record per planner.
 
     ``perception`` (``local``, ``global``, ``local-learned``, ...) feeds the planners traced
     cables instead of the simulator's clouds (see :mod:`tabgrasp.bench.perception`);
     ``goals="detected"`` gives them p_p and p_f from the detected pull tab instead of the
-    simulator's key points (see :mod:`tabgrasp.bench.goals`).
+    simulator's key points (see :mod:`tabgrasp.bench.goals`), with the shipped pull tab
+    models or those of ``segmenter_weights`` / ``keypoint_weights`` (see
+    :func:`tabgrasp.perception.load_pulltab_models`).
     """
     _check_goals(goals, config)
+    weights = _weights_key(goals, segmenter_weights, keypoint_weights)
     # Models first: torch after a MuJoCo render crashes (see load_pulltab_models).
-    goal_source = _goal_source(goals)
+    goal_source = _goal_source(goals, weights)
     observer = _observer(perception)
     started = time.perf_counter()
     scene = make_scene(seed, config)
@@ -106,14 +111,29 @@ def _check_goals(goals: str, config: SceneConfig | None) -> None:
         )
 
 
-@functools.lru_cache(maxsize=len(_GOAL_LOOKS))
-def _detected_goals(goals: str):
+def _weights_key(goals: str, segmenter_weights, keypoint_weights) -> tuple:
+    """``(segmenter path or None, tuple of key point paths)``, hashable for the per-process
+    cache of loaded models; the files must exist, and only detected goals use them."""
+    if isinstance(keypoint_weights, (str, Path)):
+        keypoint_weights = [keypoint_weights]
+    keypoints = tuple(str(path) for path in keypoint_weights or ())
+    segmenter = None if segmenter_weights is None else str(segmenter_weights)
+    if goals == "truth" and (segmenter is not None or keypoints):
+        raise ValueError("pull tab weights have no use with goals='truth' (nothing is detected)")
+    for given in [segmenter, *keypoints]:
+        if given is not None and not Path(given).is_file():
+            raise ValueError(f"weights file {given} does not exist")
+    return segmenter, keypoints
+
+
+@functools.lru_cache(maxsize=2 * len(_GOAL_LOOKS))
+def _detected_goals(goals: str, weights: tuple = (None, ())):
     from .goals import DetectedGoals
     from .pulltabs import PullTabBenchConfig
 
     extra_heights, below = _GOAL_LOOKS[goals]
-    # loads the networks once per worker process
-    return DetectedGoals(PullTabBenchConfig(extra_heights=extra_heights, second_look_below=below))
+    looks = PullTabBenchConfig(extra_heights=extra_heights, second_look_below=below)
+    return DetectedGoals(looks, *weights)  # loads the networks once per worker process
 
 
 @functools.lru_cache(maxsize=4)
@@ -123,8 +143,15 @@ def _observer(perception: str | None):
     return make_observer(perception)
 
 
-def _goal_source(goals: str):
-    return None if goals == "truth" else _detected_goals(goals)
+def _goal_source(goals: str, weights: tuple = (None, ())):
+    return None if goals == "truth" else _detected_goals(goals, weights)
+
+
+def _describe_goal_models(goals: str, weights: tuple) -> dict | None:
+    """The pull tab models a detected-goal run uses, loaded as its scenes load them (so a
+    bad weights file fails before any scene); None for the simulator's goals."""
+    source = _goal_source(goals, weights)
+    return None if source is None else source.describe()
 
 
 def _planned_scene(scene, estimate, goal_source, goals: str):
@@ -169,6 +196,8 @@ def run_planning(
     progress: bool = True,
     perception: str | None = None,
     goals: str = "truth",
+    segmenter_weights: str | Path | None = None,
+    keypoint_weights: Sequence[str | Path] | str | Path | None = None,
 ) -> dict:
     """Run the benchmark and return its summary.
 
@@ -199,11 +228,17 @@ def run_planning(
         ``detected-final-look`` (that, and one look more once the gripper is under the tab,
         merged with the first, the gripper then moved to the merged p_p), see
         :mod:`tabgrasp.bench.goals`.
+    segmenter_weights : path, optional
+        Detected goals: a trained pull tab segmenter instead of the shipped one.
+    keypoint_weights : path or sequence of paths, optional
+        Detected goals: trained key point networks instead of the shipped pair (several:
+        their ensemble, see :func:`tabgrasp.perception.load_pulltab_models`).
 
     Returns
     -------
     dict
-        ``{"run": {"n_scenes", "seed", "workers", "wall_time_s", "environment", ...},
+        ``{"run": {"n_scenes", "seed", "workers", "wall_time_s", "environment",
+        "pulltab_models", ...},
         "planners": {name: {...}}}`` with per planner ``success_rate``, ``wilson_95``,
         ``failures``, ``success_per_port``, ``median_planning_time_s``, ``total_wall_time_s``
         (core seconds) and more.
@@ -219,18 +254,23 @@ def run_planning(
         strategy(name)  # fail before any scene is built
     make_observer(perception)  # fail on a bad name before any scene is built
     _check_goals(goals, config)
+    weights = _weights_key(goals, segmenter_weights, keypoint_weights)
     jobs = [
-        (scene_seed(seed, i), planners, config, perception, goals) for i in range(int(n_scenes))
+        (scene_seed(seed, i), planners, config, perception, goals, *weights)
+        for i in range(int(n_scenes))
     ]
     started = time.perf_counter()
     records: list[dict] = []
     bar = _progress_bar(len(jobs), progress)
     if workers == 1:
+        models = _describe_goal_models(goals, weights)
         for job in jobs:
             records.extend(_run_scene_job(job))
             bar.update(1)
     else:
         with ProcessPoolExecutor(max_workers=int(workers)) as pool:
+            # in a worker: this process stays free of torch (see load_pulltab_models)
+            models = pool.submit(_describe_goal_models, goals, weights).result()
             for scene_records in pool.map(_run_scene_job, jobs, chunksize=4):
                 records.extend(scene_records)
                 bar.update(1)
@@ -246,6 +286,7 @@ def run_planning(
         perception=perception,
         goals=goals,
         goal_looks=_goal_looks_record(goals),
+        pulltab_models=models,
         tab_model=(config or SceneConfig()).tab_model,
         environment=describe_environment(),
     )

@@ -63,7 +63,6 @@ __all__ = [
     "benchmark_views",
     "describe_model",
     "is_unsure",
-    "load_trained_models",
     "look_and_detect",
     "render_poses",
     "run_pulltabs",
@@ -516,40 +515,6 @@ def summarize_pulltabs(rows: list[dict]) -> dict:
             "middle_ports": _group([r for r in rows if not is_edge_port(r["port"])]),
         },
     }
-
-
-def load_trained_models(segmenter_weights=None, keypoint_weights=None) -> tuple:
-    """The segmenter and key point model of trained weights files, each None where no file
-    is given (the benchmarks then take the shipped one).
-
-    Parameters
-    ----------
-    segmenter_weights : path, optional
-    keypoint_weights : path or sequence of paths, optional
-        Several files: a :class:`~tabgrasp.models.keypoints.KeypointEnsemble` of them, the
-        first mirror-averaged and the others once, as the shipped pair.
-
-    Raises
-    ------
-    ValueError
-        A given file does not exist (or is not a valid weights file of its model).
-    """
-    from ..models.keypoints import KeypointDetector, KeypointEnsemble
-    from ..models.pulltab_seg import PullTabSegmenter
-
-    if isinstance(keypoint_weights, (str, Path)):
-        keypoint_weights = [keypoint_weights]
-    keypoint_weights = list(keypoint_weights or [])
-    for given in [segmenter_weights, *keypoint_weights]:
-        if given is not None and not Path(given).is_file():
-            raise ValueError(f"weights file {given} does not exist")
-    segmenter = None if segmenter_weights is None else PullTabSegmenter.load(segmenter_weights)
-    keypoints = None
-    if len(keypoint_weights) == 1:
-        keypoints = KeypointDetector.load(keypoint_weights[0])
-    elif keypoint_weights:  # the ensemble's default mirroring: the shipped pair's
-        keypoints = KeypointEnsemble.load(keypoint_weights)
-    return segmenter, keypoints
 
 
 def _load_models(config: PullTabBenchConfig, segmenter, keypoint_model):

@@ -48,6 +48,7 @@ __all__ = [
     "detect_pulltab",
     "keypoint_confidence",
     "load_pulltab_models",
+    "load_trained_models",
     "merge_detections",
 ]
 
@@ -183,36 +184,91 @@ def _mesa_llvm_without_triton() -> bool:
         return False
 
 
-@functools.lru_cache(maxsize=1)
-def load_pulltab_models():
-    """The shipped segmenter and key point model (loaded once per process).
+def load_pulltab_models(segmenter_weights=None, keypoint_weights=None) -> tuple:
+    """The shipped segmenter and key point model, or those of the given weights files.
 
     Call it before the first MuJoCo render of a process: torchvision imports Triton, whose
     bundled LLVM crashes the process (a segmentation fault in its static initialisers) when
     Mesa's LLVM, which an llvmpipe EGL render loads, is already there. Loaded first, both
-    live side by side.
+    live side by side. The shipped models are loaded once per process; given files are read
+    at each call.
+
+    Parameters
+    ----------
+    segmenter_weights : path, optional
+        A segmenter trained by ``tabgrasp train pulltab-seg`` (None: the shipped one).
+    keypoint_weights : path or sequence of paths, optional
+        Key point networks trained by ``tabgrasp train keypoints`` (None or empty: the
+        shipped pair); several: their :class:`~tabgrasp.models.keypoints.KeypointEnsemble`,
+        the first mirror-averaged and the others once, as the shipped pair.
 
     Returns
     -------
     segmenter : tabgrasp.models.PullTabSegmenter
-    keypoint_model : tabgrasp.models.keypoints.KeypointEnsemble
-        The shipped pair of key point networks, averaged.
+    keypoint_model : tabgrasp.models.keypoints.KeypointEnsemble or KeypointDetector
+        By default the shipped pair of key point networks, averaged.
 
     Raises
     ------
     RuntimeError
         Mesa's LLVM is loaded and Triton is not (loading now would crash).
+    ValueError
+        A given file does not exist or is not a valid weights file of its model.
     """
+    segmenter, keypoint_model = load_trained_models(segmenter_weights, keypoint_weights)
+    if segmenter is None or keypoint_model is None:
+        shipped_segmenter, shipped_keypoints = _shipped_models()
+        segmenter = shipped_segmenter if segmenter is None else segmenter
+        keypoint_model = shipped_keypoints if keypoint_model is None else keypoint_model
+    return segmenter, keypoint_model
+
+
+def load_trained_models(segmenter_weights=None, keypoint_weights=None) -> tuple:
+    """The segmenter and key point model of trained weights files, each None where no file
+    is given (see :func:`load_pulltab_models`, which puts the shipped ones there).
+
+    Raises
+    ------
+    RuntimeError
+        Mesa's LLVM is loaded and Triton is not (loading now would crash).
+    ValueError
+        A given file does not exist (or is not a valid weights file of its model).
+    """
+    if isinstance(keypoint_weights, (str, Path)):
+        keypoint_weights = [keypoint_weights]
+    keypoint_weights = list(keypoint_weights or [])
+    for given in [segmenter_weights, *keypoint_weights]:
+        if given is not None and not Path(given).is_file():
+            raise ValueError(f"weights file {given} does not exist")
+    _refuse_after_a_render()
+    from ..models.keypoints import KeypointDetector, KeypointEnsemble
+    from ..models.pulltab_seg import PullTabSegmenter
+
+    segmenter = None if segmenter_weights is None else PullTabSegmenter.load(segmenter_weights)
+    keypoints = None
+    if len(keypoint_weights) == 1:
+        keypoints = KeypointDetector.load(keypoint_weights[0])
+    elif keypoint_weights:  # the ensemble's default mirroring: the shipped pair's
+        keypoints = KeypointEnsemble.load(keypoint_weights)
+    return segmenter, keypoints
+
+
+@functools.lru_cache(maxsize=1)
+def _shipped_models() -> tuple:
+    _refuse_after_a_render()
+    from ..models.keypoints import KeypointEnsemble
+    from ..models.pulltab_seg import PullTabSegmenter
+
+    return PullTabSegmenter.load(), KeypointEnsemble.load()
+
+
+def _refuse_after_a_render() -> None:
     if _mesa_llvm_without_triton():
         raise RuntimeError(
             "load the pull tab models (tabgrasp.perception.load_pulltab_models(), or import "
             "tabgrasp.models) before the first MuJoCo render: importing torchvision after Mesa's "
             "LLVM is loaded crashes the process"
         )
-    from ..models.keypoints import KeypointEnsemble
-    from ..models.pulltab_seg import PullTabSegmenter
-
-    return PullTabSegmenter.load(), KeypointEnsemble.load()
 
 
 def _check_inputs(images, cameras, hinge) -> tuple[np.ndarray, list[Camera], np.ndarray]:
