@@ -119,6 +119,7 @@ def test_detected_goals_come_from_the_given_segmenter(tmp_path):
 @pytest.mark.skipif(torchvision is None, reason="needs torch + torchvision")
 def test_two_pose_goals_look_from_the_second_height_too():
     from tabgrasp.bench.planning import (
+        PLANNED_CORRECTION_ABOVE,
         SECOND_LOOK_BELOW,
         SECOND_LOOK_HEIGHT,
         _goal_looks_record,
@@ -137,9 +138,11 @@ def test_two_pose_goals_look_from_the_second_height_too():
         "extra_heights_m": [SECOND_LOOK_HEIGHT],
         "second_look_below": SECOND_LOOK_BELOW,
         "final_look": False,
+        "planned_correction_above_m": None,
     }
     final = _goal_looks_record("detected-final-look")
     assert final["final_look"] and final["second_look_below"] == SECOND_LOOK_BELOW
+    assert final["planned_correction_above_m"] == PLANNED_CORRECTION_ABOVE
     assert _goal_looks_record("truth") is None
 
 
@@ -183,6 +186,42 @@ def test_a_final_goal_moves_the_gripper_there_and_none_leaves_the_run_alone(scen
     np.testing.assert_allclose(moved["executed_path"][-1], scene.pp + shift, atol=1e-12)
     with pytest.raises(ValueError, match="finite"):
         run_strategy(scene, strategy("tabgrasp"), final_goal=lambda now: (np.full(3, np.nan), {}))
+
+
+def test_a_long_final_correction_is_planned_and_ends_on_the_corrected_goal(scene):
+    # Truth: the simulated tip at the end, against the true p_p the hook corrects to. The
+    # run plans on a detection 3 mm to the side; the hook then hands over the truth.
+    drop = scene.config.pregrasp_drop
+    truth = scene.keypoints[scene.target_cable]
+    off = truth + np.array([0.003, 0.0, 0.0])
+    first = GoalEstimate(True, off, *goals_from_keypoints(off, drop), np.full(5, 0.003), 0.0)
+    corrected = GoalEstimate(True, truth, *goals_from_keypoints(truth, drop), np.zeros(5), 0.0)
+
+    def correct(now):
+        now.use(corrected)
+        return now.pp, {}
+
+    runs = {}
+    for label, above in (("straight", None), ("planned", 0.001), ("short", 0.005)):
+        seen = SceneWithGoals(scene, first)
+        runs[label] = run_strategy(
+            seen, strategy("tabgrasp"), final_goal=correct, plan_correction_above=above
+        )
+        assert np.linalg.norm(scene.gripper_tip - scene.pp) < 4e-4
+    assert runs["planned"]["final_correction_planned"]
+    assert not runs["straight"]["final_correction_planned"]
+    assert not runs["short"]["final_correction_planned"]  # 3 mm is below its 5 mm
+    assert runs["planned"]["expansions"] > runs["straight"]["expansions"]  # one more plan
+    assert runs["short"]["expansions"] == runs["straight"]["expansions"]
+
+    def elsewhere(now):  # a goal the scene does not plan to: moved to straight
+        return now.pp + np.array([0.002, 0.0, 0.0]), {}
+
+    seen = SceneWithGoals(scene, first)
+    moved = run_strategy(
+        seen, strategy("tabgrasp"), final_goal=elsewhere, plan_correction_above=0.0
+    )
+    assert not moved["final_correction_planned"]
 
 
 def test_scene_with_goals_takes_a_later_estimate(scene):

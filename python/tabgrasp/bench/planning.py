@@ -68,7 +68,13 @@ def run_scene(
             record = _not_found_record(name)
         else:
             planned, final_goal = _planned_scene(scene, estimate, goal_source, goals)
-            record = run_strategy(planned, strategy(name), observer=observer, final_goal=final_goal)
+            record = run_strategy(
+                planned,
+                strategy(name),
+                observer=observer,
+                final_goal=final_goal,
+                plan_correction_above=PLANNED_CORRECTION_ABOVE,
+            )
         last = getattr(observer, "last", None)
         if last is not None:
             record["perception"] = perception
@@ -98,6 +104,10 @@ _GOAL_LOOKS = {
 }
 # modes that look at the tab once more when the gripper has arrived (bench.goals.look_again)
 _FINAL_LOOK_GOALS = frozenset({"detected-final-look"})
+# a final-look correction longer than this (m) is planned, not a straight move: 2005377912 of
+# seed 1 went from "obstacle above" to success; the 38 scenes of seeds 0, 1 corrected by more
+# than 0.5 mm lost none (benchmarks/final_look_corrections.py, RESULTS.md section 4)
+PLANNED_CORRECTION_ABOVE = 0.001
 GOAL_SOURCES = ("truth", *_GOAL_LOOKS)
 
 
@@ -145,6 +155,14 @@ def _observer(perception: str | None):
 
 def _goal_source(goals: str, weights: tuple = (None, ())):
     return None if goals == "truth" else _detected_goals(goals, weights)
+
+
+def goal_source(goals: str, segmenter_weights=None, keypoint_weights=None):
+    """The goal source the benchmark's scenes use in mode ``goals``: None for the simulator's
+    goals, else a :class:`tabgrasp.bench.goals.DetectedGoals` with that mode's looks and the
+    given (or shipped) pull tab models, loaded once per process (before its first render)."""
+    _check_goals(goals, SceneConfig(tab_model="parametric"))
+    return _goal_source(goals, _weights_key(goals, segmenter_weights, keypoint_weights))
 
 
 def _describe_goal_models(goals: str, weights: tuple) -> dict | None:
@@ -226,7 +244,8 @@ def run_planning(
         tip joins the detection) or ``detected-second-look`` (that second pair only when the
         first detection's k1, k2 or k5 confidence is below ``SECOND_LOOK_BELOW``) or
         ``detected-final-look`` (that, and one look more once the gripper is under the tab,
-        merged with the first, the gripper then moved to the merged p_p), see
+        merged with the first, the gripper then moved to the merged p_p: planned when
+        further than ``PLANNED_CORRECTION_ABOVE``), see
         :mod:`tabgrasp.bench.goals`.
     segmenter_weights : path, optional
         Detected goals: a trained pull tab segmenter instead of the shipped one.
@@ -304,6 +323,9 @@ def _goal_looks_record(goals: str) -> dict | None:
         "extra_heights_m": list(extra_heights),
         "second_look_below": below,
         "final_look": goals in _FINAL_LOOK_GOALS,
+        "planned_correction_above_m": PLANNED_CORRECTION_ABOVE
+        if goals in _FINAL_LOOK_GOALS
+        else None,
     }
 
 

@@ -384,8 +384,30 @@ def path_prefix(path: np.ndarray, length: float) -> tuple[np.ndarray, bool]:
     return path[: cut + 1], False
 
 
+def _planned_correction(scene, strategy_, goal, observer, plan_above):
+    """The strategy's own plan from the tip to a corrected goal further than ``plan_above``
+    (m) away: it targets ``scene.pp`` (the hook has moved it there) and so goes over and
+    pushes down the cables over the new footprint, which a straight move would slide under.
+    None: move straight (a short correction, no plan found, or a goal that is not the
+    scene's p_p)."""
+    if plan_above is None or np.linalg.norm(goal - scene.gripper_tip) <= plan_above:
+        return None
+    if strategy_.kind == "straight" or not np.allclose(goal, scene.pp, rtol=0.0, atol=1e-9):
+        return None
+    try:
+        plan, _ = plan_once(scene, strategy_, scene.gripper_tip, observer)
+    except NothingObserved:
+        return None
+    return plan
+
+
 def run_strategy(
-    scene, strategy_: Strategy, keep_path: bool = False, observer=SIMULATOR, final_goal=None
+    scene,
+    strategy_: Strategy,
+    keep_path: bool = False,
+    observer=SIMULATOR,
+    final_goal=None,
+    plan_correction_above: float | None = None,
 ) -> dict:
     """Plan and execute one strategy on a (reset) scene; returns the record of the run.
 
@@ -402,10 +424,14 @@ def run_strategy(
         The cable observer (the simulator's clouds by default).
     final_goal : callable, optional
         Called with ``scene`` once the gripper has arrived (before any recovery); returns
-        ``(goal, fields)``: a corrected p_p, (3,) array, to move to straight from where the
-        tip is (an unplanned move of about a millimetre, typically), or None to stay, and
-        fields for the record (:meth:`tabgrasp.bench.goals.DetectedGoals.final_goal`,
-        ``--goals detected-final-look``).
+        ``(goal, fields)``: a corrected p_p, (3,) array, to move to from where the tip is,
+        or None to stay, and fields for the record
+        (:meth:`tabgrasp.bench.goals.DetectedGoals.final_goal`, ``--goals
+        detected-final-look``).
+    plan_correction_above : float, optional
+        A correction longer than this (m) to a goal the hook has made the scene's p_p is
+        planned by the strategy from the tip (``final_correction_planned`` in the record;
+        straight when no plan is found); shorter ones, and all when None, are straight moves.
     """
     scene.reset()
     record = {"planner": strategy_.name, "replans": 0, "expansions": 0, "planning_time_s": 0.0}
@@ -455,7 +481,15 @@ def run_strategy(
             goal = np.asarray(goal, dtype=float)
             if goal.shape != (3,) or not np.isfinite(goal).all():
                 raise ValueError(f"final_goal must give a finite (3,) goal, got {goal!r}")
-            correction = sampled_line(scene.gripper_tip, goal)
+            planned = _planned_correction(scene, strategy_, goal, observer, plan_correction_above)
+            record["final_correction_planned"] = planned is not None and planned.found
+            if planned is not None:
+                record["planning_time_s"] += planned.planning_time_s
+                record["expansions"] += planned.expansions
+            if record["final_correction_planned"]:
+                correction = planned.trajectory
+            else:
+                correction = sampled_line(scene.gripper_tip, goal)
             scene.move_gripper(correction)
             executed.append(correction[1:])
     for _ in range(strategy_.recoveries):

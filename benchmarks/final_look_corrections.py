@@ -1,0 +1,145 @@
+"""Final-look corrections moved straight against planned, scene by scene.
+
+A ``--goals detected-final-look`` run moves the gripper to the merged p_p once it has looked
+again. Before ``PLANNED_CORRECTION_ABOVE`` existed that move was always a straight line; now a
+correction longer than it is planned by the strategy (over the cables on the new footprint).
+This script reruns the scenes of stored final-look runs whose correction exceeded ``--above``
+both ways, from the same detection: ``straight`` must give the stored record back (the runs
+are deterministic, so this checks that the rerun is the stored run), ``planned`` is the new
+rule. Every other scene takes the same straight move under both rules, so the stored
+successes with the rerun scenes' planned outcomes are what the run gives now.
+
+    .venv/bin/python benchmarks/final_look_corrections.py \\
+        results/planning-200-parametric-final-look-v9 results/planning-200-s1-final-look-v9 \\
+        --out results/final-look-corrections-v9
+
+JSON (``corrections.json``: per run the counts, per rerun scene both outcomes) and a table on
+stdout. ``--segmenter-weights`` / ``--keypoint-weights``: the models the runs were made with
+(their ``run.pulltab_models`` hashes are checked against them).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from tqdm import tqdm
+
+from compare_planning_runs import load_run
+from tabgrasp.bench.planning import PLANNED_CORRECTION_ABOVE, goal_source
+from tabgrasp.bench.stats import wilson_interval
+
+TIP_MATCH_M = 1e-9  # the straight rerun's tip error against the stored one
+
+
+def rerun_scene(seed: int, source, planner: str, plan_above: float) -> dict:
+    """Both corrections of one scene from one detection: ``{"straight": r, "planned": r}``."""
+    from tabgrasp.bench.goals import SceneWithGoals
+    from tabgrasp.bench.strategies import run_strategy, strategy
+    from tabgrasp.sim import SceneConfig, make_scene
+
+    scene = make_scene(seed, SceneConfig(tab_model="parametric"))
+    estimate = source(scene)
+    runs = {}
+    for label, above in (("straight", None), ("planned", plan_above)):
+        planned = SceneWithGoals(scene, estimate)
+        runs[label] = run_strategy(
+            planned,
+            strategy(planner),
+            final_goal=source.final_goal,
+            plan_correction_above=above,
+        )
+    return runs
+
+
+def outcome(record: dict) -> dict:
+    keys = ("success", "reason", "tip_error", "final_look_correction_mm")
+    return {key: record.get(key) for key in keys} | {
+        "final_correction_planned": bool(record.get("final_correction_planned"))
+    }
+
+
+def same_outcome(stored: dict, rerun: dict) -> bool:
+    """Whether a rerun gave the stored run's outcome (success, reason, tip error)."""
+    return (
+        stored["success"] == rerun["success"]
+        and stored["reason"] == rerun["reason"]
+        and abs(float(stored["tip_error"]) - float(rerun["tip_error"])) <= TIP_MATCH_M
+    )
+
+
+def summarise_run(stored: dict[int, dict], reruns: dict[int, dict]) -> dict:
+    """Counts of one run: its stored successes, and with the rerun scenes planned."""
+    successes = sum(bool(r["success"]) for r in stored.values())
+    planned = successes + sum(
+        int(bool(r["planned"]["success"])) - int(bool(stored[seed]["success"]))
+        for seed, r in reruns.items()
+    )
+    won = sum(r["planned"]["success"] and not stored[s]["success"] for s, r in reruns.items())
+    lost = sum(stored[s]["success"] and not r["planned"]["success"] for s, r in reruns.items())
+    n = len(stored)
+    return {
+        "scenes": n,
+        "rerun_scenes": len(reruns),
+        "straight_reproduces_stored": sum(
+            same_outcome(stored[s], r["straight"]) for s, r in reruns.items()
+        ),
+        "planned_corrections": sum(
+            r["planned"]["final_correction_planned"] for r in reruns.values()
+        ),
+        "won": won,
+        "lost": lost,
+        "successes_straight": successes,
+        "successes_planned": planned,
+        "wilson_95_planned": list(wilson_interval(planned, n)),
+    }
+
+
+def _check_models(folder: Path, source) -> None:
+    summary = json.loads((folder / "summary.json").read_text())
+    stored = summary["run"].get("pulltab_models")
+    if stored is not None and stored != source.describe():
+        raise SystemExit(f"{folder} was run with other pull tab models: pass its weights")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("runs", nargs="+", type=Path, help="detected-final-look run folders")
+    parser.add_argument("--planner", default="tabgrasp")
+    parser.add_argument("--above", type=float, default=0.5, help="rerun corrections over this (mm)")
+    parser.add_argument("--segmenter-weights", type=Path)
+    parser.add_argument("--keypoint-weights", type=Path, action="append")
+    parser.add_argument("--out", type=Path, required=True)
+    args = parser.parse_args()
+    if args.above * 1e-3 > PLANNED_CORRECTION_ABOVE:
+        parser.error(
+            f"--above must not exceed the planned rule's {PLANNED_CORRECTION_ABOVE * 1e3} mm"
+        )
+    # before the first render (see tabgrasp.perception.load_pulltab_models)
+    source = goal_source("detected-final-look", args.segmenter_weights, args.keypoint_weights)
+    result = {"planned_correction_above_m": PLANNED_CORRECTION_ABOVE, "runs": {}}
+    for folder in args.runs:
+        _check_models(folder, source)
+        stored = load_run(folder, args.planner)
+        chosen = [
+            s for s, r in stored.items() if (r.get("final_look_correction_mm") or 0) > args.above
+        ]
+        reruns = {}
+        for seed in tqdm(chosen, desc=folder.name):
+            runs = rerun_scene(seed, source, args.planner, PLANNED_CORRECTION_ABOVE)
+            reruns[seed] = {label: outcome(r) for label, r in runs.items()}
+        counts = summarise_run(stored, reruns)
+        result["runs"][str(folder)] = {"counts": counts, "scenes": reruns}
+        print(
+            f"{folder}: {counts['rerun_scenes']} scenes rerun (straight reproduces "
+            f"{counts['straight_reproduces_stored']}), {counts['planned_corrections']} planned; "
+            f"won {counts['won']}, lost {counts['lost']}; successes "
+            f"{counts['successes_straight']} -> {counts['successes_planned']} of {counts['scenes']}"
+        )
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "corrections.json").write_text(json.dumps(result, indent=1))
+
+
+if __name__ == "__main__":
+    main()
