@@ -11,6 +11,8 @@ over its five points).
 
     .venv/bin/python benchmarks/compare_pulltab_runs.py results/pulltabs-30-before \\
         results/pulltabs-30-after --out results/pulltabs-compare.json
+
+Runs of several seeds pool when their folders are joined by commas (``s3,s4,s5``).
 """
 
 from __future__ import annotations
@@ -37,6 +39,21 @@ def load_tabs(folder: Path) -> dict[tuple[int, int], list[float]]:
         if row.get("found") and errors is not None and None not in errors:
             found[(int(row["scene_seed"]), int(row["tab_index"]))] = [float(e) for e in errors]
     return found
+
+
+def load_pooled(spec: str) -> dict[tuple[int, int], list[float]]:
+    """The tabs of one run folder, or of several joined by commas (runs of other seeds,
+    pooled: ``a,b,c``); a tab found in two of them is an error (the same scenes twice)."""
+    pooled: dict[tuple[int, int], list[float]] = {}
+    for folder in (part for part in str(spec).split(",") if part):
+        tabs = load_tabs(Path(folder))
+        twice = set(tabs) & set(pooled)
+        if twice:
+            raise ValueError(f"{folder} repeats {len(twice)} tabs of the runs before it in {spec}")
+        pooled.update(tabs)
+    if not pooled:
+        raise ValueError(f"no run folder in {spec!r}")
+    return pooled
 
 
 def _paired(before: np.ndarray, after: np.ndarray) -> dict:
@@ -76,14 +93,14 @@ def compare(before: dict, after: dict) -> dict:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("before", type=Path)
-    parser.add_argument("after", type=Path, nargs="+")
+    parser.add_argument("before", help="a run folder, or several joined by commas (pooled)")
+    parser.add_argument("after", nargs="+", help="the same for each run to compare")
     parser.add_argument("--out", type=Path)
     args = parser.parse_args()
-    before = load_tabs(args.before)
+    before = load_pooled(args.before)
     result = {"before": str(args.before), "comparisons": {}}
     for folder in args.after:
-        c = compare(before, load_tabs(folder))
+        c = compare(before, load_pooled(folder))
         result["comparisons"][str(folder)] = c
         k5, every = c["k5"], c["all"]
         print(

@@ -57,3 +57,15 @@ def test_runs_that_share_nothing_or_are_not_runs_fail_clearly(tmp_path):
         compare_runs.compare(a, b)
     with pytest.raises(ValueError, match="not a bench pulltabs output folder"):
         compare_runs.load_tabs(tmp_path / "nothing")
+
+
+def test_runs_of_several_seeds_pool_and_the_same_scenes_twice_are_refused(tmp_path):
+    first = _write_run(tmp_path / "s3", {(3, 0): 0.4, (3, 1): None})
+    second = _write_run(tmp_path / "s4", {(4, 0): 0.6})
+    pooled = compare_runs.load_pooled(f"{first},{second}")
+    assert sorted(pooled) == [(3, 0), (4, 0)]  # the tab not found is left out
+    assert pooled[(4, 0)][4] == 0.6
+    with pytest.raises(ValueError, match="repeats 1 tabs"):
+        compare_runs.load_pooled(f"{first},{second},{first}")
+    with pytest.raises(ValueError, match="no run folder"):
+        compare_runs.load_pooled(",")
