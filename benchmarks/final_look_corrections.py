@@ -96,11 +96,15 @@ def summarise_run(stored: dict[int, dict], reruns: dict[int, dict]) -> dict:
     }
 
 
-def _check_models(folder: Path, source) -> None:
-    summary = json.loads((folder / "summary.json").read_text())
-    stored = summary["run"].get("pulltab_models")
+def check_run(summary: dict, folder: Path, source) -> None:
+    """Refuse a run this script cannot compare: other models, or corrections already planned."""
+    run = summary["run"]
+    stored = run.get("pulltab_models")
     if stored is not None and stored != source.describe():
         raise SystemExit(f"{folder} was run with other pull tab models: pass its weights")
+    # its stored records are the planned rule's, so "straight reproduces stored" cannot hold
+    if (run.get("goal_looks") or {}).get("planned_correction_above_m") is not None:
+        raise SystemExit(f"{folder} already planned its corrections: it is the planned run itself")
 
 
 def main() -> None:
@@ -120,7 +124,7 @@ def main() -> None:
     source = goal_source("detected-final-look", args.segmenter_weights, args.keypoint_weights)
     result = {"planned_correction_above_m": PLANNED_CORRECTION_ABOVE, "runs": {}}
     for folder in args.runs:
-        _check_models(folder, source)
+        check_run(json.loads((folder / "summary.json").read_text()), folder, source)
         stored = load_run(folder, args.planner)
         chosen = [
             s for s, r in stored.items() if (r.get("final_look_correction_mm") or 0) > args.above

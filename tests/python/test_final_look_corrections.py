@@ -5,6 +5,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+import pytest
+
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
 import final_look_corrections as corrections  # noqa: E402
 
@@ -49,3 +51,20 @@ def test_a_rerun_matches_only_with_the_same_outcome_and_tip():
     assert corrections.same_outcome(stored, dict(stored))
     assert not corrections.same_outcome(stored, _record(False, "unstable", 1.5))
     assert not corrections.same_outcome(stored, _record(False, "tip_error", 1.5 + 1e-5))
+
+
+class _Source:
+    def describe(self) -> dict:
+        return {"segmenter": "a"}
+
+
+def test_a_run_already_planned_or_made_with_other_models_is_refused():
+    folder = Path("run")
+    straight = {"run": {"pulltab_models": {"segmenter": "a"}, "goal_looks": {"final_look": True}}}
+    corrections.check_run(straight, folder, _Source())  # the v9 runs: straight corrections
+    planned = {"run": {"goal_looks": {"final_look": True, "planned_correction_above_m": 0.001}}}
+    with pytest.raises(SystemExit, match="already planned"):
+        corrections.check_run(planned, folder, _Source())
+    other = {"run": {"pulltab_models": {"segmenter": "b"}, "goal_looks": {}}}
+    with pytest.raises(SystemExit, match="other pull tab models"):
+        corrections.check_run(other, folder, _Source())
