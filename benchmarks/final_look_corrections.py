@@ -30,7 +30,10 @@ from compare_planning_runs import load_run
 from tabgrasp.bench.planning import PLANNED_CORRECTION_ABOVE, goal_source
 from tabgrasp.bench.stats import wilson_interval
 
-TIP_MATCH_M = 1e-9  # the straight rerun's tip error against the stored one
+# The straight rerun's tip error against the stored one. On another CPU (AVX-512 or not) the
+# float arithmetic of the networks and the simulator differs: tips moved by up to 6 um, no
+# outcome changed (the v9 runs rerun on an AMD EPYC), so this is a tolerance, not equality.
+TIP_MATCH_M = 1e-5
 
 
 def rerun_scene(seed: int, source, planner: str, plan_above: float) -> dict:

@@ -50,7 +50,8 @@ def test_a_rerun_matches_only_with_the_same_outcome_and_tip():
     stored = _record(False, "tip_error", 1.5)
     assert corrections.same_outcome(stored, dict(stored))
     assert not corrections.same_outcome(stored, _record(False, "unstable", 1.5))
-    assert not corrections.same_outcome(stored, _record(False, "tip_error", 1.5 + 1e-5))
+    assert not corrections.same_outcome(stored, _record(False, "tip_error", 1.5 + 0.02))
+    assert corrections.same_outcome(stored, _record(False, "tip_error", 1.5 + 0.006))  # 6 um
 
 
 class _Source:

@@ -13,12 +13,15 @@
 
 The mask logits are resampled back onto the image grid and thresholded.
 
-The shipped weights (``weights/pulltab_seg.pt``) come from ``tabgrasp train pulltab-seg
---seed 0``, trained with both the first prompt and the refined prompt, 12,000 steps of 24 on
-two threads, dark pixels at the tab's outline weighted 5 times in the BCE (record:
-``weights/pulltab_seg.json``; 108 min on the 2 CPU cores). Held-out IoU (2,000 samples), first
-/ refined prompt: 0.892 / 0.901 mean, 0.933 / 0.937 median (the 6,000-step weights before:
-0.882 / 0.890 mean; these took the pull tab benchmark's k5 p95 from 1.97 to 1.68 mm).
+The shipped weights (``weights/pulltab_seg.pt``) are a fine-tune. ``tabgrasp train pulltab-seg
+--seed 0`` trains the base: the first and the refined prompt, 12,000 steps of 24 on two
+threads, dark pixels at the tab's outline weighted 5 times in the BCE (108 min on the 2 CPU
+cores; held-out IoU, 2,000 samples, first / refined prompt: 0.892 / 0.901 mean). Then
+``tabgrasp train pulltab-seg --seed 2 --init-weights <base> --learning-rate 5e-4 --steps 1000``
+on a data set whose rig heights reach 8 cm (``tabgrasp data pulltabs --heights -0.01 0.08``;
+17 min; record: ``weights/pulltab_seg.json``, which names the base by hash). On the held-out
+set of those heights the first-prompt IoU goes 0.911 -> 0.914 mean, most above 5 cm, and in the
+planning loop with a final look 331 -> 340 of 400 scenes (benchmarks/RESULTS.md).
 """
 
 from __future__ import annotations
