@@ -8,10 +8,11 @@ into a confidence.
 
 The shipped weights are two ``"heatmap_mnv3s"`` networks, both trained by ``tabgrasp train
 keypoints --seed 0`` on the masks of different segmenters: ``weights/pulltab_keypoints.pt`` on
-those of the 6,000-step segmenter shipped before the current one, ``pulltab_keypoints_2.pt``
-on the current one's. Detection uses their mean (:class:`KeypointEnsemble`,
-:data:`SHIPPED_KEYPOINT_ENSEMBLE`). Each training record (data, command, curve, held-out
-errors; the first also the heatmap-vs-regression comparison) lies beside it as ``.json``.
+those of a 6,000-step segmenter, ``pulltab_keypoints_2.pt`` on those of the 12,000-step one
+(the shipped segmenter's base, before its fine-tune on higher rig poses). Detection uses their
+mean (:class:`KeypointEnsemble`, :data:`SHIPPED_KEYPOINT_ENSEMBLE`). Each training record
+(data, command, curve, held-out errors; the first also the heatmap-vs-regression comparison)
+lies beside it as ``.json``.
 """
 
 from __future__ import annotations

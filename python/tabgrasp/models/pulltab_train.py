@@ -206,8 +206,8 @@ class PullTabTrainConfig:
         return self.architecture in KEYPOINT_ARCHITECTURES
 
 
-# The shipped segmenter. The thread count changes the order of float sums, so it is part of
-# the recipe that reproduces it.
+# The shipped segmenter's base (the shipped file fine-tunes it: README). The thread count
+# changes the order of float sums, so it is part of the recipe that reproduces it.
 SEGMENTER_DEFAULTS = {
     "architecture": "promptseg_mnv3s",
     "steps": 12000,
