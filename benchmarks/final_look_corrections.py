@@ -7,7 +7,9 @@ This script reruns the scenes of stored final-look runs whose correction exceede
 both ways, from the same detection: ``straight`` must give the stored record back (the runs
 are deterministic, so this checks that the rerun is the stored run), ``planned`` is the new
 rule. Every other scene takes the same straight move under both rules, so the stored
-successes with the rerun scenes' planned outcomes are what the run gives now.
+successes with the rerun scenes' planned outcomes are what the run gives with the planned rule.
+The stored runs are older than the final look's second pose (``look_again(...,
+second_look=True)``), so the reruns look from the first pose alone, as they did.
 
     .venv/bin/python benchmarks/final_look_corrections.py \\
         results/planning-200-parametric-final-look-v9 results/planning-200-s1-final-look-v9 \\
@@ -27,6 +29,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from compare_planning_runs import load_run
+from tabgrasp.bench.goals import DetectedGoals
 from tabgrasp.bench.planning import PLANNED_CORRECTION_ABOVE, goal_source
 from tabgrasp.bench.stats import wilson_interval
 
@@ -123,8 +126,11 @@ def main() -> None:
         parser.error(
             f"--above must not exceed the planned rule's {PLANNED_CORRECTION_ABOVE * 1e3} mm"
         )
-    # before the first render (see tabgrasp.perception.load_pulltab_models)
-    source = goal_source("detected-final-look", args.segmenter_weights, args.keypoint_weights)
+    # before the first render (see tabgrasp.perception.load_pulltab_models); the stored runs
+    # are older than the final look's second pose, so their final look is the first pose alone
+    weights = (args.segmenter_weights, args.keypoint_weights)
+    looks = goal_source("detected-final-look", *weights).config  # also checks the files
+    source = DetectedGoals(looks, *weights, final_second_look=False)
     result = {"planned_correction_above_m": PLANNED_CORRECTION_ABOVE, "runs": {}}
     for folder in args.runs:
         check_run(json.loads((folder / "summary.json").read_text()), folder, source)

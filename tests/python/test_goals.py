@@ -139,10 +139,12 @@ def test_two_pose_goals_look_from_the_second_height_too():
         "second_look_below": SECOND_LOOK_BELOW,
         "final_look": False,
         "planned_correction_above_m": None,
+        "final_look_second_look": False,
     }
     final = _goal_looks_record("detected-final-look")
     assert final["final_look"] and final["second_look_below"] == SECOND_LOOK_BELOW
     assert final["planned_correction_above_m"] == PLANNED_CORRECTION_ABOVE
+    assert final["final_look_second_look"] and _goal_source("detected-final-look").final_second_look
     assert _goal_looks_record("truth") is None
 
 
@@ -267,6 +269,27 @@ def test_looking_again_at_an_unchanged_scene_changes_nothing(scene):
     assert again.seconds > first.seconds
     with pytest.raises(ValueError, match="found"):
         look_again(scene, models, GoalEstimate(False, *([np.nan] * 5)))
+
+
+@pytest.mark.skipif(torchvision is None, reason="needs torch + torchvision")
+def test_the_final_look_takes_the_higher_pose_as_the_first_look_does(scene):
+    from tabgrasp.bench.goals import detect_goals, look_again
+    from tabgrasp.bench.pulltabs import PullTabBenchConfig
+    from tabgrasp.perception import load_pulltab_models
+
+    models = load_pulltab_models()
+    scene.reset()
+    always = PullTabBenchConfig(extra_heights=(0.02,), show_gripper=True)  # the higher pair too
+    first = detect_goals(scene, models, always)
+    assert first.found and first.poses == 2
+    again, merged = look_again(scene, models, first, always)
+    assert merged and again.poses == first.poses + 2
+    assert len(again.look.views) == len(first.look.views) + 4
+    # Truth as in the unchanged-scene test: the same views twice give the first look back.
+    np.testing.assert_allclose(again.keypoints, first.keypoints, atol=1e-6)
+    alone, _ = look_again(scene, models, first, always, second_look=False)
+    assert alone.poses == first.poses + 1
+    assert len(alone.look.views) == len(first.look.views) + 2
 
 
 @pytest.mark.skipif(torchvision is None, reason="needs torch + torchvision")

@@ -164,15 +164,21 @@ def _estimate(scene, look: Look) -> GoalEstimate:
 
 
 def look_again(
-    scene, models, first: GoalEstimate, config: PullTabBenchConfig | None = None
+    scene,
+    models,
+    first: GoalEstimate,
+    config: PullTabBenchConfig | None = None,
+    second_look: bool = True,
 ) -> tuple[GoalEstimate, bool]:
     """Look at the target once more in the scene's current state and merge with ``first``.
 
     Meant for the moment the gripper has arrived under the tab: the cables it pushed down
     no longer hide the tip as often. The rig takes its first pose (``config.height``) and
-    renders the gripper too; the tab is detected in that pair on its own and merged with the
-    first estimate's views (:func:`tabgrasp.bench.pulltabs.merge_looks`). If the merge loses
-    k1, k2 or k5, the first estimate stands.
+    renders the gripper too. When that pair is unsure (``config.second_look_below``) the
+    higher poses join, as in the first look: after the plan the higher pose sees both views
+    of more edge-port tips (95 % against 88 %, benchmarks/RESULTS.md). The final detection
+    is merged with the first estimate's views (:func:`tabgrasp.bench.pulltabs.merge_looks`).
+    If the merge loses k1, k2 or k5, the first estimate stands.
 
     Parameters
     ----------
@@ -184,6 +190,9 @@ def look_again(
         A found estimate with its ``look``.
     config : PullTabBenchConfig, optional
         The rig pose and detection settings of the first look.
+    second_look : bool
+        Whether an unsure final pair takes the higher poses too (False: the first pose
+        alone, the final look of the runs before 2026-12-18's fifth session).
 
     Returns
     -------
@@ -197,8 +206,10 @@ def look_again(
         raise ValueError("look_again needs a found GoalEstimate that keeps its look")
     config = config or PullTabBenchConfig()
     hinge = port_hinge(scene, scene.target_port)
-    once = dataclasses.replace(config, extra_heights=(), second_look_below=None, show_gripper=True)
-    again = look_and_detect(scene, hinge, once, goal_appearance(scene), models)
+    final = dataclasses.replace(config, show_gripper=True)
+    if not second_look:
+        final = dataclasses.replace(final, extra_heights=(), second_look_below=None)
+    again = look_and_detect(scene, hinge, final, goal_appearance(scene), models)
     earlier = first.look
     started = np.array([time.perf_counter(), time.process_time()])
     looks = [(earlier.views, earlier.detection), (again.views, again.detection)]
@@ -274,6 +285,8 @@ class DetectedGoals:
         A trained segmenter (None: the shipped one).
     keypoint_weights : path or sequence of paths, optional
         Trained key point networks (None or empty: the shipped pair).
+    final_second_look : bool
+        The final look's ``second_look`` (:func:`look_again`).
     """
 
     def __init__(
@@ -281,12 +294,14 @@ class DetectedGoals:
         config: PullTabBenchConfig | None = None,
         segmenter_weights=None,
         keypoint_weights=None,
+        final_second_look: bool = True,
     ) -> None:
         import torch
 
         from ..perception.pulltab import load_pulltab_models
 
         self.config = config or PullTabBenchConfig()
+        self.final_second_look = bool(final_second_look)
         self.models = load_pulltab_models(segmenter_weights, keypoint_weights)
         # One thread per benchmark worker: the networks see batches of two crops, and two
         # workers with OpenMP pools each oversubscribe the cores (7 s per tab measured with
@@ -321,7 +336,9 @@ class DetectedGoals:
             its detection time (s; renders excluded, as in ``goal_detection_s``).
         """
         first = planned.estimate
-        again, merged = look_again(planned.truth, self.models, first, self.config)
+        again, merged = look_again(
+            planned.truth, self.models, first, self.config, self.final_second_look
+        )
         planned.use(again)
         fields = {
             "final_look_k5_error_mm": float(again.keypoint_error_m[4] * 1e3),

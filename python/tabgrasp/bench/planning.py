@@ -326,6 +326,8 @@ def _goal_looks_record(goals: str) -> dict | None:
         "planned_correction_above_m": PLANNED_CORRECTION_ABOVE
         if goals in _FINAL_LOOK_GOALS
         else None,
+        # an unsure final pair takes the higher pose too (tabgrasp.bench.goals.look_again)
+        "final_look_second_look": goals in _FINAL_LOOK_GOALS,
     }
 
 
