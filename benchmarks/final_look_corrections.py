@@ -12,18 +12,21 @@ The stored runs are older than the final look's second pose (``look_again(...,
 second_look=True)``), so the reruns look from the first pose alone, as they did.
 
     .venv/bin/python benchmarks/final_look_corrections.py \\
-        results/planning-200-parametric-final-look-v9 results/planning-200-s1-final-look-v9 \\
-        --out results/final-look-corrections-v9
+        --segmenter-weights benchmarks/results/pulltab-finetune-seg-h8/pulltab_seg_base.pt \\
+        benchmarks/results/planning-200-parametric-final-look-v9 \\
+        benchmarks/results/planning-200-s1-final-look-v9 --out results/final-look-corrections-v9
 
 JSON (``corrections.json``: per run the counts, per rerun scene both outcomes) and a table on
 stdout. ``--segmenter-weights`` / ``--keypoint-weights``: the models the runs were made with
-(their ``run.pulltab_models`` hashes are checked against them).
+(their ``run.pulltab_models`` hashes are checked against them; runs older than that record,
+the v9 ones among them, cannot be checked: give the weights they were made with, as above).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 from tqdm import tqdm
@@ -103,10 +106,15 @@ def summarise_run(stored: dict[int, dict], reruns: dict[int, dict]) -> dict:
 
 
 def check_run(summary: dict, folder: Path, source) -> None:
-    """Refuse a run this script cannot compare: other models, or corrections already planned."""
+    """Refuse a run this script cannot compare: another goal mode, other models, or
+    corrections already planned."""
     run = summary["run"]
+    if run.get("goals") != "detected-final-look" or run.get("perception") is not None:
+        raise SystemExit(f"{folder} is not a detected-final-look run on the simulator's cables")
     stored = run.get("pulltab_models")
-    if stored is not None and stored != source.describe():
+    if stored is None:
+        print(f"{folder}: no pulltab_models record; rerun with the weights given", file=sys.stderr)
+    elif stored != source.describe():
         raise SystemExit(f"{folder} was run with other pull tab models: pass its weights")
     # its stored records are the planned rule's, so "straight reproduces stored" cannot hold
     if (run.get("goal_looks") or {}).get("planned_correction_above_m") is not None:
@@ -122,6 +130,8 @@ def main() -> None:
     parser.add_argument("--keypoint-weights", type=Path, action="append")
     parser.add_argument("--out", type=Path, required=True)
     args = parser.parse_args()
+    if not 0.0 < args.above < float("inf"):
+        parser.error("--above must be a positive length in mm")
     if args.above * 1e-3 > PLANNED_CORRECTION_ABOVE:
         parser.error(
             f"--above must not exceed the planned rule's {PLANNED_CORRECTION_ABOVE * 1e3} mm"

@@ -59,13 +59,23 @@ class _Source:
         return {"segmenter": "a"}
 
 
-def test_a_run_already_planned_or_made_with_other_models_is_refused():
+def _run(**fields) -> dict:
+    return {"run": {"goals": "detected-final-look", "perception": None} | fields}
+
+
+def test_a_run_already_planned_or_made_with_other_models_is_refused(capsys):
     folder = Path("run")
-    straight = {"run": {"pulltab_models": {"segmenter": "a"}, "goal_looks": {"final_look": True}}}
-    corrections.check_run(straight, folder, _Source())  # the v9 runs: straight corrections
-    planned = {"run": {"goal_looks": {"final_look": True, "planned_correction_above_m": 0.001}}}
+    straight = _run(pulltab_models={"segmenter": "a"}, goal_looks={"final_look": True})
+    corrections.check_run(straight, folder, _Source())  # straight corrections, same models
+    unrecorded = _run(goal_looks={"final_look": True})  # the v9 runs: models not recorded
+    corrections.check_run(unrecorded, folder, _Source())
+    assert "no pulltab_models record" in capsys.readouterr().err
+    planned = _run(goal_looks={"final_look": True, "planned_correction_above_m": 0.001})
     with pytest.raises(SystemExit, match="already planned"):
         corrections.check_run(planned, folder, _Source())
-    other = {"run": {"pulltab_models": {"segmenter": "b"}, "goal_looks": {}}}
+    other = _run(pulltab_models={"segmenter": "b"}, goal_looks={})
     with pytest.raises(SystemExit, match="other pull tab models"):
         corrections.check_run(other, folder, _Source())
+    for mode in ({"goals": "detected-second-look"}, {"perception": "local"}):
+        with pytest.raises(SystemExit, match="not a detected-final-look run"):
+            corrections.check_run(_run(**mode), folder, _Source())

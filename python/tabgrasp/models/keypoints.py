@@ -41,7 +41,7 @@ __all__ = [
 KEYPOINT_TASK = "pulltab_keypoints"
 SHIPPED_KEYPOINT_WEIGHTS = Path(__file__).resolve().parent / "weights" / "pulltab_keypoints.pt"
 #: The shipped ensemble's members: the first (:data:`SHIPPED_KEYPOINT_WEIGHTS`) and a second
-#: network trained on the current segmenter's masks.
+#: network trained on the masks of the 12,000-step segmenter (the shipped segmenter's base).
 SHIPPED_KEYPOINT_ENSEMBLE = (
     SHIPPED_KEYPOINT_WEIGHTS,
     SHIPPED_KEYPOINT_WEIGHTS.with_name("pulltab_keypoints_2.pt"),
