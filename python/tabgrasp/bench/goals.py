@@ -192,9 +192,11 @@ def look_again(
         A found estimate with its ``look``.
     config : PullTabBenchConfig, optional
         The rig pose and detection settings of the first look.
-    second_look : bool
-        Whether an unsure final pair takes the higher poses too (False: the first pose
-        alone, the final look of the runs before 2026-12-18's fifth session).
+    second_look : bool, default True
+        Whether the final look follows ``config``'s higher poses as the first look does
+        (taken when the final pair is unsure, or always when ``second_look_below`` is None);
+        False: the first pose alone, the final look of the runs before 2026-12-18's fifth
+        session.
 
     Returns
     -------
@@ -203,6 +205,11 @@ def look_again(
         look's.
     merged : bool
         Whether the merged detection gave the goals (False: ``first`` stands).
+
+    Raises
+    ------
+    ValueError
+        If ``first`` was not found or does not keep its look.
     """
     if not first.found or first.look is None:
         raise ValueError("look_again needs a found GoalEstimate that keeps its look")
@@ -287,7 +294,7 @@ class DetectedGoals:
         A trained segmenter (None: the shipped one).
     keypoint_weights : path or sequence of paths, optional
         Trained key point networks (None or empty: the shipped pair).
-    final_second_look : bool
+    final_second_look : bool, default True
         The final look's ``second_look`` (:func:`look_again`).
     """
 

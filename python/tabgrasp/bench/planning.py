@@ -158,9 +158,29 @@ def _goal_source(goals: str, weights: tuple = (None, ())):
 
 
 def goal_source(goals: str, segmenter_weights=None, keypoint_weights=None):
-    """The goal source the benchmark's scenes use in mode ``goals``: None for the simulator's
-    goals, else a :class:`tabgrasp.bench.goals.DetectedGoals` with that mode's looks and the
-    given (or shipped) pull tab models, loaded once per process (before its first render)."""
+    """The goal source the benchmark's scenes use in mode ``goals``.
+
+    Parameters
+    ----------
+    goals : str
+        One of :data:`GOAL_SOURCES`.
+    segmenter_weights : path, optional
+        A trained segmenter (None: the shipped one); detected modes only.
+    keypoint_weights : path or sequence of paths, optional
+        Trained key point networks (None: the shipped pair); detected modes only.
+
+    Returns
+    -------
+    DetectedGoals or None
+        None for the simulator's goals, else a :class:`tabgrasp.bench.goals.DetectedGoals`
+        with that mode's looks and the models, loaded once per process (before its first
+        render).
+
+    Raises
+    ------
+    ValueError
+        An unknown mode, weights given with the simulator's goals, or a missing file.
+    """
     _check_goals(goals, SceneConfig(tab_model="parametric"))
     return _goal_source(goals, _weights_key(goals, segmenter_weights, keypoint_weights))
 
