@@ -1,0 +1,63 @@
+"""The planning loop's final look from the first pose alone, for paired checks on new seeds.
+
+Since the fifth session of 2026-12-18 ``--goals detected-final-look`` lets an unsure final
+pair take the higher pose too (``tabgrasp.bench.goals.look_again(second_look=True)``). This
+runs the same benchmark with the final look of the runs before (the first pose alone) on the
+same scenes, so ``compare_planning_runs.py`` can pair the two rules on a seed neither chose:
+
+    .venv/bin/tabgrasp bench planning --scenes 200 --seed 8 --workers 2 --planner tabgrasp \\
+        --tabs parametric --goals detected-final-look --out results/planning-200-s8-final-look-v10
+    .venv/bin/python benchmarks/final_look_first_pose.py --scenes 200 --seed 8 \\
+        --out results/planning-200-s8-final-look-first-pose
+    .venv/bin/python benchmarks/compare_planning_runs.py \\
+        results/planning-200-s8-final-look-first-pose results/planning-200-s8-final-look-v10
+
+The benchmark's workers are forked, so they inherit the first-pose ``look_again`` set here;
+the summary's ``run.goal_looks.final_look_second_look`` is rewritten to False to say so.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import tabgrasp.bench.goals as goals
+from tabgrasp.bench.planning import run_planning
+from tabgrasp.sim import SceneConfig
+
+_look_again = goals.look_again
+
+
+def first_pose_look_again(scene, models, first, config=None, second_look=True):
+    """:func:`tabgrasp.bench.goals.look_again` from the first pose alone, whatever is asked."""
+    return _look_again(scene, models, first, config, second_look=False)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--scenes", type=int, default=200)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--planner", default="tabgrasp")
+    parser.add_argument("--out", type=Path, required=True)
+    args = parser.parse_args()
+    goals.look_again = first_pose_look_again
+    run_planning(
+        args.scenes,
+        args.seed,
+        [args.planner],
+        args.workers,
+        config=SceneConfig(tab_model="parametric"),
+        out=args.out,
+        progress=False,
+        goals="detected-final-look",
+    )
+    path = args.out / "summary.json"
+    summary = json.loads(path.read_text())
+    summary["run"]["goal_looks"]["final_look_second_look"] = False
+    path.write_text(json.dumps(summary, indent=2))
+
+
+if __name__ == "__main__":
+    main()
