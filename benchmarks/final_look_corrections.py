@@ -25,6 +25,7 @@ the v9 ones among them, cannot be checked: give the weights they were made with,
 from __future__ import annotations
 
 import argparse
+import copy
 import json
 import sys
 from pathlib import Path
@@ -32,7 +33,6 @@ from pathlib import Path
 from tqdm import tqdm
 
 from compare_planning_runs import load_run
-from tabgrasp.bench.goals import DetectedGoals
 from tabgrasp.bench.planning import PLANNED_CORRECTION_ABOVE, goal_source
 from tabgrasp.bench.stats import wilson_interval
 
@@ -139,8 +139,8 @@ def main() -> None:
     # before the first render (see tabgrasp.perception.load_pulltab_models); the stored runs
     # are older than the final look's second pose, so their final look is the first pose alone
     weights = (args.segmenter_weights, args.keypoint_weights)
-    looks = goal_source("detected-final-look", *weights).config  # also checks the files
-    source = DetectedGoals(looks, *weights, final_second_look=False)
+    source = copy.copy(goal_source("detected-final-look", *weights))  # shares the loaded models
+    source.final_second_look = False
     result = {"planned_correction_above_m": PLANNED_CORRECTION_ABOVE, "runs": {}}
     for folder in args.runs:
         check_run(json.loads((folder / "summary.json").read_text()), folder, source)

@@ -326,6 +326,26 @@ def test_loading_the_models_after_a_render_is_refused_not_a_crash():
 
 
 @pytest.mark.skipif(torchvision is None, reason="needs torch and torchvision")
+def test_the_loaded_shipped_models_are_given_again_after_a_render():
+    # Bug fixed: a repeat call with no files re-ran the after-a-render refusal though nothing
+    # new is loaded. The check is forced on (as on an install without Triton) after the render.
+    code = (
+        "import tabgrasp.perception as p, tabgrasp.perception.pulltab as pt, tabgrasp.sim as s\n"
+        "from tabgrasp.models import SHIPPED_KEYPOINT_WEIGHTS\n"
+        "first = p.load_pulltab_models()\n"
+        "scene = s.make_scene(1)\n"
+        "scene.render(s.gantry_pose(scene.keypoints[0, 4], 0.2, (0.0, 0.03)))\n"
+        "pt._mesa_llvm_without_triton = lambda: True\n"
+        "print(p.load_pulltab_models() == first)\n"
+        "try:\n    p.load_pulltab_models(keypoint_weights=SHIPPED_KEYPOINT_WEIGHTS)\n"
+        "except RuntimeError:\n    print('file refused')\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split("\n")[:2] == ["True", "file refused"]
+
+
+@pytest.mark.skipif(torchvision is None, reason="needs torch and torchvision")
 def test_given_weights_files_replace_only_their_own_shipped_model(tmp_path):
     from tabgrasp.models import SHIPPED_KEYPOINT_WEIGHTS, KeypointDetector
 

@@ -240,6 +240,8 @@ def load_trained_models(segmenter_weights=None, keypoint_weights=None) -> tuple:
     for given in [segmenter_weights, *keypoint_weights]:
         if given is not None and not Path(given).is_file():
             raise ValueError(f"weights file {given} does not exist")
+    if segmenter_weights is None and not keypoint_weights:
+        return None, None  # nothing to read: the shipped models' cache has its own check
     _refuse_after_a_render()
     from ..models.keypoints import KeypointDetector, KeypointEnsemble
     from ..models.pulltab_seg import PullTabSegmenter
