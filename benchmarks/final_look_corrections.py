@@ -141,6 +141,7 @@ def main() -> None:
     weights = (args.segmenter_weights, args.keypoint_weights)
     source = copy.copy(goal_source("detected-final-look", *weights))  # shares the loaded models
     source.final_second_look = False
+    source.final_poses = None
     result = {"planned_correction_above_m": PLANNED_CORRECTION_ABOVE, "runs": {}}
     for folder in args.runs:
         check_run(json.loads((folder / "summary.json").read_text()), folder, source)

@@ -12,14 +12,16 @@ import final_look_first_pose  # noqa: E402
 def test_the_final_look_is_asked_for_the_first_pose_alone(monkeypatch):
     calls = []
 
-    def recorder(scene, models, first, config=None, second_look=True):
-        calls.append((scene, models, first, config, second_look))
+    def recorder(scene, models, first, config=None, second_look=True, poses=None):
+        calls.append((scene, models, first, config, second_look, poses))
         return "estimate", True
 
     monkeypatch.setattr(final_look_first_pose, "_look_again", recorder)
-    # DetectedGoals.final_goal passes the source's final_second_look (True) positionally
-    assert final_look_first_pose.first_pose_look_again("s", "m", "f", "c", True) == (
+    # DetectedGoals.final_goal passes the source's final_second_look (True) and final_poses
+    # positionally
+    poses = ((-0.01, 0.03), (0.01, 0.03))
+    assert final_look_first_pose.first_pose_look_again("s", "m", "f", "c", True, poses) == (
         "estimate",
         True,
     )
-    assert calls == [("s", "m", "f", "c", False)]
+    assert calls == [("s", "m", "f", "c", False, None)]

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from tabgrasp.bench.goals import GoalEstimate, SceneWithGoals, goals_from_keypoints
-from tabgrasp.bench.planning import run_planning, run_scene, scene_seed
+from tabgrasp.bench.planning import FINAL_LOOK_POSES, run_planning, run_scene, scene_seed
 from tabgrasp.bench.strategies import run_strategy, strategy
 from tabgrasp.sim import SceneConfig, make_scene
 
@@ -139,12 +139,17 @@ def test_two_pose_goals_look_from_the_second_height_too():
         "second_look_below": SECOND_LOOK_BELOW,
         "final_look": False,
         "planned_correction_above_m": None,
+        "final_look_poses_m": None,
         "final_look_second_look": False,
     }
     final = _goal_looks_record("detected-final-look")
     assert final["final_look"] and final["second_look_below"] == SECOND_LOOK_BELOW
     assert final["planned_correction_above_m"] == PLANNED_CORRECTION_ABOVE
-    assert final["final_look_second_look"] and _goal_source("detected-final-look").final_second_look
+    # The record says what the source does: the two sideways poses, no higher second look.
+    source = _goal_source("detected-final-look")
+    assert final["final_look_poses_m"] == [list(p) for p in source.final_poses]
+    assert source.final_poses == FINAL_LOOK_POSES == ((-0.01, 0.03), (0.01, 0.03))
+    assert not final["final_look_second_look"]
     assert _goal_looks_record("truth") is None
 
 
@@ -299,7 +304,8 @@ def test_a_final_look_run_records_what_the_look_changed():
     assert record["goals_found"], "the test scene's target should be found"
     assert record["plan_status"] == "found"
     final_k5 = record["final_look_k5_error_mm"]
-    assert final_k5 < 5.0 and record["final_look_poses"] == 1
+    # Both sideways poses are always taken (the earlier rule's count depended on confidence).
+    assert final_k5 < 5.0 and record["final_look_poses"] == len(FINAL_LOOK_POSES) == 2
     # The gripper ends on the final estimate's p_p: its distance to the true p_p is the final
     # k5 error, up to the servo's lag (under 0.2 mm over the 400 scenes of RESULTS.md).
     assert abs(record["tip_error"] * 1e3 - final_k5) < 0.3

@@ -39,9 +39,18 @@ import numpy as np
 from ..data.pulltabs import port_hinge
 from ..perception.pulltab import GOAL_KEYPOINTS
 from ..sim import random_appearance
-from .pulltabs import Look, PullTabBenchConfig, describe_model, look_and_detect, merge_looks
+from .planning import FINAL_LOOK_POSES
+from .pulltabs import (
+    Look,
+    PullTabBenchConfig,
+    check_offsets,
+    describe_model,
+    look_and_detect,
+    merge_looks,
+)
 
 __all__ = [
+    "FINAL_LOOK_POSES",
     "DetectedGoals",
     "GoalEstimate",
     "SceneWithGoals",
@@ -171,16 +180,19 @@ def look_again(
     first: GoalEstimate,
     config: PullTabBenchConfig | None = None,
     second_look: bool = True,
+    poses=None,
 ) -> tuple[GoalEstimate, bool]:
     """Look at the target once more in the scene's current state and merge with ``first``.
 
     Meant for the moment the gripper has arrived under the tab: the cables it pushed down
-    no longer hide the tip as often. The rig takes its first pose (``config.height``) and
-    renders the gripper too. When that pair is unsure (``config.second_look_below``) the
-    higher poses join, as in the first look: after the plan the higher pose sees both views
-    of more edge-port tips (95 % against 88 %, benchmarks/RESULTS.md). The final detection
-    is merged with the first estimate's views (:func:`tabgrasp.bench.pulltabs.merge_looks`).
-    If the merge loses k1, k2 or k5, the first estimate stands.
+    no longer hide the tip as often. The rig renders the gripper too and takes ``poses``
+    (the loop's :data:`FINAL_LOOK_POSES`: its first pose shifted 1 cm to either side), each
+    pair detected on its own. Without ``poses`` it takes its first pose
+    (``config.height``) and, when that pair is unsure (``config.second_look_below``), the
+    higher poses, as in the first look (the rule of the runs before 2026-12-18's sixth
+    session). The final detection is merged with the first estimate's views
+    (:func:`tabgrasp.bench.pulltabs.merge_looks`). If the merge loses k1, k2 or k5, the
+    first estimate stands.
 
     Parameters
     ----------
@@ -193,10 +205,13 @@ def look_again(
     config : PullTabBenchConfig, optional
         The rig pose and detection settings of the first look.
     second_look : bool, default True
-        Whether the final look follows ``config``'s higher poses as the first look does
-        (taken when the final pair is unsure, or always when ``second_look_below`` is None);
-        False: the first pose alone, the final look of the runs before 2026-12-18's fifth
-        session.
+        Without ``poses``: whether the final look follows ``config``'s higher poses as the
+        first look does (taken when the final pair is unsure, or always when
+        ``second_look_below`` is None); False: the first pose alone, the final look of the
+        runs before 2026-12-18's fifth session. No effect with ``poses``.
+    poses : sequence of (sideways, height), optional
+        The final look's rig poses (m from the nominal tip, at ``config.distance``), all
+        taken (:func:`tabgrasp.bench.pulltabs.check_offsets`).
 
     Returns
     -------
@@ -209,16 +224,17 @@ def look_again(
     Raises
     ------
     ValueError
-        If ``first`` was not found or does not keep its look.
+        If ``first`` was not found or does not keep its look, or ``poses`` are not valid.
     """
     if not first.found or first.look is None:
         raise ValueError("look_again needs a found GoalEstimate that keeps its look")
     config = config or PullTabBenchConfig()
+    poses = None if poses is None else check_offsets(poses)
     hinge = port_hinge(scene, scene.target_port)
     final = dataclasses.replace(config, show_gripper=True)
     if not second_look:
         final = dataclasses.replace(final, extra_heights=(), second_look_below=None)
-    again = look_and_detect(scene, hinge, final, goal_appearance(scene), models)
+    again = look_and_detect(scene, hinge, final, goal_appearance(scene), models, offsets=poses)
     earlier = first.look
     started = np.array([time.perf_counter(), time.process_time()])
     looks = [(earlier.views, earlier.detection), (again.views, again.detection)]
@@ -295,7 +311,10 @@ class DetectedGoals:
     keypoint_weights : path or sequence of paths, optional
         Trained key point networks (None or empty: the shipped pair).
     final_second_look : bool, default True
-        The final look's ``second_look`` (:func:`look_again`).
+        The final look's ``second_look`` (:func:`look_again`), without ``final_poses``.
+    final_poses : sequence of (sideways, height) or None, default FINAL_LOOK_POSES
+        The final look's rig poses (:func:`look_again`'s ``poses``); None: the first pose,
+        and the higher ones when unsure with ``final_second_look``.
     """
 
     def __init__(
@@ -304,6 +323,7 @@ class DetectedGoals:
         segmenter_weights=None,
         keypoint_weights=None,
         final_second_look: bool = True,
+        final_poses=FINAL_LOOK_POSES,
     ) -> None:
         import torch
 
@@ -311,6 +331,7 @@ class DetectedGoals:
 
         self.config = config or PullTabBenchConfig()
         self.final_second_look = bool(final_second_look)
+        self.final_poses = None if final_poses is None else check_offsets(final_poses)
         self.models = load_pulltab_models(segmenter_weights, keypoint_weights)
         # One thread per benchmark worker: the networks see batches of two crops, and two
         # workers with OpenMP pools each oversubscribe the cores (7 s per tab measured with
@@ -346,7 +367,12 @@ class DetectedGoals:
         """
         first = planned.estimate
         again, merged = look_again(
-            planned.truth, self.models, first, self.config, self.final_second_look
+            planned.truth,
+            self.models,
+            first,
+            self.config,
+            self.final_second_look,
+            self.final_poses,
         )
         planned.use(again)
         fields = {

@@ -95,6 +95,12 @@ SECOND_LOOK_HEIGHT = 0.05  # m above the nominal tip: the second rig pose
 # pull tab scenes (k5 p95 2.45 mm at 0.1, 1.84 at 0.2 with 64 of 270 tabs looked at twice, the
 # merge's angle check on; benchmarks/RESULTS.md section 4, "Where the k5 tail comes from")
 SECOND_LOOK_BELOW = 0.2
+#: The final look's rig poses (``--goals detected-final-look``), (sideways, height) m from the
+#: nominal tip: the first pose (3 cm above) shifted 1 cm to either side, both always taken.
+#: Chosen on the 200 scenes of seed 2 among 19 pose sets (benchmarks/final_look_poses.py;
+#: RESULTS.md section 4, "The final look from two poses 1 cm to either side"): final k5
+#: within 1 mm in 184 scenes against 174 with the first pose and the higher one when unsure.
+FINAL_LOOK_POSES = ((-0.01, 0.03), (0.01, 0.03))
 # goals -> (extra rig heights, second look only below this confidence; None: always)
 _GOAL_LOOKS = {
     "detected": ((), None),
@@ -346,8 +352,12 @@ def _goal_looks_record(goals: str) -> dict | None:
         "planned_correction_above_m": PLANNED_CORRECTION_ABOVE
         if goals in _FINAL_LOOK_GOALS
         else None,
-        # an unsure final pair takes the higher pose too (tabgrasp.bench.goals.look_again)
-        "final_look_second_look": goals in _FINAL_LOOK_GOALS,
+        # the final look's poses (tabgrasp.bench.goals.look_again), all taken; the first
+        # pose's higher second look when unsure is the rule without them (false here)
+        "final_look_poses_m": [list(p) for p in FINAL_LOOK_POSES]
+        if goals in _FINAL_LOOK_GOALS
+        else None,
+        "final_look_second_look": False,
     }
 
 

@@ -59,17 +59,20 @@ __all__ = [
     "PullTabBenchConfig",
     "TruthSegmenter",
     "Look",
+    "check_offsets",
     "benchmark_ports",
     "benchmark_views",
     "describe_model",
     "is_unsure",
     "look_and_detect",
+    "render_offsets",
     "render_poses",
     "run_pulltabs",
     "summarize_pulltabs",
 ]
 
 NOMINAL_TIP = np.array([0.0, -0.0375, 0.0])  # hinge -> tip of a mid-length (37.5 mm) tab
+MAX_POSES = 16  # rig poses of one look: each is a render and a detection
 STRONG_BEND_DEG = 20.0
 _APPEARANCE_TAG = 0x62746162  # "btab"
 _PANELS = 12
@@ -251,9 +254,16 @@ def _tab_record(scene, tab: int, views, detection, seconds: float) -> dict:
 
 def render_poses(scene, hinge, config: PullTabBenchConfig, heights, appearance) -> list:
     """The stereo pairs of the rig in front of the port's nominal tip at ``heights`` (m)."""
+    return render_offsets(scene, hinge, config, [(0.0, height) for height in heights], appearance)
+
+
+def render_offsets(scene, hinge, config: PullTabBenchConfig, offsets, appearance) -> list:
+    """The stereo pairs of the rig ``config.distance`` in front of the port's nominal tip,
+    shifted by each ``(sideways, height)`` of ``offsets`` (m; the rig keeps looking straight
+    in, :func:`tabgrasp.sim.gantry_pose`)."""
     views = []
-    for height in heights:
-        pose = gantry_pose(hinge + NOMINAL_TIP, config.distance, (0.0, float(height)))
+    for sideways, height in offsets:
+        pose = gantry_pose(hinge + NOMINAL_TIP, config.distance, (float(sideways), float(height)))
         views.extend(scene.render(pose, config.rig, appearance, show_gripper=config.show_gripper))
     return views
 
@@ -284,14 +294,21 @@ def is_unsure(detection: PullTab, below: float) -> bool:
 
 
 def look_and_detect(
-    scene, hinge, config: PullTabBenchConfig, appearance, models, before_detection=None
+    scene,
+    hinge,
+    config: PullTabBenchConfig,
+    appearance,
+    models,
+    before_detection=None,
+    offsets=None,
 ) -> Look:
     """Look at one port as the robot would and detect its tab.
 
     From ``config.height`` first; the pair of each of ``config.extra_heights`` is taken always,
     or, with ``config.second_look_below``, only when that first detection :func:`is_unsure`.
-    Each pose's pair is detected on its own and the found ones merged
-    (:func:`tabgrasp.perception.merge_detections`: one robust triangulation of all their views).
+    With ``offsets`` the rig takes exactly those poses instead. Each pose's pair is detected
+    on its own and the found ones merged (:func:`tabgrasp.perception.merge_detections`: one
+    robust triangulation of all their views).
 
     Parameters
     ----------
@@ -301,6 +318,9 @@ def look_and_detect(
         ``(segmenter, keypoint_model)``.
     before_detection : callable, optional
         Called with the views before each detection (the truth-mask segmenter's hook).
+    offsets : sequence of (sideways, height), optional
+        Rig poses (m from the nominal tip, at ``config.distance``), every one taken; None:
+        ``config``'s heights and second-look rule.
 
     Returns
     -------
@@ -320,6 +340,13 @@ def look_and_detect(
         spent[:] += np.array([time.perf_counter(), time.process_time()]) - started
         return found
 
+    if offsets is not None:
+        offsets = check_offsets(offsets)
+        looks = []
+        for offset in offsets:
+            views = render_offsets(scene, hinge, config, [offset], appearance)
+            looks.append((views, detect(views)))
+        return _merged_look(looks, config, spent)
     views = render_poses(scene, hinge, config, (config.height,), appearance)
     looks = [(views, detect(views))]
     below = config.second_look_below
@@ -327,10 +354,38 @@ def look_and_detect(
         for height in config.extra_heights:
             views = render_poses(scene, hinge, config, (height,), appearance)
             looks.append((views, detect(views)))
+    return _merged_look(looks, config, spent)
+
+
+def _merged_look(looks: list, config: PullTabBenchConfig, spent: np.ndarray) -> Look:
+    """The :class:`Look` of the merged ``looks``; ``spent`` (wall, process s) gains the merge."""
     started = np.array([time.perf_counter(), time.process_time()])
     detection, used_views = merge_looks(looks, config.detection)
     spent[:] += np.array([time.perf_counter(), time.process_time()]) - started
     return Look(used_views, detection, len(looks), float(spent[0]), float(spent[1]))
+
+
+def check_offsets(offsets) -> tuple[tuple[float, float], ...]:
+    """Rig pose offsets as a tuple of ``(sideways, height)`` pairs (m).
+
+    Raises
+    ------
+    ValueError
+        If there are none, more than :data:`MAX_POSES`, one is not two finite numbers, or
+        one is more than 0.1 m from the nominal tip either way.
+    """
+    try:
+        array = np.asarray(offsets, dtype=float)
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"rig offsets must be (sideways, height) pairs: {error}") from None
+    if array.ndim != 2 or array.shape[1] != 2 or not 1 <= len(array) <= MAX_POSES:
+        raise ValueError(
+            f"rig offsets must be 1 to {MAX_POSES} (sideways, height) pairs, got shape "
+            f"{array.shape}"
+        )
+    if not np.isfinite(array).all() or np.abs(array).max() > 0.1:
+        raise ValueError("rig offsets must be finite and within 0.1 m of the nominal tip")
+    return tuple((float(x), float(z)) for x, z in array)
 
 
 def merge_looks(looks: list, config: DetectionConfig) -> tuple[PullTab, list]:
