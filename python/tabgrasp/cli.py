@@ -279,6 +279,7 @@ def bench_pulltabs(args: argparse.Namespace) -> int:
     config = PullTabBenchConfig(
         distance=args.distance,
         height=args.height,
+        sideways=tuple(args.sideways or (0.0,)),
         extra_heights=tuple(args.extra_height or ()),
         second_look_below=args.second_look_below,
         masks=args.masks,
@@ -389,6 +390,13 @@ def main(argv: list[str] | None = None) -> int:
     pulltabs_bench.add_argument("--masks", choices=["learned", "truth"], default="learned")
     pulltabs_bench.add_argument("--distance", type=float, default=0.2, help="rig distance, m")
     pulltabs_bench.add_argument("--height", type=float, default=0.03, help="rig height, m")
+    pulltabs_bench.add_argument(
+        "--sideways",
+        type=float,
+        nargs="+",
+        help="the first look's poses at --height: the rig shifted sideways by each (m), each "
+        "pair detected and all merged (default: one pose, 0)",
+    )
     pulltabs_bench.add_argument(
         "--extra-height",
         type=float,

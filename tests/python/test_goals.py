@@ -298,6 +298,34 @@ def test_the_final_look_takes_the_higher_pose_as_the_first_look_does(scene):
 
 
 @pytest.mark.skipif(torchvision is None, reason="needs torch + torchvision")
+def test_the_final_look_takes_every_pose_it_is_given(scene):
+    from tabgrasp.bench.goals import detect_goals, look_again
+    from tabgrasp.bench.pulltabs import PullTabBenchConfig
+    from tabgrasp.perception import load_pulltab_models
+
+    models = load_pulltab_models()
+    scene.reset()
+    config = PullTabBenchConfig(show_gripper=True)
+    first = detect_goals(scene, models, config)
+    again, merged = look_again(scene, models, first, config, poses=FINAL_LOOK_POSES)
+    assert merged and again.poses == first.poses + 2
+    views = again.look.views
+    assert len(views) == len(first.look.views) + 4
+    # Truth: the gantry only translates, so each final pair's cameras are the first pair's
+    # moved by the pose's offset (sideways along x, the height along z; both 3 cm up here).
+    first_centres = np.array([v.camera.T_world_camera[:3, 3] for v in first.look.views])
+    for index, (sideways, height) in enumerate(FINAL_LOOK_POSES):
+        pair = views[len(first.look.views) + 2 * index :][:2]
+        centres = np.array([v.camera.T_world_camera[:3, 3] for v in pair])
+        shift = [sideways, 0.0, height - config.height]
+        np.testing.assert_allclose(centres - first_centres, [shift, shift], atol=1e-9)
+    # Bad poses are refused before anything is rendered.
+    for bad in [(), [(0.0,)], [(0.0, 0.5)], [(np.nan, 0.03)], [(0.0, 0.03)] * 17, "ab"]:
+        with pytest.raises(ValueError, match="offsets"):
+            look_again(scene, models, first, config, poses=bad)
+
+
+@pytest.mark.skipif(torchvision is None, reason="needs torch + torchvision")
 def test_a_final_look_run_records_what_the_look_changed():
     seed = scene_seed(BENCH_SEED, 1)
     (record,) = run_scene(seed, ["tabgrasp"], PARAMETRIC, goals="detected-final-look")

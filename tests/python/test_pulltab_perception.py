@@ -195,6 +195,32 @@ def test_second_look_only_when_the_first_is_unsure(scene, first_view_wrong):
     assert always.poses == 2 and len(always.views) == 4
 
 
+def test_a_sideways_first_look_takes_every_pose_and_triangulates_the_truth(scene):
+    from tabgrasp.bench.pulltabs import PullTabBenchConfig, look_and_detect
+    from tabgrasp.data.prompts import first_prompt
+    from tabgrasp.data.pulltabs import crop_origin
+
+    tab_index = scene.target_cable
+    hinge = port_hinge(scene, scene.occupied_ports[tab_index])
+    config = PullTabBenchConfig(sideways=(-0.01, 0.01))
+    poses = [gantry_pose(hinge + NOMINAL_TIP, 0.2, (x, config.height)) for x in config.sideways]
+    cameras = [camera for pose in poses for camera in StereoRig().cameras(pose)]
+    truth = scene.keypoints[tab_index]
+    origins = [crop_origin(first_prompt(c, hinge).box, 160, c.width, c.height) for c in cameras]
+    crop_pixels = np.stack([c.project(truth) - o for c, o in zip(cameras, origins)])
+    models = (RecordingSegmenter(), PoseOrderKeypoints(crop_pixels))
+    look = look_and_detect(scene, hinge, config, None, models)
+    assert look.poses == 2 and len(look.views) == 4
+    # Truth: the rendered cameras are the rig's at the two sideways poses, and exact key
+    # points in all four views triangulate to the simulator's.
+    for view, camera in zip(look.views, cameras):
+        np.testing.assert_allclose(view.camera.T_world_camera, camera.T_world_camera, atol=1e-12)
+    assert np.linalg.norm(look.detection.keypoints - truth, axis=1).max() < 1e-4
+    for bad in [(), (0.2,), (np.nan,)]:
+        with pytest.raises(ValueError, match="offsets"):
+            PullTabBenchConfig(sideways=bad)
+
+
 def test_merged_looks_equal_one_detection_of_all_views(scene):
     from tabgrasp.perception import merge_detections
 

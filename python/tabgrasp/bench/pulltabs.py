@@ -89,6 +89,9 @@ class PullTabBenchConfig:
     height : float
         Rig above the nominal tip, m (the rig looks straight in; from above it sees the
         tab's upper face).
+    sideways : tuple of float
+        The first look's poses at ``height``: the rig shifted sideways by each of these (m),
+        every pair detected on its own and merged; ``(0.0,)``: one pose in front of the tip.
     extra_heights : tuple of float
         More rig poses at the same distance and these heights (m); each pose's stereo pair is
         detected on its own and merged with the first (4 views for one extra pose): a
@@ -119,6 +122,7 @@ class PullTabBenchConfig:
 
     distance: float = 0.2
     height: float = 0.03
+    sideways: tuple[float, ...] = (0.0,)
     extra_heights: tuple[float, ...] = ()
     second_look_below: float | None = None
     masks: str = "learned"
@@ -134,6 +138,7 @@ class PullTabBenchConfig:
             raise ValueError("PullTabBenchConfig.distance must be in [0.1, 0.5] m")
         if not all(abs(h) <= 0.1 for h in (self.height, *self.extra_heights)):
             raise ValueError("PullTabBenchConfig.height and extra_heights must be within 0.1 m")
+        check_offsets([(x, self.height) for x in self.sideways])  # 1 to MAX_POSES, finite
         if self.second_look_below is not None and not 0.0 < self.second_look_below <= 1.0:
             raise ValueError("PullTabBenchConfig.second_look_below must be in (0, 1] or None")
         if self.second_look_below is not None and not self.extra_heights:
@@ -304,8 +309,9 @@ def look_and_detect(
 ) -> Look:
     """Look at one port as the robot would and detect its tab.
 
-    From ``config.height`` first; the pair of each of ``config.extra_heights`` is taken always,
-    or, with ``config.second_look_below``, only when that first detection :func:`is_unsure`.
+    From ``config.height`` first (at each of ``config.sideways``, merged); the pair of each of
+    ``config.extra_heights`` is taken always, or, with ``config.second_look_below``, only when
+    that first detection :func:`is_unsure`.
     With ``offsets`` the rig takes exactly those poses instead. Each pose's pair is detected
     on its own and the found ones merged (:func:`tabgrasp.perception.merge_detections`: one
     robust triangulation of all their views).
@@ -347,14 +353,23 @@ def look_and_detect(
             views = render_offsets(scene, hinge, config, [offset], appearance)
             looks.append((views, detect(views)))
         return _merged_look(looks, config, spent)
-    views = render_poses(scene, hinge, config, (config.height,), appearance)
-    looks = [(views, detect(views))]
+    looks = []
+    for sideways in config.sideways:
+        views = render_offsets(scene, hinge, config, [(sideways, config.height)], appearance)
+        looks.append((views, detect(views)))
     below = config.second_look_below
-    if config.extra_heights and (below is None or is_unsure(looks[0][1], below)):
+    if config.extra_heights and (
+        below is None or is_unsure(_first_detection(looks, config), below)
+    ):
         for height in config.extra_heights:
             views = render_poses(scene, hinge, config, (height,), appearance)
             looks.append((views, detect(views)))
     return _merged_look(looks, config, spent)
+
+
+def _first_detection(looks: list, config: PullTabBenchConfig) -> PullTab:
+    """The first look's detection: its one pair's, or its sideways pairs merged."""
+    return looks[0][1] if len(looks) == 1 else merge_looks(looks, config.detection)[0]
 
 
 def _merged_look(looks: list, config: PullTabBenchConfig, spent: np.ndarray) -> Look:
@@ -653,6 +668,7 @@ def run_pulltabs(
         "config": {
             "distance": config.distance,
             "height": config.height,
+            "sideways": list(config.sideways),
             "extra_heights": list(config.extra_heights),
             "second_look_below": config.second_look_below,
             "masks": config.masks,
