@@ -1,30 +1,33 @@
 """Where should the rig stand for the planning loop's final look, and which looks to merge?
 
-``--goals detected-final-look`` looks once more when the gripper has arrived under the tab:
-the first rig pose (20 cm in front of the nominal tip, 3 cm above it), and the 5 cm pose too
-when that pair is unsure; the looks are merged with the first look's views and the gripper
-moves to the merged ``p_p``. The run succeeds only if the tip ends within 1 mm of the true
-``p_p``, so the final k5 error decides most scenes.
+``--goals detected-final-look`` looks once more when the gripper has arrived under the tab,
+merges that look with the first look's views and moves the gripper to the merged ``p_p``.
+The run succeeds only if the tip ends within 1 mm of the true ``p_p``, so the final k5 error
+decides most scenes. Until 2026-12-18's sixth session the final look took the first rig pose
+(20 cm in front of the nominal tip, 3 cm above it) and the 5 cm pose too when that pair was
+unsure (:data:`BASELINE`); this script chose what replaced it (:data:`SHIPPED`, the two poses
+1 cm to either side).
 
-This runs the planning benchmark as shipped (``tabgrasp`` planner, parametric tabs,
+It runs the planning benchmark as shipped (``tabgrasp`` planner, parametric tabs,
 ``detected-final-look``) and, at the moment of the final look, renders the target from
 every pose of :data:`POSES` too (gripper shown), detects each pose's pair on its own, and
 merges the candidate *strategies* of :data:`STRATEGIES` from those detections (with the
-first look's views, as shipped, or without). The run then goes on with the shipped final
-look, so its outcome is the shipped one; for every strategy the record keeps the final k5
-error (mm), which is the error of its ``p_p``. A strategy "reaches" when that error is below
-1 mm: the tip ends on the goal it is sent to (median 0.07 mm from it on the simulator's
+first look's views, as the loop does, or without). The run then goes on with the loop's own
+final look, so its outcome is the shipped one; for every strategy the record keeps the final
+k5 error (mm), which is the error of its ``p_p``. A strategy "reaches" when that error is
+below 1 mm: the tip ends on the goal it is sent to (median 0.07 mm from it on the simulator's
 goals), so this is the run's success but for the few scenes an obstacle cable or an unstable
-contact fails. The ``shipped`` strategy must give the run's own ``final_look_k5_error_mm``
-back, scene for scene; the summary says whether it does.
+contact fails. The strategy that is the run's own rule must give its ``final_look_k5_error_mm``
+back, scene for scene: the summary lists the strategies that do (``match_the_run``).
 
     .venv/bin/python benchmarks/final_look_poses.py --scenes 200 --seed 2 \\
         --out results/final-look-poses-s2
     .venv/bin/python benchmarks/final_look_poses.py --reuse --out results/final-look-poses-s2
 
-``summary.json`` (per strategy: reached, k5 median / p95, edge and middle ports, won / lost
-against ``shipped`` with the exact McNemar p), ``strategies.png`` and the benchmark's own
-``scenes.jsonl`` (records with ``final_look_probe``) go to ``--out``.
+``final_look_poses.json`` (per strategy: reached, k5 median / p95, edge and middle ports,
+won / lost against :data:`BASELINE` with the exact McNemar p), ``strategies.png`` and the
+benchmark's own ``summary.json`` and ``scenes.jsonl`` (records with ``final_look_probe``) go to
+``--out``.
 """
 
 from __future__ import annotations
@@ -55,13 +58,16 @@ POSES = (
 )
 UNSURE_BELOW = 0.2  # the shipped second-look threshold (PullTabBenchConfig of the loop)
 REACH_MM = 1.0  # the success check's tolerance on the tip
+BASELINE = "d20z3, unsure d20z5"  # the loop's final look before 2026-12-18's sixth session
+SHIPPED = "d20 x-1, x+1 at z3"  # its final look since (tabgrasp.bench.planning.FINAL_LOOK_POSES)
+_OLD_NAMES = {"shipped": BASELINE}  # the first probe run (seed 2) named the baseline so
 EDGE_PORTS = {0, 1, 2, 15, 16, 17}
 
 # name -> (poses always taken, poses taken when the first of them is unsure, merge the first
 # look's views too)
 STRATEGIES = {
     "first look only": ((), (), True),
-    "shipped": (("d20z3",), ("d20z5",), True),
+    BASELINE: (("d20z3",), ("d20z5",), True),
     "d20z3": (("d20z3",), (), True),
     "d20z3 alone": (("d20z3",), (), False),
     "d20z3 + d20z5": (("d20z3", "d20z5"), (), True),
@@ -153,32 +159,55 @@ def probing_final_goal(self, planned):
     return goal, fields
 
 
+def probe_table(records: list[dict]) -> tuple[list[dict], dict]:
+    """The probed records and strategy name -> (N,) final k5 errors (mm), older names mapped."""
+    probed = [r for r in records if r.get("final_look_probe")]
+    table = {}
+    for name in STRATEGIES:
+        old = [key for key, new in _OLD_NAMES.items() if new == name]
+        keys = [name, *old]
+        table[name] = np.array(
+            [
+                next(r["final_look_probe"][k] for k in keys if k in r["final_look_probe"])
+                for r in probed
+            ],
+            dtype=float,
+        )
+    return probed, table
+
+
 def summarize(records: list[dict]) -> dict:
     """Per strategy: reached (< 1 mm), k5 median / p95, by port group, and paired against
-    ``shipped``."""
+    :data:`BASELINE`."""
     from scipy.stats import binomtest
 
-    probed = [r for r in records if r.get("final_look_probe")]
+    probed, table = probe_table(records)
     ports = np.array([int(r["target_port"]) for r in probed])
     edge = np.isin(ports, list(EDGE_PORTS))
-    table = {name: np.array([r["final_look_probe"][name] for r in probed]) for name in STRATEGIES}
-    shipped_reached = table["shipped"] < REACH_MM
+    baseline_reached = table[BASELINE] < REACH_MM
     run_errors = np.array([r["final_look_k5_error_mm"] for r in probed], dtype=float)
+    matching = [n for n, e in table.items() if np.allclose(e, run_errors, atol=1e-6)]
+    success = np.array([bool(r["success"]) for r in probed])
     out = {
         "scenes": len(records),
         "probed": len(probed),
         "edge_port_scenes": int(edge.sum()),
         "run_successes": int(sum(bool(r["success"]) for r in records)),
-        "shipped_matches_run": bool(np.allclose(table["shipped"], run_errors, atol=1e-6)),
-        "shipped_reached_and_run_success_agree": int(
-            sum((e < REACH_MM) == bool(r["success"]) for e, r in zip(table["shipped"], probed))
+        "baseline": BASELINE,
+        "shipped": SHIPPED,
+        # the strategies that give the run's own final k5 back (its rule among them)
+        "match_the_run": matching,
+        # scenes whose run success equals "the run's rule reached" (the rest: obstacle above,
+        # unstable, or a tip that lagged its goal)
+        "reached_agrees_with_run_success": (
+            int(np.sum((table[matching[0]] < REACH_MM) == success)) if matching else None
         ),
         "strategies": {},
     }
     for name, error in table.items():
         reached = error < REACH_MM
-        won = int(np.sum(reached & ~shipped_reached))
-        lost = int(np.sum(~reached & shipped_reached))
+        won = int(np.sum(reached & ~baseline_reached))
+        lost = int(np.sum(~reached & baseline_reached))
         out["strategies"][name] = {
             "poses_always": list(STRATEGIES[name][0]),
             "poses_when_unsure": list(STRATEGIES[name][1]),
@@ -191,7 +220,7 @@ def summarize(records: list[dict]) -> dict:
             "edge_k5_p95_mm": round(float(np.percentile(error[edge], 95)), 3)
             if edge.any()
             else None,
-            "against_shipped": {
+            "against_baseline": {
                 "won": won,
                 "lost": lost,
                 "mcnemar_p": float(binomtest(won, won + lost, 0.5).pvalue) if won + lost else 1.0,
@@ -208,13 +237,14 @@ def plot(summary: dict, path: Path) -> None:
 
     names = list(summary["strategies"])
     reached = [summary["strategies"][n]["reached"] / summary["probed"] for n in names]
+    colours = {BASELINE: "C3", SHIPPED: "C2"}
     fig, ax = plt.subplots(figsize=(8, 0.35 * len(names) + 1.2))
-    bars = ax.barh(names, reached, color=["C3" if n == "shipped" else "C0" for n in names])
+    bars = ax.barh(names, reached, color=[colours.get(n, "C0") for n in names])
     ax.bar_label(bars, fmt="%.3f", fontsize=8)
     ax.invert_yaxis()
     ax.set_xlim(min(reached) - 0.05, 1.0)
     ax.set_xlabel(f"share of scenes whose final k5 is within {REACH_MM:g} mm")
-    ax.set_title(f"Final look strategies, {summary['probed']} scenes (red: shipped)")
+    ax.set_title(f"Final look strategies, {summary['probed']} scenes (red: before, green: shipped)")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -251,7 +281,7 @@ def main() -> None:
     (args.out / "final_look_poses.json").write_text(json.dumps(summary, indent=2))
     plot(summary, args.out / "strategies.png")
     for name, row in summary["strategies"].items():
-        vs = row["against_shipped"]
+        vs = row["against_baseline"]
         print(
             f"{name:34s} {row['reached']:4d} (edge {row['reached_edge']:3d}) "
             f"k5 {row['k5_median_mm']:.2f} / {row['k5_p95_mm']:.2f} mm  "

@@ -14,11 +14,12 @@ above the nominal tip) to every detection, ``--goals detected-second-look`` only
 first detection is unsure (:func:`tabgrasp.bench.pulltabs.look_and_detect`).
 
 ``--goals detected-final-look`` is the second look when unsure and, once the gripper has
-arrived under the tab, one look more from the first rig pose, and from the higher one too
-when that pair is unsure (:func:`look_again`). At the edge ports the other ports' cables run
-across the tab on their way to their bundle, and the plan has just pushed them down below
-the gripper, so the tip is hidden less often then than before the plan; the gripper then
-moves to the ``p_p`` of the final estimate (a move over 1 mm planned over the cables:
+arrived under the tab, one look more (:func:`look_again`): two stereo pairs, the first rig
+pose shifted 1 cm to either side (:data:`tabgrasp.bench.planning.FINAL_LOOK_POSES`), merged
+with the first look's views. At the edge ports the other ports' cables run across the tab on
+their way to their bundle, and the plan has just pushed them down below the gripper, so the
+tip is hidden less often then than before the plan; the gripper then moves to the ``p_p`` of
+the final estimate (a move over 1 mm planned over the cables:
 :data:`tabgrasp.bench.planning.PLANNED_CORRECTION_ABOVE`).
 
 The success check still reads the truth: the tip must end within 1 mm of the *true* ``p_p``
