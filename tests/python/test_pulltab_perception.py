@@ -219,6 +219,9 @@ def test_a_sideways_first_look_takes_every_pose_and_triangulates_the_truth(scene
     for bad in [(), (0.2,), (np.nan,)]:
         with pytest.raises(ValueError, match="offsets"):
             PullTabBenchConfig(sideways=bad)
+    with pytest.raises(ValueError, match="sideways"):
+        PullTabBenchConfig(sideways=("left",))
+    assert PullTabBenchConfig(sideways=[0.01]).sideways == (0.01,)  # a list becomes a tuple
 
 
 def test_merged_looks_equal_one_detection_of_all_views(scene):

@@ -138,7 +138,12 @@ class PullTabBenchConfig:
             raise ValueError("PullTabBenchConfig.distance must be in [0.1, 0.5] m")
         if not all(abs(h) <= 0.1 for h in (self.height, *self.extra_heights)):
             raise ValueError("PullTabBenchConfig.height and extra_heights must be within 0.1 m")
-        check_offsets([(x, self.height) for x in self.sideways])  # 1 to MAX_POSES, finite
+        try:
+            sideways = tuple(float(x) for x in self.sideways)
+        except (TypeError, ValueError):
+            raise ValueError("PullTabBenchConfig.sideways must be numbers (m)") from None
+        check_offsets([(x, self.height) for x in sideways])  # 1 to MAX_POSES, finite
+        object.__setattr__(self, "sideways", sideways)  # frozen: a list given becomes a tuple
         if self.second_look_below is not None and not 0.0 < self.second_look_below <= 1.0:
             raise ValueError("PullTabBenchConfig.second_look_below must be in (0, 1] or None")
         if self.second_look_below is not None and not self.extra_heights:
@@ -311,10 +316,9 @@ def look_and_detect(
 
     From ``config.height`` first (at each of ``config.sideways``, merged); the pair of each of
     ``config.extra_heights`` is taken always, or, with ``config.second_look_below``, only when
-    that first detection :func:`is_unsure`.
-    With ``offsets`` the rig takes exactly those poses instead. Each pose's pair is detected
-    on its own and the found ones merged (:func:`tabgrasp.perception.merge_detections`: one
-    robust triangulation of all their views).
+    that first detection :func:`is_unsure`. With ``offsets`` the rig takes exactly those poses
+    instead. Each pose's pair is detected on its own and the found ones merged
+    (:func:`tabgrasp.perception.merge_detections`: one robust triangulation of all their views).
 
     Parameters
     ----------
