@@ -228,3 +228,15 @@ def test_the_cpu_is_read_from_cpuinfo_and_missing_cpuinfo_is_no_error(tmp_path):
     cpuinfo.write_text("processor\t: 0\nFeatures\t: fp asimd\n")  # ARM: no x86 flags line
     assert cpu_description(cpuinfo)["simd"] is None
     assert describe_environment(3)["threads"] == 3 and "threads" not in describe_environment()
+
+
+def test_the_cli_offers_exactly_the_benchmarks_goal_sources(capsys):
+    # The CLI lists the modes itself (importing the benchmark would load MuJoCo for --help);
+    # this keeps the two lists the same.
+    from tabgrasp.bench.planning import GOAL_SOURCES
+    from tabgrasp.cli import main
+
+    with pytest.raises(SystemExit):
+        main(["bench", "planning", "--help"])
+    help_text = " ".join(capsys.readouterr().out.split())
+    assert "{" + ",".join(GOAL_SOURCES) + "}" in help_text
