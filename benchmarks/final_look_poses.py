@@ -89,6 +89,20 @@ STRATEGIES = {
     "d17z3, unsure d17z5": (("d17z3",), ("d17z5",), True),
     "d17z3 + d17z5": (("d17z3", "d17z5"), (), True),
     "all poses": (tuple(name for name, *_ in POSES), (), True),
+    # the first look's views left out (they saw the tab before the cables were pushed down)
+    "d20 x-1, x+1 at z3, no first look": (("d20x-1z3", "d20x+1z3"), (), False),
+    "d20 x-1, 0, x+1 at z3, no first look": (("d20x-1z3", "d20z3", "d20x+1z3"), (), False),
+    "d20 x-1, x+1 at z3 and z5, no first look": (
+        ("d20x-1z3", "d20x+1z3", "d20x-1z5", "d20x+1z5"),
+        (),
+        False,
+    ),
+    "d20 x-1, x+1 at z3, unsure d20z5, no first look": (
+        ("d20x-1z3", "d20x+1z3"),
+        ("d20z5",),
+        False,
+    ),
+    "all poses, no first look": (tuple(name for name, *_ in POSES), (), False),
 }
 
 _final_goal = goals.DetectedGoals.final_goal
@@ -128,7 +142,7 @@ def strategy_k5_errors(scene, first, per_pose: dict, config) -> dict:
     errors = {}
     for name, (always, when_unsure, with_first) in STRATEGIES.items():
         poses = list(always)
-        if when_unsure and is_unsure(per_pose[always[0]][1], UNSURE_BELOW):
+        if when_unsure and is_unsure(_merged([per_pose[p] for p in always], config), UNSURE_BELOW):
             poses += list(when_unsure)
         looks = [per_pose[pose] for pose in poses]
         if with_first:
@@ -142,6 +156,15 @@ def strategy_k5_errors(scene, first, per_pose: dict, config) -> dict:
             continue
         errors[name] = float(np.linalg.norm(np.asarray(tab.keypoints)[4] - truth) * 1e3)
     return errors
+
+
+def _merged(looks: list, config):
+    """One look's detection, or several ``(cameras, PullTab)`` looks merged."""
+    from tabgrasp.perception import merge_detections
+
+    if len(looks) == 1:
+        return looks[0][1]
+    return merge_detections([t for _, t in looks], [c for c, _ in looks], config.detection)[0]
 
 
 def probing_final_goal(self, planned):
