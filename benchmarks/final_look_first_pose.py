@@ -20,13 +20,8 @@ the summary's ``run.goal_looks`` is rewritten (``final_look_second_look`` False,
 
 from __future__ import annotations
 
-import argparse
-import json
-from pathlib import Path
-
 import tabgrasp.bench.goals as goals
-from tabgrasp.bench.planning import run_planning
-from tabgrasp.sim import SceneConfig
+from final_look_runs import loop_arguments, run_final_look_loop
 
 _look_again = goals.look_again
 
@@ -37,29 +32,11 @@ def first_pose_look_again(scene, models, first, config=None, second_look=True, p
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--scenes", type=int, default=200)
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--planner", default="tabgrasp")
-    parser.add_argument("--out", type=Path, required=True)
-    args = parser.parse_args()
+    args = loop_arguments(__doc__.split("\n\n")[0]).parse_args()
     goals.look_again = first_pose_look_again
-    run_planning(
-        args.scenes,
-        args.seed,
-        [args.planner],
-        args.workers,
-        config=SceneConfig(tab_model="parametric"),
-        out=args.out,
-        progress=False,
-        goals="detected-final-look",
+    run_final_look_loop(
+        args, goal_looks={"final_look_second_look": False, "final_look_poses_m": None}
     )
-    path = args.out / "summary.json"
-    summary = json.loads(path.read_text())
-    summary["run"]["goal_looks"]["final_look_second_look"] = False
-    summary["run"]["goal_looks"]["final_look_poses_m"] = None
-    path.write_text(json.dumps(summary, indent=2))
 
 
 if __name__ == "__main__":

@@ -32,15 +32,13 @@ benchmark's own ``summary.json`` and ``scenes.jsonl`` (records with ``final_look
 
 from __future__ import annotations
 
-import argparse
 import json
 from pathlib import Path
 
 import numpy as np
 
 import tabgrasp.bench.goals as goals
-from tabgrasp.bench.planning import run_planning
-from tabgrasp.sim import SceneConfig
+from final_look_runs import loop_arguments, run_final_look_loop
 
 # (name, working distance m, sideways m, height above the nominal tip m). The key point
 # networks were trained on distances 0.15-0.3 m, sideways +-1 cm, heights -1..5 cm (the
@@ -274,27 +272,14 @@ def plot(summary: dict, path: Path) -> None:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--scenes", type=int, default=200)
-    parser.add_argument("--seed", type=int, default=2)
-    parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--out", type=Path, required=True)
+    parser = loop_arguments(__doc__.split("\n\n")[0], seed=2)
     parser.add_argument(
         "--reuse", action="store_true", help="summarise the scenes.jsonl already in --out"
     )
     args = parser.parse_args()
     if not args.reuse:
         goals.DetectedGoals.final_goal = probing_final_goal  # the forked workers inherit it
-        run_planning(
-            args.scenes,
-            args.seed,
-            ["tabgrasp"],
-            args.workers,
-            config=SceneConfig(tab_model="parametric"),
-            out=args.out,
-            progress=True,
-            goals="detected-final-look",
-        )
+        run_final_look_loop(args, progress=True)
     path = args.out / "scenes.jsonl"
     records = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
     summary = summarize(records)

@@ -19,13 +19,10 @@ The benchmark's workers are forked, so they inherit the goal source set here; th
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
-import json
-from pathlib import Path
 
 import tabgrasp.bench.planning as planning
-from tabgrasp.sim import SceneConfig
+from final_look_runs import loop_arguments, run_final_look_loop
 
 _detected_goals = planning._detected_goals
 
@@ -43,29 +40,12 @@ def sideways_goals(offsets: tuple[float, ...]):
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--scenes", type=int, default=200)
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--workers", type=int, default=2)
+    parser = loop_arguments(__doc__.split("\n\n")[0])
     parser.add_argument("--sideways", type=float, nargs="+", default=[-0.01, 0.01])
-    parser.add_argument("--out", type=Path, required=True)
     args = parser.parse_args()
     offsets = tuple(args.sideways)
     planning._detected_goals = sideways_goals(offsets)
-    planning.run_planning(
-        args.scenes,
-        args.seed,
-        ["tabgrasp"],
-        args.workers,
-        config=SceneConfig(tab_model="parametric"),
-        out=args.out,
-        progress=False,
-        goals="detected-final-look",
-    )
-    path = args.out / "summary.json"
-    summary = json.loads(path.read_text())
-    summary["run"]["goal_looks"]["first_look_sideways_m"] = list(offsets)
-    path.write_text(json.dumps(summary, indent=2))
+    run_final_look_loop(args, goal_looks={"first_look_sideways_m": list(offsets)})
 
 
 if __name__ == "__main__":
