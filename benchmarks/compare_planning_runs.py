@@ -73,7 +73,17 @@ def run_counts(records: dict[int, dict]) -> dict:
 
 
 def compare(before: dict[int, dict], after: dict[int, dict]) -> dict:
-    """Won / lost scenes of ``after`` against ``before`` and the exact two-sided McNemar p."""
+    """``after`` against ``before`` on the scenes they share.
+
+    Returns
+    -------
+    dict
+        Won / lost scenes and the exact two-sided McNemar p; ``by_place``: per edge and
+        middle ports the scenes, successes and the paired final k5 (as ``final_k5``);
+        ``failures_after``: the failure reasons of ``after`` counted; ``final_k5``: the
+        final k5 errors of the scenes both found, paired (:func:`_paired_k5`; None without
+        detected goals).
+    """
     shared = sorted(set(before) & set(after))
     if not shared:
         raise ValueError("the two runs share no scene")
@@ -86,9 +96,12 @@ def compare(before: dict[int, dict], after: dict[int, dict]) -> dict:
             "scenes": len(scenes),
             "successes_before": sum(bool(before[s]["success"]) for s in scenes),
             "successes_after": sum(bool(after[s]["success"]) for s in scenes),
+            "final_k5": _paired_k5(scenes, before, after),
         }
         for place, scenes in _by_place(shared, before).items()
     }
+    reasons = [after[s].get("reason", "unrecorded") for s in shared if not after[s]["success"]]
+    result["failures_after"] = {r: reasons.count(r) for r in sorted(set(reasons))}
     result["final_k5"] = _paired_k5(shared, before, after)
     return result
 

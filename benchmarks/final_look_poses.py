@@ -39,6 +39,8 @@ import numpy as np
 
 import tabgrasp.bench.goals as goals
 from final_look_runs import loop_arguments, run_final_look_loop
+from tabgrasp.bench.planning import SECOND_LOOK_BELOW
+from tabgrasp.data.pulltabs import is_edge_port
 
 # (name, working distance m, sideways m, height above the nominal tip m). The key point
 # networks were trained on distances 0.15-0.3 m, sideways +-1 cm, heights -1..5 cm (the
@@ -54,12 +56,11 @@ POSES = (
     ("d20x-1z5", 0.20, -0.01, 0.05),
     ("d20x+1z5", 0.20, 0.01, 0.05),
 )
-UNSURE_BELOW = 0.2  # the shipped second-look threshold (PullTabBenchConfig of the loop)
+UNSURE_BELOW = SECOND_LOOK_BELOW  # the loop's second-look threshold
 REACH_MM = 1.0  # the success check's tolerance on the tip
 BASELINE = "d20z3, unsure d20z5"  # the loop's final look before 2026-12-18's sixth session
 SHIPPED = "d20 x-1, x+1 at z3"  # its final look since (tabgrasp.bench.planning.FINAL_LOOK_POSES)
 _OLD_NAMES = {"shipped": BASELINE}  # the first probe run (seed 2) named the baseline so
-EDGE_PORTS = {0, 1, 2, 15, 16, 17}
 
 # name -> (poses always taken, poses taken when the first of them is unsure, merge the first
 # look's views too)
@@ -204,7 +205,7 @@ def summarize(records: list[dict]) -> dict:
 
     probed, table = probe_table(records)
     ports = np.array([int(r["target_port"]) for r in probed])
-    edge = np.isin(ports, list(EDGE_PORTS))
+    edge = np.asarray(is_edge_port(ports), dtype=bool)
     baseline_reached = table[BASELINE] < REACH_MM
     run_errors = np.array([r["final_look_k5_error_mm"] for r in probed], dtype=float)
     matching = [n for n, e in table.items() if np.allclose(e, run_errors, atol=1e-6)]

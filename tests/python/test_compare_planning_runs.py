@@ -22,6 +22,7 @@ def _write_run(folder: Path, rows: list[tuple[int, int, bool, float | None]]) ->
                 "seed": seed,
                 "target_port": port,
                 "success": success,
+                "reason": "success" if success else "tip_error",
                 "final_look_k5_error_mm": k5,
                 "keypoint_error_mm": None if k5 is None else [0.1, 0.1, 0.5, 0.5, 2.0],
             }
@@ -45,13 +46,21 @@ def test_joined_runs_pool_their_scenes_and_pair_the_final_k5(tmp_path):
     assert (result["won"], result["lost"]) == (2, 1)
     assert result["mcnemar_p"] == pytest.approx(1.0)
     # ports 0 and 16 are edge ports (scenes 1, 3), 8 and 9 middle (2, 4)
-    assert result["by_place"]["edge"] == {"scenes": 2, "successes_before": 1, "successes_after": 1}
+    edge = result["by_place"]["edge"]
+    assert (edge["scenes"], edge["successes_before"], edge["successes_after"]) == (2, 1, 1)
     assert result["by_place"]["middle"]["successes_after"] == 2
+    assert result["by_place"]["middle"]["successes_before"] == 1
+    assert result["by_place"]["edge"]["final_k5"]["better"] == 1  # scene 1; scene 3 worse
+    assert result["failures_after"] == {"tip_error": 1}
     k5 = result["final_k5"]
     # scene 4 was not found before: three pairs, 1.5 -> 0.6, 0.5 -> 0.3 better, 0.4 -> 1.2 worse
     assert k5["scenes"] == 3 and (k5["better"], k5["worse"]) == (2, 1)
     assert k5["before_median_p95_mm"][0] == pytest.approx(0.5)
     assert k5["after_median_p95_mm"][0] == pytest.approx(0.6)
+    # SciPy's exact signed-rank test on the differences (-0.9, -0.2, +0.8)
+    from scipy.stats import wilcoxon
+
+    assert k5["wilcoxon_p"] == pytest.approx(wilcoxon([1.5, 0.5, 0.4], [0.6, 0.3, 1.2]).pvalue)
 
 
 def test_a_scene_in_two_joined_runs_is_refused(tmp_path):

@@ -224,6 +224,39 @@ def test_a_sideways_first_look_takes_every_pose_and_triangulates_the_truth(scene
     assert PullTabBenchConfig(sideways=[0.01]).sideways == (0.01,)  # a list becomes a tuple
 
 
+@pytest.mark.parametrize("right_views_wrong", [False, True])
+def test_a_sideways_first_look_takes_the_second_look_when_its_merge_is_unsure(
+    scene, right_views_wrong
+):
+    from tabgrasp.bench.pulltabs import PullTabBenchConfig, look_and_detect
+    from tabgrasp.data.prompts import first_prompt
+    from tabgrasp.data.pulltabs import crop_origin
+
+    tab_index = scene.target_cable
+    hinge = port_hinge(scene, scene.occupied_ports[tab_index])
+    config = PullTabBenchConfig(
+        sideways=(-0.01, 0.01), extra_heights=(0.05,), second_look_below=0.1
+    )
+    offsets = [(x, config.height) for x in config.sideways] + [(0.0, 0.05)]
+    cameras = [
+        camera
+        for offset in offsets
+        for camera in StereoRig().cameras(gantry_pose(hinge + NOMINAL_TIP, 0.2, offset))
+    ]
+    truth = scene.keypoints[tab_index]
+    origins = [crop_origin(first_prompt(c, hinge).box, 160, c.width, c.height) for c in cameras]
+    crop_pixels = np.stack([c.project(truth) - o for c, o in zip(cameras, origins)])
+    if right_views_wrong:
+        crop_pixels[[1, 3]] += (0.0, 10.0)  # both sideways pairs disagree the same way
+    models = (RecordingSegmenter(), PoseOrderKeypoints(crop_pixels))
+    look = look_and_detect(scene, hinge, config, None, models)
+    # Truth: the unsure rule reads the two sideways pairs merged; the 5 cm pair (exact here)
+    # joins only when they disagree, and then outvotes the wrong views.
+    assert look.poses == (3 if right_views_wrong else 2)
+    assert len(look.views) == 2 * look.poses
+    assert np.linalg.norm(look.detection.keypoints - truth, axis=1).max() < 1e-4
+
+
 def test_merged_looks_equal_one_detection_of_all_views(scene):
     from tabgrasp.perception import merge_detections
 

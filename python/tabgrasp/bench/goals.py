@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -181,7 +182,7 @@ def look_again(
     first: GoalEstimate,
     config: PullTabBenchConfig | None = None,
     second_look: bool = True,
-    poses=None,
+    poses: Sequence[tuple[float, float]] | None = None,
 ) -> tuple[GoalEstimate, bool]:
     """Look at the target once more in the scene's current state and merge with ``first``.
 
@@ -324,7 +325,7 @@ class DetectedGoals:
         segmenter_weights=None,
         keypoint_weights=None,
         final_second_look: bool = True,
-        final_poses=FINAL_LOOK_POSES,
+        final_poses: Sequence[tuple[float, float]] | None = FINAL_LOOK_POSES,
     ) -> None:
         import torch
 

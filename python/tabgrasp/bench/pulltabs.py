@@ -36,6 +36,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -267,10 +268,25 @@ def render_poses(scene, hinge, config: PullTabBenchConfig, heights, appearance) 
     return render_offsets(scene, hinge, config, [(0.0, height) for height in heights], appearance)
 
 
-def render_offsets(scene, hinge, config: PullTabBenchConfig, offsets, appearance) -> list:
-    """The stereo pairs of the rig ``config.distance`` in front of the port's nominal tip,
-    shifted by each ``(sideways, height)`` of ``offsets`` (m; the rig keeps looking straight
-    in, :func:`tabgrasp.sim.gantry_pose`)."""
+def render_offsets(
+    scene, hinge, config: PullTabBenchConfig, offsets: Sequence[tuple[float, float]], appearance
+) -> list:
+    """The stereo pairs of the rig in front of the port's nominal tip, shifted.
+
+    Parameters
+    ----------
+    scene, hinge, config, appearance
+        The scene, the port's hinge (3,), the rig's distance and stereo rig, the render's
+        appearance.
+    offsets : sequence of (sideways, height)
+        Each pose's shift from the nominal tip (m, at ``config.distance``); the rig keeps
+        looking straight in (:func:`tabgrasp.sim.gantry_pose`).
+
+    Returns
+    -------
+    list of View
+        Two per pose (left, right), in the order of ``offsets``.
+    """
     views = []
     for sideways, height in offsets:
         pose = gantry_pose(hinge + NOMINAL_TIP, config.distance, (float(sideways), float(height)))
@@ -280,8 +296,11 @@ def render_offsets(scene, hinge, config: PullTabBenchConfig, offsets, appearance
 
 def look_at_port(scene, hinge: np.ndarray, config: PullTabBenchConfig, appearance) -> list:
     """The views the robot takes of one port: the rig in front of the nominal tip at
-    ``config.height`` and at each of ``config.extra_heights`` (2 views per pose)."""
-    return render_poses(scene, hinge, config, (config.height, *config.extra_heights), appearance)
+    ``config.height`` (at each of ``config.sideways``) and at each of ``config.extra_heights``
+    (2 views per pose)."""
+    offsets = [(x, config.height) for x in config.sideways]
+    offsets += [(0.0, height) for height in config.extra_heights]
+    return render_offsets(scene, hinge, config, offsets, appearance)
 
 
 @dataclass
@@ -310,7 +329,7 @@ def look_and_detect(
     appearance,
     models,
     before_detection=None,
-    offsets=None,
+    offsets: Sequence[tuple[float, float]] | None = None,
 ) -> Look:
     """Look at one port as the robot would and detect its tab.
 
@@ -363,7 +382,7 @@ def look_and_detect(
         looks.append((views, detect(views)))
     below = config.second_look_below
     if config.extra_heights and (
-        below is None or is_unsure(_first_detection(looks, config), below)
+        below is None or is_unsure(_first_detection(looks, config, spent), below)
     ):
         for height in config.extra_heights:
             views = render_poses(scene, hinge, config, (height,), appearance)
@@ -371,9 +390,15 @@ def look_and_detect(
     return _merged_look(looks, config, spent)
 
 
-def _first_detection(looks: list, config: PullTabBenchConfig) -> PullTab:
-    """The first look's detection: its one pair's, or its sideways pairs merged."""
-    return looks[0][1] if len(looks) == 1 else merge_looks(looks, config.detection)[0]
+def _first_detection(looks: list, config: PullTabBenchConfig, spent: np.ndarray) -> PullTab:
+    """The first look's detection: its one pair's, or its sideways pairs merged (the merge's
+    wall and process seconds added to ``spent``)."""
+    if len(looks) == 1:
+        return looks[0][1]
+    started = np.array([time.perf_counter(), time.process_time()])
+    detection = merge_looks(looks, config.detection)[0]
+    spent[:] += np.array([time.perf_counter(), time.process_time()]) - started
+    return detection
 
 
 def _merged_look(looks: list, config: PullTabBenchConfig, spent: np.ndarray) -> Look:
@@ -384,8 +409,17 @@ def _merged_look(looks: list, config: PullTabBenchConfig, spent: np.ndarray) -> 
     return Look(used_views, detection, len(looks), float(spent[0]), float(spent[1]))
 
 
-def check_offsets(offsets) -> tuple[tuple[float, float], ...]:
+def check_offsets(offsets: Sequence[tuple[float, float]]) -> tuple[tuple[float, float], ...]:
     """Rig pose offsets as a tuple of ``(sideways, height)`` pairs (m).
+
+    Parameters
+    ----------
+    offsets : sequence of (sideways, height)
+        Shifts of the rig from its pose in front of the nominal tip, m.
+
+    Returns
+    -------
+    tuple of (float, float)
 
     Raises
     ------
@@ -665,6 +699,11 @@ def run_pulltabs(
     for index in tqdm(range(n_scenes), desc="scenes", disable=not progress):
         rows.extend(_scene_tabs(index, seed, config, models, panels))
     summary = summarize_pulltabs(rows)
+    # "seen from more poses" counts every tab of a sideways first look: these took the
+    # extra heights' pairs too (the second look)
+    summary["tabs_with_extra_height_poses"] = sum(
+        r.get("poses", 1) > len(config.sideways) for r in rows
+    )
     summary["run"] = {
         "scenes": n_scenes,
         "seed": seed,
