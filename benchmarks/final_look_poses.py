@@ -108,24 +108,20 @@ _final_goal = goals.DetectedGoals.final_goal
 
 
 def detect_poses(scene, models, config) -> dict:
-    """Each pose's pair of the target in the scene's current state, detected on its own:
-    pose name -> ``(cameras, PullTab)``."""
-    from tabgrasp.bench.pulltabs import NOMINAL_TIP
-    from tabgrasp.data.pulltabs import port_hinge
-    from tabgrasp.perception.pulltab import detect_pulltab
-    from tabgrasp.sim import gantry_pose
+    """Each pose's pair of the target in the scene's current state (gripper shown), detected
+    on its own: pose name -> ``(cameras, PullTab)``."""
+    import dataclasses
 
-    segmenter, keypoint_model = models
+    from tabgrasp.bench.pulltabs import look_and_detect
+    from tabgrasp.data.pulltabs import port_hinge
+
     hinge = port_hinge(scene, scene.target_port)
     appearance = goals.goal_appearance(scene)
     found = {}
     for name, distance, sideways, height in POSES:
-        pose = gantry_pose(hinge + NOMINAL_TIP, distance, (sideways, height))
-        views = scene.render(pose, config.rig, appearance, show_gripper=True)
-        cameras = [view.camera for view in views]
-        images = np.stack([view.rgb for view in views])
-        tab = detect_pulltab(images, cameras, hinge, segmenter, keypoint_model, config.detection)
-        found[name] = (cameras, tab)
+        at = dataclasses.replace(config, distance=distance, show_gripper=True)
+        look = look_and_detect(scene, hinge, at, appearance, models, offsets=[(sideways, height)])
+        found[name] = ([view.camera for view in look.views], look.detection)
     return found
 
 
@@ -133,7 +129,6 @@ def strategy_k5_errors(scene, first, per_pose: dict, config) -> dict:
     """Strategy name -> the final k5 error (mm; None when the merge lost k1, k2 or k5 and
     the first estimate stands, which is then the error)."""
     from tabgrasp.bench.pulltabs import is_unsure
-    from tabgrasp.perception import merge_detections
     from tabgrasp.perception.pulltab import GOAL_KEYPOINTS
 
     truth = scene.keypoints[scene.target_cable][4]
@@ -149,7 +144,7 @@ def strategy_k5_errors(scene, first, per_pose: dict, config) -> dict:
         if not looks:
             errors[name] = first_error
             continue
-        tab, _ = merge_detections([t for _, t in looks], [c for c, _ in looks], config.detection)
+        tab = _merged(looks, config)
         if not (tab.found and bool(tab.ok[GOAL_KEYPOINTS].all())):
             errors[name] = first_error  # the loop keeps the first estimate then
             continue

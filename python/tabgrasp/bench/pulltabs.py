@@ -67,7 +67,6 @@ __all__ = [
     "is_unsure",
     "look_and_detect",
     "render_offsets",
-    "render_poses",
     "run_pulltabs",
     "summarize_pulltabs",
 ]
@@ -263,11 +262,6 @@ def _tab_record(scene, tab: int, views, detection, seconds: float) -> dict:
     return record
 
 
-def render_poses(scene, hinge, config: PullTabBenchConfig, heights, appearance) -> list:
-    """The stereo pairs of the rig in front of the port's nominal tip at ``heights`` (m)."""
-    return render_offsets(scene, hinge, config, [(0.0, height) for height in heights], appearance)
-
-
 def render_offsets(
     scene, hinge, config: PullTabBenchConfig, offsets: Sequence[tuple[float, float]], appearance
 ) -> list:
@@ -369,43 +363,36 @@ def look_and_detect(
         spent[:] += np.array([time.perf_counter(), time.process_time()]) - started
         return found
 
-    if offsets is not None:
-        offsets = check_offsets(offsets)
-        looks = []
-        for offset in offsets:
+    looks: list = []
+
+    def take(poses) -> None:
+        for offset in poses:  # each pose's pair detected on its own
             views = render_offsets(scene, hinge, config, [offset], appearance)
             looks.append((views, detect(views)))
+
+    if offsets is not None:
+        take(check_offsets(offsets))
         return _merged_look(looks, config, spent)
-    looks = []
-    for sideways in config.sideways:
-        views = render_offsets(scene, hinge, config, [(sideways, config.height)], appearance)
-        looks.append((views, detect(views)))
+    take([(x, config.height) for x in config.sideways])
     below = config.second_look_below
     if config.extra_heights and (
-        below is None or is_unsure(_first_detection(looks, config, spent), below)
+        below is None or is_unsure(_timed_merge(looks, config, spent)[0], below)
     ):
-        for height in config.extra_heights:
-            views = render_poses(scene, hinge, config, (height,), appearance)
-            looks.append((views, detect(views)))
+        take([(0.0, height) for height in config.extra_heights])
     return _merged_look(looks, config, spent)
 
 
-def _first_detection(looks: list, config: PullTabBenchConfig, spent: np.ndarray) -> PullTab:
-    """The first look's detection: its one pair's, or its sideways pairs merged (the merge's
-    wall and process seconds added to ``spent``)."""
-    if len(looks) == 1:
-        return looks[0][1]
+def _timed_merge(looks: list, config: PullTabBenchConfig, spent: np.ndarray) -> tuple:
+    """:func:`merge_looks`, its wall and process seconds added to ``spent``."""
     started = np.array([time.perf_counter(), time.process_time()])
-    detection = merge_looks(looks, config.detection)[0]
+    merged = merge_looks(looks, config.detection)
     spent[:] += np.array([time.perf_counter(), time.process_time()]) - started
-    return detection
+    return merged
 
 
 def _merged_look(looks: list, config: PullTabBenchConfig, spent: np.ndarray) -> Look:
     """The :class:`Look` of the merged ``looks``; ``spent`` (wall, process s) gains the merge."""
-    started = np.array([time.perf_counter(), time.process_time()])
-    detection, used_views = merge_looks(looks, config.detection)
-    spent[:] += np.array([time.perf_counter(), time.process_time()]) - started
+    detection, used_views = _timed_merge(looks, config, spent)
     return Look(used_views, detection, len(looks), float(spent[0]), float(spent[1]))
 
 
