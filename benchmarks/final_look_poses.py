@@ -10,7 +10,7 @@ unsure (:data:`BASELINE`); this script chose what replaced it (:data:`SHIPPED`, 
 
 It runs the planning benchmark as shipped (``tabgrasp`` planner, parametric tabs,
 ``detected-final-look``) and, at the moment of the final look, renders the target from
-every pose of :data:`POSES` too (gripper shown), detects each pose's pair on its own, and
+every pose of :data:`POSES` too (gripper shown, but for two diagnostic poses), detects each pose's pair on its own, and
 merges the candidate *strategies* of :data:`STRATEGIES` from those detections (with the
 first look's views, as the loop does, or without). The run then goes on with the loop's own
 final look, so its outcome is the shipped one; for every strategy the record keeps the final
@@ -42,20 +42,26 @@ from final_look_runs import loop_arguments, run_final_look_loop
 from tabgrasp.bench.planning import SECOND_LOOK_BELOW
 from tabgrasp.data.pulltabs import is_edge_port
 
-# (name, working distance m, sideways m, height above the nominal tip m). The key point
-# networks were trained on distances 0.15-0.3 m, sideways +-1 cm, heights -1..5 cm (the
-# segmenter up to 8 cm); z7 lies above the key points' training heights.
+# (name, working distance m, sideways m, height above the nominal tip m, gripper rendered).
+# The key point networks were trained on distances 0.15-0.3 m, sideways +-1 cm, heights
+# -1..5 cm (the segmenter up to 8 cm) and never with the gripper in view; z7 lies above the
+# key points' training heights. The "no gripper" poses render the same state with the
+# gripper's geoms hidden (the cables stay where it pushed them): what the gripper in view
+# costs the networks, occlusion and an unseen object together.
 POSES = (
-    ("d20z3", 0.20, 0.0, 0.03),  # the first pose, as shipped
-    ("d20z5", 0.20, 0.0, 0.05),  # the shipped higher pose
-    ("d20z7", 0.20, 0.0, 0.07),
-    ("d20x-1z3", 0.20, -0.01, 0.03),
-    ("d20x+1z3", 0.20, 0.01, 0.03),
-    ("d17z3", 0.17, 0.0, 0.03),
-    ("d17z5", 0.17, 0.0, 0.05),
-    ("d20x-1z5", 0.20, -0.01, 0.05),
-    ("d20x+1z5", 0.20, 0.01, 0.05),
+    ("d20z3", 0.20, 0.0, 0.03, True),  # the first pose, as shipped
+    ("d20z5", 0.20, 0.0, 0.05, True),  # the shipped higher pose
+    ("d20z7", 0.20, 0.0, 0.07, True),
+    ("d20x-1z3", 0.20, -0.01, 0.03, True),
+    ("d20x+1z3", 0.20, 0.01, 0.03, True),
+    ("d17z3", 0.17, 0.0, 0.03, True),
+    ("d17z5", 0.17, 0.0, 0.05, True),
+    ("d20x-1z5", 0.20, -0.01, 0.05, True),
+    ("d20x+1z5", 0.20, 0.01, 0.05, True),
+    ("d20x-1z3 no gripper", 0.20, -0.01, 0.03, False),
+    ("d20x+1z3 no gripper", 0.20, 0.01, 0.03, False),
 )
+_GRIPPER_SHOWN = tuple(name for name, *_, shown in POSES if shown)
 UNSURE_BELOW = SECOND_LOOK_BELOW  # the loop's second-look threshold
 REACH_MM = 1.0  # the success check's tolerance on the tip
 BASELINE = "d20z3, unsure d20z5"  # the loop's final look before 2026-12-18's sixth session
@@ -87,7 +93,7 @@ STRATEGIES = {
     "d17z3": (("d17z3",), (), True),
     "d17z3, unsure d17z5": (("d17z3",), ("d17z5",), True),
     "d17z3 + d17z5": (("d17z3", "d17z5"), (), True),
-    "all poses": (tuple(name for name, *_ in POSES), (), True),
+    "all poses": (_GRIPPER_SHOWN, (), True),
     # the first look's views left out (they saw the tab before the cables were pushed down)
     "d20 x-1, x+1 at z3, no first look": (("d20x-1z3", "d20x+1z3"), (), False),
     "d20 x-1, 0, x+1 at z3, no first look": (("d20x-1z3", "d20z3", "d20x+1z3"), (), False),
@@ -101,7 +107,18 @@ STRATEGIES = {
         ("d20z5",),
         False,
     ),
-    "all poses, no first look": (tuple(name for name, *_ in POSES), (), False),
+    "all poses, no first look": (_GRIPPER_SHOWN, (), False),
+    # the shipped pair with the gripper hidden (a diagnostic: no real camera can do this)
+    "d20 x-1, x+1 at z3, gripper hidden": (
+        ("d20x-1z3 no gripper", "d20x+1z3 no gripper"),
+        (),
+        True,
+    ),
+    "d20 x-1, x+1 at z3, gripper hidden, no first look": (
+        ("d20x-1z3 no gripper", "d20x+1z3 no gripper"),
+        (),
+        False,
+    ),
 }
 
 _final_goal = goals.DetectedGoals.final_goal
@@ -118,8 +135,8 @@ def detect_poses(scene, models, config) -> dict:
     hinge = port_hinge(scene, scene.target_port)
     appearance = goals.goal_appearance(scene)
     found = {}
-    for name, distance, sideways, height in POSES:
-        at = dataclasses.replace(config, distance=distance, show_gripper=True)
+    for name, distance, sideways, height, gripper_shown in POSES:
+        at = dataclasses.replace(config, distance=distance, show_gripper=gripper_shown)
         look = look_and_detect(scene, hinge, at, appearance, models, offsets=[(sideways, height)])
         found[name] = ([view.camera for view in look.views], look.detection)
     return found
@@ -177,12 +194,15 @@ def probing_final_goal(self, planned):
 
 
 def probe_table(records: list[dict]) -> tuple[list[dict], dict]:
-    """The probed records and strategy name -> (N,) final k5 errors (mm), older names mapped."""
+    """The probed records and strategy name -> (N,) final k5 errors (mm), older names mapped;
+    strategies missing from some record are left out."""
     probed = [r for r in records if r.get("final_look_probe")]
     table = {}
     for name in STRATEGIES:
         old = [key for key, new in _OLD_NAMES.items() if new == name]
         keys = [name, *old]
+        if not all(any(k in r["final_look_probe"] for k in keys) for r in probed):
+            continue  # a strategy added after these records were made
         table[name] = np.array(
             [
                 next(r["final_look_probe"][k] for k in keys if k in r["final_look_probe"])
@@ -280,7 +300,8 @@ def main() -> None:
     records = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
     summary = summarize(records)
     summary["poses"] = [
-        {"name": n, "distance_m": d, "sideways_m": x, "height_m": z} for n, d, x, z in POSES
+        {"name": n, "distance_m": d, "sideways_m": x, "height_m": z, "gripper_shown": g}
+        for n, d, x, z, g in POSES
     ]
     (args.out / "final_look_poses.json").write_text(json.dumps(summary, indent=2))
     plot(summary, args.out / "strategies.png")

@@ -66,6 +66,11 @@ def test_every_strategy_names_known_poses_and_the_shipped_poses_are_the_loops():
         assert not when_unsure or always  # the unsure rule reads the first pose's pair
     assert final_look_poses.STRATEGIES[final_look_poses.BASELINE] == (("d20z3",), ("d20z5",), True)
     always, when_unsure, with_first = final_look_poses.STRATEGIES[final_look_poses.SHIPPED]
-    offsets = {name: (x, z) for name, _, x, z in final_look_poses.POSES}
+    offsets = {name: (x, z) for name, _, x, z, _ in final_look_poses.POSES}
     assert [offsets[name] for name in always] == list(FINAL_LOOK_POSES)
     assert not when_unsure and with_first
+    shown = {name: gripper for name, *_, gripper in final_look_poses.POSES}
+    assert all(shown[name] for name in always)  # the loop renders the gripper
+    hidden = final_look_poses.STRATEGIES["d20 x-1, x+1 at z3, gripper hidden"][0]
+    assert [offsets[name] for name in hidden] == list(FINAL_LOOK_POSES)
+    assert not any(shown[name] for name in hidden)

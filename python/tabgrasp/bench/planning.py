@@ -203,7 +203,7 @@ def _planned_scene(scene, estimate, goal_source, goals: str):
     a final look updates it) and the run's ``final_goal`` hook (None: no final look)."""
     if estimate is None:
         return scene, None
-    from .goals import SceneWithGoals  # here: goals -> pulltabs -> planning
+    from .goals import SceneWithGoals  # here: goals imports planning at load time
 
     planned = SceneWithGoals(scene, estimate)
     final_goal = goal_source.final_goal if goals in _FINAL_LOOK_GOALS else None
