@@ -13,7 +13,9 @@ same run, its first network alone on both passes as shipped before
 
 With ``--extra-height`` the same tabs are also timed seen from a second rig pose, as
 ``tabgrasp bench pulltabs`` looks: each pose's pair detected on its own, then merged
-(:func:`tabgrasp.perception.merge_detections`).
+(:func:`tabgrasp.perception.merge_detections`). With ``--sideways X [X ...]`` they are timed
+with the first look from those sideways pairs (``tabgrasp bench pulltabs --sideways``), the
+extra heights too if given.
 """
 
 from __future__ import annotations
@@ -36,12 +38,18 @@ _TABS_PER_SCENE = 4
 _WARMUP = 3  # the first calls trace and freeze the networks
 
 
-def render_tabs(n_scenes: int, seed: int, extra_heights: tuple[float, ...] = ()) -> list[tuple]:
+def render_tabs(
+    n_scenes: int,
+    seed: int,
+    extra_heights: tuple[float, ...] = (),
+    sideways: tuple[float, ...] = (0.0,),
+) -> list[tuple]:
     """(images, cameras, hinge) of the first tabs of benchmark scenes, as the bench looks
-    (with ``extra_heights``: from those rig poses too, 2 more views each)."""
+    (with ``extra_heights``: from those rig poses too, 2 more views each; ``sideways``: the
+    first look's pairs, m to the side)."""
     from tabgrasp.bench.pulltabs import PullTabBenchConfig, benchmark_views
 
-    config = PullTabBenchConfig(extra_heights=extra_heights)
+    config = PullTabBenchConfig(extra_heights=extra_heights, sideways=sideways)
     return [
         (np.stack([v.rgb for v in views]), [v.camera for v in views], hinge)
         for index in range(n_scenes)
@@ -105,6 +113,12 @@ def main() -> None:
         action="append",
         help="also time detections with a second rig pose at this height (m); repeatable",
     )
+    parser.add_argument(
+        "--sideways",
+        type=float,
+        nargs="+",
+        help="also time the first look from these sideways pairs (m), as bench pulltabs does",
+    )
     parser.add_argument("--out", type=Path, default=Path("results/pulltab-detection-timing.json"))
     args = parser.parse_args()
     if not 1 <= args.scenes <= 100 or not 1 <= args.repeats <= 100:
@@ -118,10 +132,21 @@ def main() -> None:
         extra = tuple(args.extra_height)
         shots = render_tabs(args.scenes, args.seed, extra)
         results.update(time_detections(shots, args.repeats, f"extra_heights={list(extra)},"))
+    if args.sideways:
+        extra, sideways = tuple(args.extra_height or ()), tuple(args.sideways)
+        shots = render_tabs(args.scenes, args.seed, extra, sideways)
+        prefix = f"sideways={list(sideways)},extra_heights={list(extra)},"
+        results.update(time_detections(shots, args.repeats, prefix))
     for name, row in results.items():
         print(f"{name}: median {row['median_ms']:.1f} ms, p95 {row['p95_ms']:.1f} ms")
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    record = {"scenes": args.scenes, "seed": args.seed, "torch_threads": 1, "results": results}
+    record = {
+        "scenes": args.scenes,
+        "seed": args.seed,
+        "torch_threads": 1,
+        "sideways_m": args.sideways,
+        "results": results,
+    }
     args.out.write_text(json.dumps(record, indent=1) + "\n")
 
 

@@ -9,16 +9,17 @@ unsure (:data:`BASELINE`); this script chose what replaced it (:data:`SHIPPED`, 
 1 cm to either side).
 
 It runs the planning benchmark as shipped (``tabgrasp`` planner, parametric tabs,
-``detected-final-look``) and, at the moment of the final look, renders the target from
-every pose of :data:`POSES` too (gripper shown, but for two diagnostic poses), detects each pose's pair on its own, and
-merges the candidate *strategies* of :data:`STRATEGIES` from those detections (with the
-first look's views, as the loop does, or without). The run then goes on with the loop's own
-final look, so its outcome is the shipped one; for every strategy the record keeps the final
-k5 error (mm), which is the error of its ``p_p``. A strategy "reaches" when that error is
-below 1 mm: the tip ends on the goal it is sent to (median 0.07 mm from it on the simulator's
-goals), so this is the run's success but for the few scenes an obstacle cable or an unstable
-contact fails. The strategy that is the run's own rule must give its ``final_look_k5_error_mm``
-back, scene for scene: the summary lists the strategies that do (``match_the_run``).
+``detected-final-look``) and, at the moment of the final look, renders the target from every
+pose of :data:`POSES` too (gripper shown, but for two diagnostic poses), detects each pose's
+pair on its own, and merges the candidate *strategies* of :data:`STRATEGIES` from those
+detections (with the first look's views, as the loop does, or without). The run then goes on
+with the loop's own final look, so its outcome is the shipped one; for every strategy the
+record keeps the final k5 error (mm), which is the error of its ``p_p``. A strategy
+"reaches" when that error is below 1 mm: the tip ends on the goal it is sent to (median 0.07
+mm from it on the simulator's goals), so this is the run's success but for the few scenes an
+obstacle cable or an unstable contact fails. The strategy that is the run's own rule must
+give its ``final_look_k5_error_mm`` back, scene for scene: the summary lists the strategies
+that do (``match_the_run``).
 
     .venv/bin/python benchmarks/final_look_poses.py --scenes 200 --seed 2 \\
         --out results/final-look-poses-s2
