@@ -1,13 +1,13 @@
 """Compare pull tab benchmark runs tab by tab: 3D errors paired, better / worse, Wilcoxon p.
 
-Each run is a ``tabgrasp bench pulltabs`` output folder (its ``tabs.json``); runs are paired
-on the tabs both found (by scene seed and tab index), so two runs of the same scenes with
-different models or settings compare without the scene-to-scene spread. Per key point
-(k1..k5, and ``all``: every point of every tab) the medians and p95s of both, and for k5 the
-share within 0.9 mm (about where the planning loop stops succeeding,
-``loop_success_by_k5.py``); tabs where ``after`` is better and worse, and the two-sided
-Wilcoxon signed-rank p (SciPy) of the paired errors (for ``all``: of each tab's mean error
-over its five points).
+Each run is a ``tabgrasp bench pulltabs`` output folder (its ``tabs.json`` or
+``tabs.json.gz``); runs are paired on the tabs both found (by scene seed and tab index), so
+two runs of the same scenes with different models or settings compare without the
+scene-to-scene spread. Per key point (k1..k5, and ``all``: every point of every tab) the
+medians and p95s of both, and for k5 the share within 0.9 mm (about where the planning loop
+stops succeeding, ``loop_success_by_k5.py``); tabs where ``after`` is better and worse, and
+the two-sided Wilcoxon signed-rank p (SciPy) of the paired errors (for ``all``: of each
+tab's mean error over its five points).
 
     .venv/bin/python benchmarks/compare_pulltab_runs.py results/pulltabs-30-before \\
         results/pulltabs-30-after --out results/pulltabs-compare.json
@@ -30,11 +30,10 @@ POINTS = ("k1", "k2", "k3", "k4", "k5")
 
 def load_tabs(folder: Path) -> dict[tuple[int, int], list[float]]:
     """(scene seed, tab index) -> the five 3D errors (mm) of each tab found in the run."""
-    path = Path(folder) / "tabs.json"
-    if not path.is_file():
-        raise ValueError(f"{path} does not exist: not a bench pulltabs output folder")
+    from tabgrasp.bench.pulltabs import read_tab_rows
+
     found = {}
-    for row in json.loads(path.read_text()):
+    for row in read_tab_rows(folder):
         errors = row.get("error_3d_mm")
         if row.get("found") and errors is not None and None not in errors:
             found[(int(row["scene_seed"]), int(row["tab_index"]))] = [float(e) for e in errors]

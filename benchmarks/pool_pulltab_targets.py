@@ -36,15 +36,17 @@ CONFIDENCE = 0.95
 def load_run(folder: Path) -> dict:
     """One run: its seed, the (N, 5) 3D errors (mm) of the tabs found, the count not found."""
     folder = Path(folder)
-    tabs_path, summary_path = folder / "tabs.json", folder / "summary.json"
-    if not tabs_path.is_file() or not summary_path.is_file():
-        raise ValueError(f"{folder} holds no tabs.json and summary.json: not a bench pulltabs run")
-    rows = json.loads(tabs_path.read_text())
+    from tabgrasp.bench.pulltabs import read_tab_rows
+
+    summary_path = folder / "summary.json"
+    if not summary_path.is_file():
+        raise ValueError(f"{folder} holds no summary.json: not a bench pulltabs run")
+    rows = read_tab_rows(folder)
     run = json.loads(summary_path.read_text())["run"]
     found = [r for r in rows if r.get("found") and r.get("error_3d_mm")]
     errors = np.array([r["error_3d_mm"] for r in found], dtype=float).reshape(-1, len(POINTS))
     if not np.isfinite(errors).all():
-        raise ValueError(f"{tabs_path}: a found tab without all five errors")
+        raise ValueError(f"{folder}: a found tab without all five errors")
     return {
         "folder": str(folder),
         "seed": int(run["seed"]),

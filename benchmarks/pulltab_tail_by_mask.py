@@ -24,16 +24,16 @@ KEYPOINTS = ("k1", "k2", "k3", "k4", "k5")
 
 def load_tabs(folder: Path, masks: str) -> dict[tuple[int, int], dict]:
     """(scene seed, tab index) -> record of the found tabs of one run made with ``masks``."""
-    tabs, summary = Path(folder) / "tabs.json", Path(folder) / "summary.json"
-    if not (tabs.is_file() and summary.is_file()):
-        raise ValueError(f"{folder} has no tabs.json and summary.json: not a bench pulltabs run")
+    from tabgrasp.bench.pulltabs import read_tab_rows
+
+    summary = Path(folder) / "summary.json"
+    if not summary.is_file():
+        raise ValueError(f"{folder} has no summary.json: not a bench pulltabs run")
     made_with = json.loads(summary.read_text())["run"]["config"]["masks"]
     if made_with != masks:
         raise ValueError(f"{folder} was run with --masks {made_with}, expected {masks}")
     return {
-        (int(r["scene_seed"]), int(r["tab_index"])): r
-        for r in json.loads(tabs.read_text())
-        if r["found"]
+        (int(r["scene_seed"]), int(r["tab_index"])): r for r in read_tab_rows(folder) if r["found"]
     }
 
 

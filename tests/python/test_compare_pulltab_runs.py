@@ -55,8 +55,29 @@ def test_runs_that_share_nothing_or_are_not_runs_fail_clearly(tmp_path):
     b = compare_runs.load_tabs(_write_run(tmp_path / "b", {(2, 0): 0.5}))
     with pytest.raises(ValueError, match="share no found tab"):
         compare_runs.compare(a, b)
-    with pytest.raises(ValueError, match="not a bench pulltabs output folder"):
+    with pytest.raises(ValueError, match="not a bench pulltabs run"):
         compare_runs.load_tabs(tmp_path / "nothing")
+
+
+def test_a_gzipped_run_reads_as_the_plain_one(tmp_path):
+    import gzip
+
+    from tabgrasp.bench.pulltabs import read_tab_rows
+
+    plain = _write_run(tmp_path / "plain", {(3, 0): 0.4, (3, 1): None, (4, 2): 1.2})
+    packed = tmp_path / "packed"
+    packed.mkdir()
+    with gzip.open(packed / "tabs.json.gz", "wt", encoding="utf-8") as handle:
+        handle.write((plain / "tabs.json").read_text())
+    assert read_tab_rows(packed) == read_tab_rows(plain)
+    assert compare_runs.load_tabs(packed) == compare_runs.load_tabs(plain) == {
+        (3, 0): [0.2, 0.3, 0.5, 0.5, 0.4],
+        (4, 2): [0.2, 0.3, 0.5, 0.5, 1.2],
+    }
+    (tmp_path / "not-a-list").mkdir()
+    (tmp_path / "not-a-list" / "tabs.json").write_text('{"found": true}')
+    with pytest.raises(ValueError, match="list of tab rows"):
+        read_tab_rows(tmp_path / "not-a-list")
 
 
 def test_runs_of_several_seeds_pool_and_the_same_scenes_twice_are_refused(tmp_path):

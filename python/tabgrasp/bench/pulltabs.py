@@ -66,6 +66,7 @@ __all__ = [
     "describe_model",
     "is_unsure",
     "look_and_detect",
+    "read_tab_rows",
     "render_offsets",
     "run_pulltabs",
     "summarize_pulltabs",
@@ -719,6 +720,47 @@ def run_pulltabs(
         (out / "tabs.json").write_text(json.dumps(rows, indent=1) + "\n")
         plot_detections(panels, out / "detections.png")
     return summary
+
+
+TAB_ROWS_FILES = ("tabs.json", "tabs.json.gz")
+
+
+def read_tab_rows(folder: str | Path) -> list[dict]:
+    """The per-tab rows of a ``bench pulltabs`` output folder.
+
+    Reads ``tabs.json``, or ``tabs.json.gz``: the gzipped copy that
+    ``benchmarks/results`` keeps (a run's rows are about 0.5 MB, a tenth of that gzipped), so
+    committed runs can still be paired tab by tab.
+
+    Parameters
+    ----------
+    folder : str or Path
+
+    Returns
+    -------
+    list of dict
+        One row per tab, as :func:`run_pulltabs` wrote them.
+
+    Raises
+    ------
+    ValueError
+        If the folder holds neither file, or the file is not a JSON list.
+    """
+    import gzip
+
+    folder = Path(folder)
+    for name in TAB_ROWS_FILES:
+        path = folder / name
+        if path.is_file():
+            opener = gzip.open if name.endswith(".gz") else open
+            with opener(path, "rt", encoding="utf-8") as handle:
+                rows = json.load(handle)
+            if not isinstance(rows, list):
+                raise ValueError(f"{path} does not hold a list of tab rows")
+            return rows
+    raise ValueError(
+        f"{folder} holds neither {' nor '.join(TAB_ROWS_FILES)}: not a bench pulltabs run"
+    )
 
 
 def _torch_threads() -> int:
