@@ -6,7 +6,8 @@ whatever else runs; this renders a few tabs first, then times only
 fastest setting, see its docstring), for the four combinations of refinement and mirror
 averaging, with the shipped key point ensemble (its quick first pass) and, side by side in the
 same run, its first network alone on both passes as shipped before
-(``keypoints=first,quick_first_pass=False``). Median and p95 in ms, as JSON.
+(``keypoints=first,quick_first_pass=False``) and the triangulation without the spread
+weights (``spread_weighted=False``). Median and p95 in ms, as JSON.
 
     .venv/bin/python benchmarks/bench_pulltab_detection.py --scenes 3 --repeats 4 \
         --extra-height 0.05 --out results/pulltab-detection-timing.json
@@ -68,7 +69,12 @@ def detect_pose_by_pose(images, cameras, hinge, segmenter, keypoints, config=Non
 
 
 def time_detections(
-    shots: list[tuple], repeats: int, prefix: str = "", keypoints=None, quick_first_pass=True
+    shots: list[tuple],
+    repeats: int,
+    prefix: str = "",
+    keypoints=None,
+    quick_first_pass=True,
+    spread_weighted=True,
 ) -> dict:
     """Times of :func:`detect_pose_by_pose` per combination; ``keypoints``: the key point
     model (default: the shipped ensemble)."""
@@ -84,7 +90,11 @@ def time_detections(
         for refine in (True, False):
             for flip in (True, False):
                 keypoints.flip_average = flip
-                config = DetectionConfig(refine=refine, quick_first_pass=quick_first_pass)
+                config = DetectionConfig(
+                    refine=refine,
+                    quick_first_pass=quick_first_pass,
+                    spread_weighted=spread_weighted,
+                )
                 seconds = []
                 for _ in range(repeats):
                     for shot in shots:
@@ -128,6 +138,9 @@ def main() -> None:
     results = time_detections(shots, args.repeats)
     before = "keypoints=first,quick_first_pass=False,"
     results.update(time_detections(shots, args.repeats, before, first_alone, False))
+    # the robust merge's plain least squares, as before 2026-12-18's seventh session
+    plain = "spread_weighted=False,"
+    results.update(time_detections(shots, args.repeats, plain, spread_weighted=False))
     if args.extra_height:
         extra = tuple(args.extra_height)
         shots = render_tabs(args.scenes, args.seed, extra)

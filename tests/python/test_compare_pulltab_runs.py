@@ -70,10 +70,14 @@ def test_a_gzipped_run_reads_as_the_plain_one(tmp_path):
     with gzip.open(packed / "tabs.json.gz", "wt", encoding="utf-8") as handle:
         handle.write((plain / "tabs.json").read_text())
     assert read_tab_rows(packed) == read_tab_rows(plain)
-    assert compare_runs.load_tabs(packed) == compare_runs.load_tabs(plain) == {
-        (3, 0): [0.2, 0.3, 0.5, 0.5, 0.4],
-        (4, 2): [0.2, 0.3, 0.5, 0.5, 1.2],
-    }
+    assert (
+        compare_runs.load_tabs(packed)
+        == compare_runs.load_tabs(plain)
+        == {
+            (3, 0): [0.2, 0.3, 0.5, 0.5, 0.4],
+            (4, 2): [0.2, 0.3, 0.5, 0.5, 1.2],
+        }
+    )
     (tmp_path / "not-a-list").mkdir()
     (tmp_path / "not-a-list" / "tabs.json").write_text('{"found": true}')
     with pytest.raises(ValueError, match="list of tab rows"):

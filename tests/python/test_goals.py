@@ -6,6 +6,8 @@ the success check on the simulated state, which must keep measuring against the 
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -141,8 +143,10 @@ def test_two_pose_goals_look_from_the_second_height_too():
         "planned_correction_above_m": None,
         "final_look_poses_m": None,
         "final_look_second_look": False,
+        "detection": dataclasses.asdict(_goal_source("detected-second-look").config.detection),
     }
     final = _goal_looks_record("detected-final-look")
+    assert final["detection"]["spread_weighted"]  # the default since 2026-12-18
     assert final["final_look"] and final["second_look_below"] == SECOND_LOOK_BELOW
     assert final["planned_correction_above_m"] == PLANNED_CORRECTION_ABOVE
     # The record says what the source does: the two sideways poses, no higher second look.

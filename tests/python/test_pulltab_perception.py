@@ -148,6 +148,68 @@ def test_a_second_pose_outvotes_one_views_miss(scene):
     assert tab.confidence[4] < tab.confidence[0]  # a view left out costs confidence
 
 
+class SpreadKeypoints(PerViewKeypoints):
+    """:class:`PerViewKeypoints` that also reports a given spread (V, 5) per view."""
+
+    def __init__(self, per_view: np.ndarray, spread: np.ndarray) -> None:
+        super().__init__(per_view)
+        self.spread = spread
+
+    def predict(self, crops, masks, boxes):
+        return self.per_view.copy(), self.spread.copy()
+
+
+def test_spread_weighting_trusts_the_sharp_views(scene):
+    """A tip 2 px off in one view (an inlier still) with a flat heatmap there: the plain merge
+    averages the miss in, the spread-weighted one mostly leaves it out; exact views stay
+    exact."""
+    from tabgrasp.data.prompts import first_prompt
+    from tabgrasp.data.pulltabs import crop_origin
+    from tabgrasp.perception import DetectionConfig
+
+    tab_index = scene.target_cable
+    hinge, views = two_pose_views(scene, tab_index)
+    cameras = [v.camera for v in views]
+    truth = scene.keypoints[tab_index]
+    origins = [crop_origin(first_prompt(c, hinge).box, 160, c.width, c.height) for c in cameras]
+    crop_pixels = np.stack([c.project(truth) - o for c, o in zip(cameras, origins)])
+    crop_pixels[2, 4] += (2.0, 0.0)
+    spread = np.ones((4, 5))
+    spread[2, 4] = 8.0  # the network says it is unsure there
+    images = np.stack([v.rgb for v in views])
+
+    def detect(weighted: bool):
+        models = (RecordingSegmenter(), SpreadKeypoints(crop_pixels, spread))
+        config = DetectionConfig(spread_weighted=weighted)
+        return detect_pulltab(images, cameras, hinge, *models, config)
+
+    plain, weighted = detect(False), detect(True)
+    assert plain.inliers.all() and weighted.inliers.all()  # 2 px is within the 3 px
+    plain_miss = np.linalg.norm(plain.keypoints[4] - truth[4])
+    weighted_miss = np.linalg.norm(weighted.keypoints[4] - truth[4])
+    assert plain_miss > 2e-4 and weighted_miss < plain_miss / 10
+    np.testing.assert_allclose(weighted.keypoints[:4], truth[:4], atol=1e-9)
+    # the weighted tip is SciPy's minimum of the same weighted reprojection errors
+    from scipy.optimize import least_squares
+
+    observed, scale = weighted.keypoints_2d[:, 4], spread[:, 4]
+
+    def residuals(x):
+        return (
+            (np.stack([c.project(x[None])[0] for c in cameras]) - observed) / scale[:, None]
+        ).ravel()
+
+    reference = least_squares(residuals, plain.keypoints[4], xtol=1e-15, ftol=1e-15, gtol=1e-15)
+    np.testing.assert_allclose(weighted.keypoints[4], reference.x, atol=1e-10)
+    # the reprojection errors are the weighted points' own
+    reprojected = np.stack([c.project(weighted.keypoints) for c in cameras])  # (V, 5, 2)
+    np.testing.assert_allclose(
+        weighted.reprojection_error,
+        np.linalg.norm(reprojected - weighted.keypoints_2d, axis=-1).T,
+        atol=1e-6,
+    )
+
+
 class PoseOrderKeypoints:
     """Crop key points of the stereo pair of each look in turn (two calls per detection:
     the first and the refined prompt)."""

@@ -7,6 +7,7 @@ processes (``workers``); each worker builds its own MuJoCo models.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import json
 import time
@@ -341,9 +342,12 @@ def run_planning(
 
 
 def _goal_looks_record(goals: str) -> dict | None:
-    """The rig poses and second-look threshold of a detected-goal mode (None: the truth)."""
+    """The rig poses, second-look threshold and detection settings of a detected-goal mode
+    (None: the truth)."""
     if goals not in _GOAL_LOOKS:
         return None
+    from ..perception.pulltab import DetectionConfig  # torch-free, but only needed here
+
     extra_heights, below = _GOAL_LOOKS[goals]
     return {
         "extra_heights_m": list(extra_heights),
@@ -358,6 +362,8 @@ def _goal_looks_record(goals: str) -> dict | None:
         if goals in _FINAL_LOOK_GOALS
         else None,
         "final_look_second_look": False,
+        # every look detects with the default settings (the goal sources set none)
+        "detection": dataclasses.asdict(DetectionConfig()),
     }
 
 

@@ -87,6 +87,14 @@ class DetectionConfig:
         it in the robust merge (:func:`tabgrasp.triangulate_robust`). The stereo pair's rays
         meet at about 30 degrees; those of one camera from two looks 2 cm apart at about 6,
         and such a pair took a second look's tip 51 mm off (a 10 px miss in one view).
+    spread_weighted : bool
+        After the robust merge, move each accepted point to the minimum of its inlier
+        views' reprojection errors weighted by ``1 / spread`` (the key point network's
+        heatmap spread in that view, at least 0.5 px): a view whose heatmap is flat counts
+        less. On by default since 2026-12-18: over the 1,350 tabs of the pull tab benchmark's
+        seeds 3-7 every key point is better or the same (all points p 7e-16, k3 / k4 p 2e-13
+        / 5e-10), and in the loop (seeds 9 + 10) the final k5 p95 falls 2.01 -> 1.60 mm
+        (benchmarks/RESULTS.md). False: the robust merge's own least squares, as before.
     """
 
     crop_size: int = 160
@@ -95,6 +103,7 @@ class DetectionConfig:
     refine: bool = True
     quick_first_pass: bool = True
     min_pair_angle_deg: float = 10.0
+    spread_weighted: bool = True
 
     def __post_init__(self) -> None:
         if not 32 <= int(self.crop_size) <= 1024:
@@ -477,10 +486,14 @@ def _triangulated(cameras, known: dict, config: DetectionConfig) -> PullTab:
         inlier_px=config.max_reprojection_px,
         min_pair_angle=np.radians(config.min_pair_angle_deg),
     )
-    errors = np.asarray(result.reprojection_error)
+    points, errors = np.asarray(result.points), np.asarray(result.reprojection_error)
+    if config.spread_weighted:
+        points, errors = _spread_weighted(
+            cameras, known["keypoints_2d"], known["spread"], points, result.inliers, result.ok
+        )
     return PullTab(
         found=True,
-        keypoints=np.asarray(result.points),
+        keypoints=points,
         confidence=keypoint_confidence(errors, known["spread"], result.inliers, result.ok),
         ok=result.ok,
         inliers=result.inliers,
@@ -488,6 +501,39 @@ def _triangulated(cameras, known: dict, config: DetectionConfig) -> PullTab:
         failure=None,
         **known,
     )
+
+
+_MIN_SPREAD_PX = 0.5  # below this a heatmap's spread says nothing more about its accuracy
+_WEIGHTED_STEPS = 4  # Gauss-Newton from the robust point: converged to < 1e-9 m in 2-3
+
+
+def _spread_weighted(cameras, pixels, spread, points, inliers, ok):
+    """Gauss-Newton from the robust points on ``sum_v (e_v / s_v)^2`` over each accepted
+    point's inlier views (``e_v``: reprojection error, ``s_v``: spread); the points (5, 3)
+    and every view's reprojection error (5, V) at them. All points at once: a view outside
+    a point's inliers has weight 0 for it."""
+    P = np.stack([camera.projection_matrix for camera in cameras])  # (V, 3, 4)
+    observed = np.asarray(pixels, dtype=float).transpose(1, 0, 2)  # (5, V, 2)
+    inliers = np.asarray(inliers, dtype=bool)
+    refine = np.asarray(ok, dtype=bool) & (inliers.sum(axis=1) >= 2)
+    weights = np.where(
+        inliers, 1.0 / np.maximum(np.asarray(spread, dtype=float).T, _MIN_SPREAD_PX), 0.0
+    )
+    weights = weights**2 * refine[:, None]  # (5, V), squared: weights of squared errors
+    points = np.array(points, dtype=float)
+    for _ in range(_WEIGHTED_STEPS if refine.any() else 0):
+        h = np.einsum("vij,nj->nvi", P, np.c_[points, np.ones(len(points))])  # (5, V, 3)
+        uv = h[..., :2] / h[..., 2:]
+        # d(uv)/dx per point and view: (P_row - uv * P_row3) / h3, (5, V, 2, 3)
+        jacobian = (P[None, :, :2, :3] - uv[..., None] * P[None, :, 2:3, :3]) / h[..., 2:, None]
+        residual = uv - observed
+        normal = np.einsum("nv,nvki,nvkj->nij", weights, jacobian, jacobian)
+        gradient = np.einsum("nv,nvki,nvk->ni", weights, jacobian, residual)
+        normal[~refine] = np.eye(3)  # the points left as they are solve a harmless system
+        points -= np.linalg.solve(normal, gradient[..., None])[..., 0]
+    h = np.einsum("vij,nj->nvi", P, np.c_[points, np.ones(len(points))])
+    errors = np.linalg.norm(h[..., :2] / h[..., 2:] - observed, axis=-1)
+    return points, errors
 
 
 def merge_detections(
