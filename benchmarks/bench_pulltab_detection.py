@@ -28,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from tabgrasp._environment import describe_environment
 from tabgrasp.perception.pulltab import (
     DetectionConfig,
     detect_pulltab,
@@ -158,6 +159,7 @@ def main() -> None:
         "seed": args.seed,
         "torch_threads": 1,
         "sideways_m": args.sideways,
+        "environment": describe_environment(1),  # the CPU decides these times
         "results": results,
     }
     args.out.write_text(json.dumps(record, indent=1) + "\n")
