@@ -119,17 +119,25 @@ def two_pose_views(scene, tab_index: int) -> tuple[np.ndarray, list]:
     return hinge, views
 
 
-def test_a_second_pose_outvotes_one_views_miss(scene):
-    """Four views (two rig poses): a tip 8 px off in one view is left out, not averaged."""
+def two_pose_truth(scene) -> tuple[np.ndarray, list, np.ndarray, np.ndarray]:
+    """The target's hinge, its four views (:func:`two_pose_views`), its true key points (5, 3)
+    and their crop pixels in each view (4, 5, 2)."""
     from tabgrasp.data.prompts import first_prompt
     from tabgrasp.data.pulltabs import crop_origin
 
     tab_index = scene.target_cable
     hinge, views = two_pose_views(scene, tab_index)
-    cameras = [v.camera for v in views]
     truth = scene.keypoints[tab_index]
+    cameras = [v.camera for v in views]
     origins = [crop_origin(first_prompt(c, hinge).box, 160, c.width, c.height) for c in cameras]
     crop_pixels = np.stack([c.project(truth) - o for c, o in zip(cameras, origins)])
+    return hinge, views, truth, crop_pixels
+
+
+def test_a_second_pose_outvotes_one_views_miss(scene):
+    """Four views (two rig poses): a tip 8 px off in one view is left out, not averaged."""
+    hinge, views, truth, crop_pixels = two_pose_truth(scene)
+    cameras = [v.camera for v in views]
     crop_pixels[2, 4] += (8.0, 0.0)  # the upper pair's left view misses the tip
     images = np.stack([v.rgb for v in views])
     tab = detect_pulltab(
@@ -163,16 +171,10 @@ def test_spread_weighting_trusts_the_sharp_views(scene):
     """A tip 2 px off in one view (an inlier still) with a flat heatmap there: the plain merge
     averages the miss in, the spread-weighted one mostly leaves it out; exact views stay
     exact."""
-    from tabgrasp.data.prompts import first_prompt
-    from tabgrasp.data.pulltabs import crop_origin
     from tabgrasp.perception import DetectionConfig
 
-    tab_index = scene.target_cable
-    hinge, views = two_pose_views(scene, tab_index)
+    hinge, views, truth, crop_pixels = two_pose_truth(scene)
     cameras = [v.camera for v in views]
-    truth = scene.keypoints[tab_index]
-    origins = [crop_origin(first_prompt(c, hinge).box, 160, c.width, c.height) for c in cameras]
-    crop_pixels = np.stack([c.project(truth) - o for c, o in zip(cameras, origins)])
     crop_pixels[2, 4] += (2.0, 0.0)
     spread = np.ones((4, 5))
     spread[2, 4] = 8.0  # the network says it is unsure there
