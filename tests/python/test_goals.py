@@ -146,7 +146,14 @@ def test_two_pose_goals_look_from_the_second_height_too():
         "detection": dataclasses.asdict(_goal_source("detected-second-look").config.detection),
     }
     final = _goal_looks_record("detected-final-look")
-    assert final["detection"]["spread_weighted"]  # the default since 2026-12-18
+    # the record states the default settings: every detected mode must detect with them
+    from tabgrasp.bench.planning import GOAL_SOURCES
+    from tabgrasp.perception import DetectionConfig
+
+    for mode in GOAL_SOURCES:
+        if mode != "truth":
+            assert _goal_source(mode).config.detection == DetectionConfig()
+            assert _goal_looks_record(mode)["detection"] == dataclasses.asdict(DetectionConfig())
     assert final["final_look"] and final["second_look_below"] == SECOND_LOOK_BELOW
     assert final["planned_correction_above_m"] == PLANNED_CORRECTION_ABOVE
     # The record says what the source does: the two sideways poses, no higher second look.

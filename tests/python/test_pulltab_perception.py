@@ -212,6 +212,54 @@ def test_spread_weighting_trusts_the_sharp_views(scene):
     )
 
 
+def _pair_and_pixels(miss_px: float):
+    """A stereo pair, five points 20 cm in front, their pixels (2, 5, 2) with the tip missed
+    by ``miss_px`` along v in the right view (across the epipolar lines of the side-by-side
+    pair, so no depth can explain it), and the plain triangulation of those."""
+    cameras = StereoRig().cameras(gantry_pose(np.zeros(3), 0.2, (0.0, 0.03)))
+    truth = np.array([[0.002 * i - 0.004, 0.0, 0.001 * i] for i in range(5)])
+    pixels = np.stack([c.project(truth) for c in cameras])
+    pixels[1, 4, 1] += miss_px
+    plain = triangulate(cameras, pixels)
+    return cameras, truth, pixels, np.asarray(plain.points), np.asarray(plain.reprojection_error)
+
+
+def test_spread_weighting_leaves_unrefinable_points_and_keeps_inliers_inliers():
+    from tabgrasp.perception.pulltab import _spread_weighted
+
+    cameras, truth, pixels, points, errors = _pair_and_pixels(5.0)
+    inliers, ok = np.ones((5, 2), dtype=bool), np.ones(5, dtype=bool)
+    spread = np.ones((2, 5))
+    spread[1, 4] = 8.0
+    # plain least squares shares the 5 px miss (about 2.5 px a view, within 3 px); weighted,
+    # the flat view would take nearly all of it, so the tip keeps its plain value
+    assert errors[4].max() < 3.0
+    refined, refined_errors = _spread_weighted(
+        cameras, pixels, spread, points, errors, inliers, ok, 3.0
+    )
+    np.testing.assert_array_equal(refined[4], points[4])
+    np.testing.assert_array_equal(refined_errors[4], errors[4])
+    np.testing.assert_allclose(refined[:4], truth[:4], atol=1e-9)  # exact views: exact
+    # with a looser threshold the same tip moves to the sharp view's ray
+    loose, loose_errors = _spread_weighted(
+        cameras, pixels, spread, points, errors, inliers, ok, 10.0
+    )
+    assert loose_errors[4, 0] < 0.2 < 3.0 < loose_errors[4, 1]
+    # rejected, one inlier, or a spread that is not finite: the robust value stays
+    cameras, truth, pixels, points, errors = _pair_and_pixels(1.0)
+    for bad_ok, bad_inliers, bad_spread in (
+        (np.array([1, 1, 1, 1, 0], bool), inliers, spread),
+        (ok, np.r_[inliers[:4], [[True, False]]], spread),
+        (ok, inliers, np.where(np.arange(5) == 4, np.nan, spread)),
+    ):
+        kept, kept_errors = _spread_weighted(
+            cameras, pixels, bad_spread, points, errors, bad_inliers, bad_ok, 3.0
+        )
+        np.testing.assert_array_equal(kept[4], points[4])
+        np.testing.assert_array_equal(kept_errors[4], errors[4])
+        assert np.isfinite(kept).all()
+
+
 class PoseOrderKeypoints:
     """Crop key points of the stereo pair of each look in turn (two calls per detection:
     the first and the refined prompt)."""

@@ -735,6 +735,7 @@ def read_tab_rows(folder: str | Path) -> list[dict]:
     Parameters
     ----------
     folder : str or Path
+        A ``bench pulltabs`` output folder (``--out``), or a copy holding ``tabs.json.gz``.
 
     Returns
     -------

@@ -22,7 +22,10 @@ view is rejected (``ok`` False, confidence 0): the two views disagree about wher
 (Views of several rig poses: detect each pose's pair, then :func:`merge_detections`.)
 With more views (another rig pose) each point is triangulated from the views that agree
 within ``max_reprojection_px``, so one view's miss does not pull it; it is rejected only
-when no two views agree.
+when no two views agree. Each accepted point is then refined over its inlier views with
+each view weighted by the key point network's spread there
+(``DetectionConfig.spread_weighted``), as long as every inlier view stays within
+``max_reprojection_px`` of it.
 """
 
 from __future__ import annotations
@@ -88,13 +91,15 @@ class DetectionConfig:
         meet at about 30 degrees; those of one camera from two looks 2 cm apart at about 6,
         and such a pair took a second look's tip 51 mm off (a 10 px miss in one view).
     spread_weighted : bool
-        After the robust merge, move each accepted point to the minimum of its inlier
-        views' reprojection errors weighted by ``1 / spread`` (the key point network's
-        heatmap spread in that view, at least 0.5 px): a view whose heatmap is flat counts
-        less. On by default since 2026-12-18: over the 1,350 tabs of the pull tab benchmark's
-        seeds 3-7 every key point is better or the same (all points p 7e-16, k3 / k4 p 2e-13
-        / 5e-10), and in the loop (seeds 9 + 10) the final k5 p95 falls 2.01 -> 1.60 mm
-        (benchmarks/RESULTS.md). False: the robust merge's own least squares, as before.
+        After the robust merge, move each accepted point to the minimum of its inlier views'
+        reprojection errors weighted by ``1 / spread`` (the key point network's heatmap
+        spread in that view, at least 0.5 px): a view whose heatmap is flat counts less. A
+        point whose refinement would leave one of its inlier views more than
+        ``max_reprojection_px`` off keeps the robust value. On by default since 2026-12-18:
+        over the 1,350 tabs of the pull tab benchmark's seeds 3-7 every key point is better
+        or the same (all points p 7e-16, k3 / k4 p 2e-13 / 5e-10), and the loop's final k5
+        is better in 566 of 1,000 scenes, worse in 431 (benchmarks/RESULTS.md). False: the
+        robust merge's own least squares, as before.
     """
 
     crop_size: int = 160
@@ -135,7 +140,8 @@ class PullTab:
         The views each point was triangulated from (all of them unless some disagree:
         :func:`tabgrasp.triangulate_robust`).
     reprojection_error : (5, V) array
-        Pixels, per point and view.
+        Pixels, per point and view, at the returned key points (after the spread weighting,
+        which keeps every inlier within ``max_reprojection_px``).
     keypoints_2d : (V, 5, 2) array
         The refined key points, image pixels.
     first_keypoints_2d : (V, 5, 2) array
@@ -489,7 +495,14 @@ def _triangulated(cameras, known: dict, config: DetectionConfig) -> PullTab:
     points, errors = np.asarray(result.points), np.asarray(result.reprojection_error)
     if config.spread_weighted:
         points, errors = _spread_weighted(
-            cameras, known["keypoints_2d"], known["spread"], points, result.inliers, result.ok
+            cameras,
+            known["keypoints_2d"],
+            known["spread"],
+            points,
+            errors,
+            np.asarray(result.inliers),
+            np.asarray(result.ok),
+            config.max_reprojection_px,
         )
     return PullTab(
         found=True,
@@ -507,32 +520,80 @@ _MIN_SPREAD_PX = 0.5  # below this a heatmap's spread says nothing more about it
 _WEIGHTED_STEPS = 4  # Gauss-Newton from the robust point: converged to < 1e-9 m in 2-3
 
 
-def _spread_weighted(cameras, pixels, spread, points, inliers, ok):
-    """Gauss-Newton from the robust points on ``sum_v (e_v / s_v)^2`` over each accepted
-    point's inlier views (``e_v``: reprojection error, ``s_v``: spread); the points (5, 3)
-    and every view's reprojection error (5, V) at them. All points at once: a view outside
-    a point's inliers has weight 0 for it."""
+def _spread_weighted(
+    cameras: Sequence[Camera],
+    pixels: np.ndarray,
+    spread: np.ndarray,
+    points: np.ndarray,
+    errors: np.ndarray,
+    inliers: np.ndarray,
+    ok: np.ndarray,
+    inlier_px: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The robust merge's points refined on their inlier views' spread-weighted errors.
+
+    Gauss-Newton from each accepted point on ``sum_v (e_v / s_v)^2`` over its inlier views
+    (``e_v``: reprojection error, ``s_v``: the spread, floored at 0.5 px), all points at once
+    (a view outside a point's inliers weighs 0 for it). A point keeps its robust value when
+    it is not accepted, has fewer than two inliers or a spread that is not finite, or when
+    the refined one is not finite, lies behind an inlier camera or leaves an inlier view
+    more than ``inlier_px`` off: the inliers the merge chose must stay inliers.
+
+    Parameters
+    ----------
+    cameras : sequence of V Camera
+    pixels : (V, 5, 2) array
+        The key points seen in each view, image pixels.
+    spread : (V, 5) array
+        The key point network's spread per view and point, pixels.
+    points : (5, 3) array
+        The robust merge's points (m).
+    errors : (5, V) array
+        Their reprojection errors, pixels.
+    inliers : (5, V) bool array
+    ok : (5,) bool array
+    inlier_px : float
+
+    Returns
+    -------
+    points : (5, 3) array
+    errors : (5, V) array
+        The reprojection errors at the returned points.
+    """
     P = np.stack([camera.projection_matrix for camera in cameras])  # (V, 3, 4)
     observed = np.asarray(pixels, dtype=float).transpose(1, 0, 2)  # (5, V, 2)
     inliers = np.asarray(inliers, dtype=bool)
-    refine = np.asarray(ok, dtype=bool) & (inliers.sum(axis=1) >= 2)
-    weights = np.where(
-        inliers, 1.0 / np.maximum(np.asarray(spread, dtype=float).T, _MIN_SPREAD_PX), 0.0
-    )
-    weights = weights**2 * refine[:, None]  # (5, V), squared: weights of squared errors
-    points = np.array(points, dtype=float)
-    for _ in range(_WEIGHTED_STEPS if refine.any() else 0):
-        h = np.einsum("vij,nj->nvi", P, np.c_[points, np.ones(len(points))])  # (5, V, 3)
-        uv = h[..., :2] / h[..., 2:]
+    spread = np.asarray(spread, dtype=float).T  # (5, V)
+    finite_spread = np.where(inliers, np.isfinite(spread), True).all(axis=1)
+    refine = np.asarray(ok, dtype=bool) & (inliers.sum(axis=1) >= 2) & finite_spread
+    if not refine.any():
+        return points, errors
+    safe_spread = np.where(np.isfinite(spread), np.maximum(spread, _MIN_SPREAD_PX), 1.0)
+    weights = np.where(inliers & refine[:, None], safe_spread**-2, 0.0)  # of squared errors
+    start = np.asarray(points, dtype=float)
+    refined = np.where(refine[:, None], start, 0.0)  # the others: a harmless finite system
+    for _ in range(_WEIGHTED_STEPS):
+        h = np.einsum("vij,nj->nvi", P, np.c_[refined, np.ones(len(refined))])  # (5, V, 3)
+        uv = h[..., :2] / np.where(h[..., 2:] == 0.0, 1.0, h[..., 2:])
         # d(uv)/dx per point and view: (P_row - uv * P_row3) / h3, (5, V, 2, 3)
-        jacobian = (P[None, :, :2, :3] - uv[..., None] * P[None, :, 2:3, :3]) / h[..., 2:, None]
-        residual = uv - observed
+        jacobian = (P[None, :, :2, :3] - uv[..., None] * P[None, :, 2:3, :3]) / np.where(
+            h[..., 2:, None] == 0.0, 1.0, h[..., 2:, None]
+        )
+        jacobian = np.where(weights[..., None, None] > 0, jacobian, 0.0)
+        residual = np.where(weights[..., None] > 0, uv - observed, 0.0)
         normal = np.einsum("nv,nvki,nvkj->nij", weights, jacobian, jacobian)
         gradient = np.einsum("nv,nvki,nvk->ni", weights, jacobian, residual)
-        normal[~refine] = np.eye(3)  # the points left as they are solve a harmless system
-        points -= np.linalg.solve(normal, gradient[..., None])[..., 0]
-    h = np.einsum("vij,nj->nvi", P, np.c_[points, np.ones(len(points))])
-    errors = np.linalg.norm(h[..., :2] / h[..., 2:] - observed, axis=-1)
+        normal[~refine] = np.eye(3)
+        gradient[~refine] = 0.0
+        refined = refined - np.linalg.solve(normal, gradient[..., None])[..., 0]
+    h = np.einsum("vij,nj->nvi", P, np.c_[refined, np.ones(len(refined))])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        new_errors = np.linalg.norm(h[..., :2] / h[..., 2:] - observed, axis=-1)
+    in_front = np.where(inliers, h[..., 2] > 0.0, True).all(axis=1)
+    agrees = np.where(inliers, new_errors <= inlier_px, True).all(axis=1)
+    keep = refine & np.isfinite(refined).all(axis=1) & in_front & agrees
+    points = np.where(keep[:, None], refined, start)
+    errors = np.where(keep[:, None], new_errors, np.asarray(errors, dtype=float))
     return points, errors
 
 
