@@ -97,7 +97,7 @@ class DetectionConfig:
         point whose refinement would leave one of its inlier views more than
         ``max_reprojection_px`` off keeps the robust value. On by default since 2026-12-18:
         over the 1,350 tabs of the pull tab benchmark's seeds 3-7 every key point is better
-        or the same (all points p 7e-16, k3 / k4 p 2e-13 / 5e-10), and the loop's final k5
+        or the same (all points p 7e-16, k3 / k4 p 2e-13 / 7e-10), and the loop's final k5
         is better in 566 of 1,000 scenes, worse in 431 (benchmarks/RESULTS.md). False: the
         robust merge's own least squares, as before.
     """
@@ -520,6 +520,15 @@ _MIN_SPREAD_PX = 0.5  # below this a heatmap's spread says nothing more about it
 _WEIGHTED_STEPS = 4  # Gauss-Newton from the robust point: converged to < 1e-9 m in 2-3
 
 
+def _projected(P: np.ndarray, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Pixels (N, V, 2) of ``points`` (N, 3) through projection matrices ``P`` (V, 3, 4) and
+    their homogeneous depths (N, V, 1), a depth of exactly 0 replaced by 1 so nothing divides
+    by it, and whether each depth was positive (N, V): the caller rejects the others."""
+    h = np.einsum("vij,nj->nvi", P, np.c_[points, np.ones(len(points))])
+    depth = np.where(h[..., 2:] == 0.0, 1.0, h[..., 2:])
+    return h[..., :2] / depth, depth, h[..., 2] > 0.0
+
+
 def _spread_weighted(
     cameras: Sequence[Camera],
     pixels: np.ndarray,
@@ -573,12 +582,9 @@ def _spread_weighted(
     start = np.asarray(points, dtype=float)
     refined = np.where(refine[:, None], start, 0.0)  # the others: a harmless finite system
     for _ in range(_WEIGHTED_STEPS):
-        h = np.einsum("vij,nj->nvi", P, np.c_[refined, np.ones(len(refined))])  # (5, V, 3)
-        uv = h[..., :2] / np.where(h[..., 2:] == 0.0, 1.0, h[..., 2:])
+        uv, depth, _ = _projected(P, refined)
         # d(uv)/dx per point and view: (P_row - uv * P_row3) / h3, (5, V, 2, 3)
-        jacobian = (P[None, :, :2, :3] - uv[..., None] * P[None, :, 2:3, :3]) / np.where(
-            h[..., 2:, None] == 0.0, 1.0, h[..., 2:, None]
-        )
+        jacobian = (P[None, :, :2, :3] - uv[..., None] * P[None, :, 2:3, :3]) / depth[..., None]
         jacobian = np.where(weights[..., None, None] > 0, jacobian, 0.0)
         residual = np.where(weights[..., None] > 0, uv - observed, 0.0)
         normal = np.einsum("nv,nvki,nvkj->nij", weights, jacobian, jacobian)
@@ -586,10 +592,9 @@ def _spread_weighted(
         normal[~refine] = np.eye(3)
         gradient[~refine] = 0.0
         refined = refined - np.linalg.solve(normal, gradient[..., None])[..., 0]
-    h = np.einsum("vij,nj->nvi", P, np.c_[refined, np.ones(len(refined))])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        new_errors = np.linalg.norm(h[..., :2] / h[..., 2:] - observed, axis=-1)
-    in_front = np.where(inliers, h[..., 2] > 0.0, True).all(axis=1)
+    uv, _, positive = _projected(P, refined)
+    new_errors = np.linalg.norm(uv - observed, axis=-1)
+    in_front = np.where(inliers, positive, True).all(axis=1)
     agrees = np.where(inliers, new_errors <= inlier_px, True).all(axis=1)
     keep = refine & np.isfinite(refined).all(axis=1) & in_front & agrees
     points = np.where(keep[:, None], refined, start)
