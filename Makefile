@@ -32,8 +32,8 @@ $(VENV)/.installed: pyproject.toml CMakeLists.txt $(wildcard bindings/* include/
 	$(PYTHON) -m venv $(VENV)
 	$(PIP) install -q --upgrade pip
 	$(PIP) install -q "scikit-build-core>=0.10" "pybind11>=2.12"
-	$(PIP) install -q --no-build-isolation -e ".[sim,vision,test]"
-	$(PIP) install -q $(TORCH) segment-anything
+	$(PIP) install -q $(TORCH)
+	$(PIP) install -q --no-build-isolation -e ".[sim,vision,ml,test]" segment-anything
 	touch $@
 
 venv: $(VENV)/.installed

@@ -6,8 +6,10 @@ whatever else runs; this renders a few tabs first, then times only
 fastest setting, see its docstring), for the four combinations of refinement and mirror
 averaging, with the shipped key point ensemble (its quick first pass) and, side by side in the
 same run, its first network alone on both passes as shipped before
-(``keypoints=first,quick_first_pass=False``) and the triangulation without the spread
-weights (``spread_weighted=False``). Median and p95 in ms, as JSON.
+(``keypoints=first,quick_first_pass=False``), the triangulation without the spread
+weights (``spread_weighted=False``) and the shipped models on TorchScript instead of ONNX
+Runtime (``runtime=torchscript``, :mod:`tabgrasp.models.inference`). Median and p95 in ms,
+as JSON, with the runtime each model ran on.
 
     .venv/bin/python benchmarks/bench_pulltab_detection.py --scenes 3 --repeats 4 \
         --extra-height 0.05 --out results/pulltab-detection-timing.json
@@ -76,14 +78,16 @@ def time_detections(
     keypoints=None,
     quick_first_pass=True,
     spread_weighted=True,
+    segmenter=None,
 ) -> dict:
-    """Times of :func:`detect_pose_by_pose` per combination; ``keypoints``: the key point
-    model (default: the shipped ensemble)."""
+    """Times of :func:`detect_pose_by_pose` per combination; ``keypoints``, ``segmenter``:
+    the models (default: the shipped ones)."""
     import torch
 
     torch.set_num_threads(1)
-    segmenter, shipped = load_pulltab_models()
+    shipped_segmenter, shipped = load_pulltab_models()
     keypoints = shipped if keypoints is None else keypoints
+    segmenter = shipped_segmenter if segmenter is None else segmenter
     for shot in shots[:_WARMUP]:
         detect_pose_by_pose(*shot, segmenter, keypoints)
     results, flip_before = {}, keypoints.flip_average
@@ -134,7 +138,17 @@ def main() -> None:
     args = parser.parse_args()
     if not 1 <= args.scenes <= 100 or not 1 <= args.repeats <= 100:
         raise SystemExit("--scenes and --repeats must be in [1, 100]")
+    import torch
+
+    from tabgrasp.models import KeypointEnsemble, PullTabSegmenter
+
+    torch.set_num_threads(1)  # before the first call: ONNX Runtime takes torch's thread count
     first_alone = load_pulltab_models()[1].members[0]  # before the first render (see there)
+    # the shipped models on TorchScript, the runtime before 2026-12-18's ninth session
+    torchscript = (
+        PullTabSegmenter.load(runtime="torchscript"),
+        KeypointEnsemble.load(runtime="torchscript"),
+    )
     shots = render_tabs(args.scenes, args.seed)
     results = time_detections(shots, args.repeats)
     before = "keypoints=first,quick_first_pass=False,"
@@ -142,6 +156,10 @@ def main() -> None:
     # the robust merge's plain least squares, as before 2026-12-18's seventh session
     plain = "spread_weighted=False,"
     results.update(time_detections(shots, args.repeats, plain, spread_weighted=False))
+    segmenter, keypoints = torchscript
+    results.update(
+        time_detections(shots, args.repeats, "runtime=torchscript,", keypoints, segmenter=segmenter)
+    )
     if args.extra_height:
         extra = tuple(args.extra_height)
         shots = render_tabs(args.scenes, args.seed, extra)
@@ -151,6 +169,9 @@ def main() -> None:
         shots = render_tabs(args.scenes, args.seed, extra, sideways)
         prefix = f"sideways={list(sideways)},extra_heights={list(extra)},"
         results.update(time_detections(shots, args.repeats, prefix))
+    shipped_segmenter, shipped_keypoints = load_pulltab_models()
+    segmenter_runtime = shipped_segmenter.runtime_used
+    keypoint_runtimes = [m.runtime_used for m in shipped_keypoints.members]
     for name, row in results.items():
         print(f"{name}: median {row['median_ms']:.1f} ms, p95 {row['p95_ms']:.1f} ms")
     args.out.parent.mkdir(parents=True, exist_ok=True)
@@ -160,6 +181,13 @@ def main() -> None:
         "torch_threads": 1,
         "sideways_m": args.sideways,
         "environment": describe_environment(1),  # the CPU decides these times
+        "runtimes": {
+            "shipped": {"segmenter": segmenter_runtime, "keypoints": keypoint_runtimes},
+            "runtime=torchscript": {
+                "segmenter": segmenter.runtime_used,
+                "keypoints": [m.runtime_used for m in keypoints.members],
+            },
+        },
         "results": results,
     }
     args.out.write_text(json.dumps(record, indent=1) + "\n")

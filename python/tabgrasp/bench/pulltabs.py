@@ -786,6 +786,7 @@ def describe_model(model) -> dict:
         "architecture": header.get("architecture"),
         "command": header.get("metadata", {}).get("command"),
         "payload_sha256": header.get("payload_sha256"),  # tells apart two runs of one command
+        "runtime": getattr(model, "runtime_used", None),  # None until its first call
     }
 
 

@@ -23,7 +23,8 @@ import numpy as np
 import torch
 from torch import nn
 
-from .pulltab_nets import KEYPOINT_ARCHITECTURES, build_keypoint_network, frozen_for_inference
+from .inference import CompiledForward
+from .pulltab_nets import KEYPOINT_ARCHITECTURES, build_keypoint_network
 from .roi import ROI_SIZE, roi_from_boxes, roi_to_crop, sample_to_roi
 from .weights import load_state_strict, load_weights, save_weights
 
@@ -123,11 +124,14 @@ class KeypointDetector:
     header : dict, optional
         The weights file header it was loaded from.
     optimize : bool
-        Trace and freeze the network on the first call
-        (:func:`~tabgrasp.models.pulltab_nets.frozen_for_inference`); leave it False for a
-        network that is still being trained.
+        Compile the network for inference on the first call
+        (:class:`~tabgrasp.models.inference.CompiledForward`); leave it False for a network
+        that is still being trained.
     flip_average : bool
         Average the answers for the crop and its mirror image (twice the work).
+    runtime : str
+        With ``optimize``: one of :data:`tabgrasp.models.inference.RUNTIMES` (default
+        ``"auto"``: ONNX Runtime where installed, else TorchScript).
 
     Notes
     -----
@@ -141,23 +145,25 @@ class KeypointDetector:
         header: dict | None = None,
         optimize: bool = False,
         flip_average: bool = False,
+        runtime: str = "auto",
     ) -> None:
         if architecture not in KEYPOINT_ARCHITECTURES:
             raise ValueError(f"unknown key point architecture {architecture!r}")
         self.network = network.eval()
         self.architecture = architecture
         self.header = header or {}
-        self.optimize = bool(optimize)
         self.flip_average = bool(flip_average)
-        self._frozen = None
+        self._forward = CompiledForward(self.network, runtime if optimize else "eager")
 
-    def _forward(self, x: torch.Tensor) -> torch.Tensor:
-        if self.optimize and self._frozen is None:
-            self._frozen = frozen_for_inference(self.network, x) or self.network
-        return (self._frozen or self.network)(x)
+    @property
+    def runtime_used(self) -> str | None:
+        """The inference runtime serving the calls (None before the first call)."""
+        return self._forward.runtime_used
 
     @classmethod
-    def load(cls, path: str | Path | None = None, flip_average: bool = True) -> KeypointDetector:
+    def load(
+        cls, path: str | Path | None = None, flip_average: bool = True, runtime: str = "auto"
+    ) -> KeypointDetector:
         """Load a weights file written by :meth:`save` (None: the shipped weights), optimised.
 
         Parameters
@@ -166,6 +172,8 @@ class KeypointDetector:
         flip_average : bool
             On by default: on the 30-scene benchmark it lowered the median 3D error of k5
             from 0.65 to 0.60 mm for 5 ms more per tab.
+        runtime : str
+            The inference runtime (:data:`tabgrasp.models.inference.RUNTIMES`).
 
         Raises
         ------
@@ -181,7 +189,7 @@ class KeypointDetector:
         )
         network = build_keypoint_network(header["architecture"])
         load_state_strict(network, state_dict, path, header["architecture"])
-        return cls(network, header["architecture"], header, True, flip_average)
+        return cls(network, header["architecture"], header, True, flip_average, runtime)
 
     def save(self, path: str | Path, metadata: dict | None = None) -> dict:
         """Write the network to a weights file (:mod:`tabgrasp.models.weights`)."""
@@ -293,7 +301,9 @@ class KeypointEnsemble:
         self.flip_average = True
 
     @classmethod
-    def load(cls, paths=None, mirrored=None, flip_average: bool = True) -> KeypointEnsemble:
+    def load(
+        cls, paths=None, mirrored=None, flip_average: bool = True, runtime: str = "auto"
+    ) -> KeypointEnsemble:
         """Members from weights files (:meth:`KeypointDetector.load`), optimised.
 
         Parameters
@@ -303,6 +313,8 @@ class KeypointEnsemble:
         mirrored : sequence of bool, optional
             Default: the first member mirror-averaged, the others once.
         flip_average : bool
+        runtime : str
+            The members' inference runtime (:data:`tabgrasp.models.inference.RUNTIMES`).
 
         Raises
         ------
@@ -313,7 +325,8 @@ class KeypointEnsemble:
         paths = list(SHIPPED_KEYPOINT_ENSEMBLE if paths is None else paths)
         if not paths:
             raise ValueError("KeypointEnsemble.load needs at least one weights file")
-        ensemble = cls((KeypointDetector.load(path) for path in paths), mirrored)
+        members = (KeypointDetector.load(path, runtime=runtime) for path in paths)
+        ensemble = cls(members, mirrored)
         ensemble.flip_average = bool(flip_average)
         return ensemble
 

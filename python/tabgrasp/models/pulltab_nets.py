@@ -19,8 +19,6 @@ depthwise convolutions take about half the time of the default layout.
 
 from __future__ import annotations
 
-import warnings
-
 import torch
 import torchvision
 from torch import nn
@@ -38,7 +36,6 @@ __all__ = [
     "PromptSegNet",
     "build_keypoint_network",
     "build_segmenter_network",
-    "frozen_for_inference",
     "soft_argmax",
 ]
 
@@ -236,22 +233,3 @@ def build_keypoint_network(architecture: str) -> nn.Module:
 def build_segmenter_network(architecture: str) -> nn.Module:
     """A freshly initialised prompt segmentation network (:data:`SEGMENTER_ARCHITECTURES`)."""
     return _build(SEGMENTER_ARCHITECTURES, architecture)
-
-
-def frozen_for_inference(network: nn.Module, example: torch.Tensor):
-    """``network.forward`` traced, frozen and optimised for CPU inference (or None).
-
-    Freezing folds the batch norms into the convolutions and ``optimize_for_inference``
-    picks oneDNN kernels: about half the time per call on a batch of two ROIs. The traced
-    graph keeps the ROI size of ``example`` (the interpolation sizes are baked in); the
-    batch size may change. Returns None where tracing fails, so callers fall back to eager.
-    """
-    try:
-        # TorchScript is deprecated in favour of torch.compile, which needs a C++ compiler at
-        # run time; until then the warning is noise and a failure falls back to eager mode.
-        with warnings.catch_warnings(), torch.inference_mode(False), torch.no_grad():
-            warnings.simplefilter("ignore", FutureWarning)
-            traced = torch.jit.trace(network.eval(), example, check_trace=False)
-            return torch.jit.optimize_for_inference(torch.jit.freeze(traced))
-    except Exception:  # tracing is an optimisation only; eager mode gives the same numbers
-        return None

@@ -35,9 +35,10 @@ import torch
 from numpy.typing import ArrayLike
 from torch import nn
 
+from .inference import CompiledForward
 from .keypoints import normalise_rgb
 from .prompt_checks import check_box
-from .pulltab_nets import SEGMENTER_ARCHITECTURES, build_segmenter_network, frozen_for_inference
+from .pulltab_nets import SEGMENTER_ARCHITECTURES, build_segmenter_network
 from .roi import ROI_SIZE, crop_to_roi, roi_from_boxes, sample_from_roi, sample_to_roi
 from .weights import load_state_strict, load_weights, save_weights
 
@@ -175,7 +176,11 @@ class PullTabSegmenter:
         Probability above which a pixel is tab, in (0, 1).
     header : dict, optional
     optimize : bool
-        Trace and freeze the network on the first call (False while it is being trained).
+        Compile the network for inference on the first call
+        (:class:`~tabgrasp.models.inference.CompiledForward`; False while it is being trained).
+    runtime : str
+        With ``optimize``: one of :data:`tabgrasp.models.inference.RUNTIMES` (default
+        ``"auto"``: ONNX Runtime where installed, else TorchScript).
     """
 
     def __init__(
@@ -185,6 +190,7 @@ class PullTabSegmenter:
         threshold: float = 0.5,
         header: dict | None = None,
         optimize: bool = False,
+        runtime: str = "auto",
     ) -> None:
         if architecture not in SEGMENTER_ARCHITECTURES:
             raise ValueError(f"unknown segmenter architecture {architecture!r}")
@@ -194,17 +200,19 @@ class PullTabSegmenter:
         self.architecture = architecture
         self.threshold = float(threshold)
         self.header = header or {}
-        self.optimize = bool(optimize)
-        self._frozen = None
+        self._forward = CompiledForward(self.network, runtime if optimize else "eager")
 
-    def _forward(self, x: torch.Tensor) -> torch.Tensor:
-        if self.optimize and self._frozen is None:
-            self._frozen = frozen_for_inference(self.network, x) or self.network
-        return (self._frozen or self.network)(x)
+    @property
+    def runtime_used(self) -> str | None:
+        """The inference runtime serving the calls (None before the first call)."""
+        return self._forward.runtime_used
 
     @classmethod
-    def load(cls, path: str | Path | None = None, threshold: float = 0.5) -> PullTabSegmenter:
-        """Load weights written by :meth:`save` (None: the shipped weights).
+    def load(
+        cls, path: str | Path | None = None, threshold: float = 0.5, runtime: str = "auto"
+    ) -> PullTabSegmenter:
+        """Load weights written by :meth:`save` (None: the shipped weights), optimised for
+        inference by ``runtime`` (:data:`tabgrasp.models.inference.RUNTIMES`).
 
         Raises
         ------
@@ -220,7 +228,7 @@ class PullTabSegmenter:
         )
         network = build_segmenter_network(header["architecture"])
         load_state_strict(network, state_dict, path, header["architecture"])
-        return cls(network, header["architecture"], threshold, header, optimize=True)
+        return cls(network, header["architecture"], threshold, header, True, runtime)
 
     def save(self, path: str | Path, metadata: dict | None = None) -> dict:
         """Write the network to a weights file (:mod:`tabgrasp.models.weights`)."""

@@ -1,0 +1,139 @@
+"""The inference runtimes of the pull tab networks against eager PyTorch (the reference)."""
+
+from __future__ import annotations
+
+import multiprocessing
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from tabgrasp.models import inference  # noqa: E402
+from tabgrasp.models.inference import CompiledForward  # noqa: E402
+from tabgrasp.models.keypoints import KeypointDetector  # noqa: E402
+from tabgrasp.models.pulltab_nets import (  # noqa: E402
+    build_keypoint_network,
+    build_segmenter_network,
+)
+from tabgrasp.models.pulltab_seg import PullTabSegmenter  # noqa: E402
+
+ROI = 128
+
+
+def _network(name: str):
+    torch.manual_seed(0)
+    if name == "promptseg_mnv3s":
+        return build_segmenter_network(name).eval(), 6
+    return build_keypoint_network(name).eval(), 4
+
+
+def _eager(network, x):
+    with torch.inference_mode():
+        return network(x)
+
+
+@pytest.mark.parametrize("runtime", ["onnxruntime", "torchscript"])
+@pytest.mark.parametrize("name", ["heatmap_mnv3s", "regress_mnv3s", "promptseg_mnv3s"])
+def test_each_runtime_gives_eager_modes_numbers_for_any_batch(name, runtime):
+    network, channels = _network(name)
+    forward = CompiledForward(network, runtime)
+    generator = torch.Generator().manual_seed(1)
+    for batch in (2, 5, 1):  # compiled on the first, then other batch sizes
+        x = torch.rand(batch, channels, ROI, ROI, generator=generator)
+        with torch.inference_mode():
+            got = forward(x)
+        want = _eager(network, x)
+        assert forward.runtime_used == runtime
+        assert got.shape == want.shape
+        scale = float(want.abs().max())
+        assert float((got - want).abs().max()) <= 1e-4 * scale
+
+
+def test_a_runtime_that_fails_or_disagrees_falls_through_to_the_next(monkeypatch):
+    network, channels = _network("heatmap_mnv3s")
+    x = torch.rand(2, channels, ROI, ROI)
+    off_by_one = {"onnxruntime": lambda net, example: lambda y: net(y) + 1.0}
+    monkeypatch.setattr(inference, "_COMPILERS", {**inference._COMPILERS, **off_by_one})
+    disagreeing = CompiledForward(network)
+    disagreeing(x)
+    assert disagreeing.runtime_used == "torchscript"
+
+    nothing = {name: (lambda net, example: None) for name in inference._COMPILERS}
+    monkeypatch.setattr(inference, "_COMPILERS", nothing)
+    fallback = CompiledForward(network, "onnxruntime")
+    with torch.inference_mode():
+        np.testing.assert_array_equal(fallback(x).numpy(), _eager(network, x).numpy())
+    assert fallback.runtime_used == "eager"
+
+
+def test_eager_runtime_is_the_network_itself_and_unknown_runtimes_raise():
+    network, channels = _network("heatmap_mnv3s")
+    x = torch.rand(2, channels, ROI, ROI)
+    eager = CompiledForward(network, "eager")
+    with torch.inference_mode():
+        np.testing.assert_array_equal(eager(x).numpy(), network(x).numpy())
+    assert eager.runtime_used == "eager"
+    with pytest.raises(ValueError, match="runtime must be one of"):
+        CompiledForward(network, "tensorrt")
+    with pytest.raises(ValueError, match="runtime must be one of"):
+        KeypointDetector.load(runtime="tensorrt")
+    # a network still being trained is never compiled
+    assert KeypointDetector(network, "heatmap_mnv3s")._forward.runtime == "eager"
+
+
+def _crops_masks_boxes(count: int = 4):
+    generator = np.random.default_rng(2)
+    crops = generator.integers(0, 256, (count, 160, 160, 3), dtype=np.uint8)
+    masks = np.zeros((count, 160, 160), bool)
+    masks[:, 50:110, 60:100] = True
+    boxes = np.tile([40.0, 30.0, 120.0, 130.0], (count, 1))
+    return crops, masks, boxes
+
+
+def test_shipped_models_answer_alike_on_onnxruntime_and_torchscript():
+    crops, masks, boxes = _crops_masks_boxes()
+    answers = {}
+    for runtime in ("onnxruntime", "torchscript"):
+        detector = KeypointDetector.load(runtime=runtime)
+        segmenter = PullTabSegmenter.load(runtime=runtime)
+        keypoints, spread = detector.predict(crops, masks, boxes)
+        mask = segmenter.segment_batch(crops, list(boxes), [None] * 4, [None] * 4)
+        assert detector.runtime_used == segmenter.runtime_used == runtime
+        answers[runtime] = keypoints, spread, mask
+    (k_ort, s_ort, m_ort), (k_ts, s_ts, m_ts) = answers["onnxruntime"], answers["torchscript"]
+    np.testing.assert_allclose(k_ort, k_ts, atol=1e-3)  # crop pixels
+    np.testing.assert_allclose(s_ort, s_ts, atol=1e-3)
+    assert np.mean(m_ort != m_ts) < 1e-3  # a few pixels at the threshold at most
+
+
+def _predict_in_child(detector, crops, masks, boxes, queue):
+    queue.put(detector.predict(crops, masks, boxes)[0])
+
+
+@pytest.fixture
+def one_thread():
+    previous = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(previous)
+
+
+def test_a_forked_worker_runs_a_session_its_parent_made(one_thread):
+    """The planning benchmark forks workers after the parent may have detected, with one
+    torch thread (:mod:`tabgrasp.bench.goals`; with two, a forked child hangs in either
+    runtime)."""
+    crops, masks, boxes = _crops_masks_boxes(2)
+    detector = KeypointDetector.load(runtime="onnxruntime")
+    parent = detector.predict(crops, masks, boxes)[0]
+    context = multiprocessing.get_context("fork")
+    queue = context.Queue()
+    child = context.Process(target=_predict_in_child, args=(detector, crops, masks, boxes, queue))
+    child.start()
+    try:
+        np.testing.assert_array_equal(queue.get(timeout=60), parent)
+    finally:
+        child.join(timeout=10)
+        if child.exitcode is None:
+            child.kill()
+    assert child.exitcode == 0
