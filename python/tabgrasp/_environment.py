@@ -59,7 +59,7 @@ def describe_environment(threads: int | None = None) -> dict:
     -------
     dict
         ``python``, ``machine``, ``cpu`` (see :func:`cpu_description`), ``numpy``, and
-        ``torch`` where it is installed, ``threads`` where given.
+        ``torch`` and ``onnxruntime`` where installed, ``threads`` where given.
     """
     import numpy
 
@@ -77,6 +77,10 @@ def describe_environment(threads: int | None = None) -> dict:
             environment["torch"] = importlib.metadata.version("torch")
         except importlib.metadata.PackageNotFoundError:
             pass
+    try:  # the pull tab networks run on it where installed (tabgrasp.models.inference)
+        environment["onnxruntime"] = importlib.metadata.version("onnxruntime")
+    except importlib.metadata.PackageNotFoundError:
+        pass
     if threads is not None:
         environment["threads"] = threads
     return environment

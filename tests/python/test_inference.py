@@ -79,7 +79,8 @@ def test_eager_runtime_is_the_network_itself_and_unknown_runtimes_raise():
     with pytest.raises(ValueError, match="runtime must be one of"):
         KeypointDetector.load(runtime="tensorrt")
     # a network still being trained is never compiled
-    assert KeypointDetector(network, "heatmap_mnv3s")._forward.runtime == "eager"
+    training = KeypointDetector(network, "heatmap_mnv3s")
+    assert training.runtime == "eager" and training.runtime_used is None
 
 
 def _crops_masks_boxes(count: int = 4):

@@ -642,6 +642,7 @@ def test_bench_pulltabs_runs_the_weights_it_is_given(tmp_path, capsys):
     models = summary["run"]["models"]
     assert [m["command"] for m in models] == ["a segmenter copy", "a key point copy"]
     assert models[0]["payload_sha256"] == PullTabSegmenter.load(segmenter).header["payload_sha256"]
+    assert [m["runtime"] for m in models] == ["onnxruntime", "onnxruntime"]  # what served them
     # repeated: an ensemble of the files given, each member described
     pair = [
         "--keypoint-weights",

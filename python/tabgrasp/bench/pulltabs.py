@@ -786,7 +786,9 @@ def describe_model(model) -> dict:
         "architecture": header.get("architecture"),
         "command": header.get("metadata", {}).get("command"),
         "payload_sha256": header.get("payload_sha256"),  # tells apart two runs of one command
-        "runtime": getattr(model, "runtime_used", None),  # None until its first call
+        # the runtime that served its calls, or the one requested where this process made
+        # none (the planning benchmark's workers call the models, not the parent)
+        "runtime": getattr(model, "runtime_used", None) or getattr(model, "runtime", None),
     }
 
 

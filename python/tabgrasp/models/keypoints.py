@@ -153,7 +153,8 @@ class KeypointDetector:
         self.architecture = architecture
         self.header = header or {}
         self.flip_average = bool(flip_average)
-        self._forward = CompiledForward(self.network, runtime if optimize else "eager")
+        self.runtime = runtime if optimize else "eager"  # requested; see runtime_used
+        self._forward = CompiledForward(self.network, self.runtime)
 
     @property
     def runtime_used(self) -> str | None:

@@ -200,7 +200,8 @@ class PullTabSegmenter:
         self.architecture = architecture
         self.threshold = float(threshold)
         self.header = header or {}
-        self._forward = CompiledForward(self.network, runtime if optimize else "eager")
+        self.runtime = runtime if optimize else "eager"  # requested; see runtime_used
+        self._forward = CompiledForward(self.network, self.runtime)
 
     @property
     def runtime_used(self) -> str | None:

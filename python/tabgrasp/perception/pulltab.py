@@ -429,7 +429,10 @@ def detect_pulltab(
     The defaults come from :func:`load_pulltab_models`; in a process that renders with
     MuJoCo, call that first (see there). The networks see batches of two ROIs, which do
     not split well over threads: one torch thread (``torch.set_num_threads(1)``) was the
-    fastest here (38 ms per tab against 90 ms with two on a shared 2-core machine).
+    fastest here (on TorchScript, 38 ms per tab against 90 ms with two on a shared 2-core
+    machine). The networks run on ONNX Runtime where installed (28 ms per tab on one
+    thread; :mod:`tabgrasp.models.inference`), whose sessions take torch's thread count at
+    the first detection: set it before.
 
     Returns
     -------
