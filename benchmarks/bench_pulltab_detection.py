@@ -9,7 +9,8 @@ same run, its first network alone on both passes as shipped before
 (``keypoints=first,quick_first_pass=False``), the triangulation without the spread
 weights (``spread_weighted=False``) and the shipped models on TorchScript instead of ONNX
 Runtime (``runtime=torchscript``, :mod:`tabgrasp.models.inference`). Median and p95 in ms,
-as JSON, with the runtime each model ran on.
+as JSON, with the runtime each model ran on; also each network's time per call on either
+runtime (``per_call_ms``: random batches of 2 and 4 ROIs).
 
     .venv/bin/python benchmarks/bench_pulltab_detection.py --scenes 3 --repeats 4 \
         --extra-height 0.05 --out results/pulltab-detection-timing.json
@@ -117,6 +118,44 @@ def time_detections(
     return results
 
 
+def time_network_calls(networks: dict, runtimes=("onnxruntime", "torchscript"), repeats=30):
+    """Median ms of one forward call per network and runtime, on random ROI batches of 2
+    and 4 (the mirror-averaged batch), one torch thread; ``networks``: name -> module."""
+    import torch
+
+    from tabgrasp.models.inference import CompiledForward
+    from tabgrasp.models.roi import ROI_SIZE
+
+    torch.set_num_threads(1)
+    results = {}
+    for name, network in networks.items():
+        for runtime in runtimes:
+            forward = CompiledForward(network, runtime)
+            forward.prepare(ROI_SIZE)
+            for batch in (2, 4):
+                channels = next(network.parameters()).shape[1]  # the first convolution's
+                x = torch.rand(batch, channels, ROI_SIZE, ROI_SIZE)
+                seconds = []
+                with torch.inference_mode():
+                    for _ in range(_WARMUP):
+                        forward(x)
+                    for _ in range(repeats):
+                        started = time.perf_counter()
+                        forward(x)
+                        seconds.append(time.perf_counter() - started)
+                key = f"{name},runtime={forward.runtime_used},batch={batch}"
+                results[key] = float(1e3 * np.median(seconds))
+    return results
+
+
+def _runtimes(segmenter, keypoints) -> dict:
+    """The runtime that served each model's calls."""
+    return {
+        "segmenter": segmenter.runtime_used,
+        "keypoints": [m.runtime_used for m in keypoints.members],
+    }
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenes", type=int, default=3)
@@ -157,9 +196,8 @@ def main() -> None:
     plain = "spread_weighted=False,"
     results.update(time_detections(shots, args.repeats, plain, spread_weighted=False))
     segmenter, keypoints = torchscript
-    results.update(
-        time_detections(shots, args.repeats, "runtime=torchscript,", keypoints, segmenter=segmenter)
-    )
+    prefix = "runtime=torchscript,"
+    results.update(time_detections(shots, args.repeats, prefix, keypoints, segmenter=segmenter))
     if args.extra_height:
         extra = tuple(args.extra_height)
         shots = render_tabs(args.scenes, args.seed, extra)
@@ -169,9 +207,12 @@ def main() -> None:
         shots = render_tabs(args.scenes, args.seed, extra, sideways)
         prefix = f"sideways={list(sideways)},extra_heights={list(extra)},"
         results.update(time_detections(shots, args.repeats, prefix))
-    shipped_segmenter, shipped_keypoints = load_pulltab_models()
-    segmenter_runtime = shipped_segmenter.runtime_used
-    keypoint_runtimes = [m.runtime_used for m in shipped_keypoints.members]
+    shipped = load_pulltab_models()
+    networks = {"segmenter": shipped[0].network}
+    networks.update({f"keypoints_{i}": m.network for i, m in enumerate(shipped[1].members)})
+    per_call = time_network_calls(networks)
+    for name, milliseconds in per_call.items():
+        print(f"one call, {name}: {milliseconds:.2f} ms")
     for name, row in results.items():
         print(f"{name}: median {row['median_ms']:.1f} ms, p95 {row['p95_ms']:.1f} ms")
     args.out.parent.mkdir(parents=True, exist_ok=True)
@@ -182,13 +223,11 @@ def main() -> None:
         "sideways_m": args.sideways,
         "environment": describe_environment(1),  # the CPU decides these times
         "runtimes": {
-            "shipped": {"segmenter": segmenter_runtime, "keypoints": keypoint_runtimes},
-            "runtime=torchscript": {
-                "segmenter": segmenter.runtime_used,
-                "keypoints": [m.runtime_used for m in keypoints.members],
-            },
+            "shipped": _runtimes(*shipped),
+            "runtime=torchscript": _runtimes(*torchscript),
         },
         "results": results,
+        "per_call_ms": per_call,
     }
     args.out.write_text(json.dumps(record, indent=1) + "\n")
 

@@ -64,6 +64,8 @@ def _paired(before: np.ndarray, after: np.ndarray) -> dict:
         "better": int(np.sum(after < before)),
         "worse": int(np.sum(after > before)),
         "wilcoxon_p": p,
+        # a change meant to leave the errors alone (a new runtime) is read from this
+        "largest_change_mm": float(np.max(np.abs(after - before))),
     }
 
 

@@ -77,10 +77,21 @@ def describe_environment(threads: int | None = None) -> dict:
             environment["torch"] = importlib.metadata.version("torch")
         except importlib.metadata.PackageNotFoundError:
             pass
-    try:  # the pull tab networks run on it where installed (tabgrasp.models.inference)
-        environment["onnxruntime"] = importlib.metadata.version("onnxruntime")
-    except importlib.metadata.PackageNotFoundError:
-        pass
+    onnxruntime = _onnxruntime_version()  # the pull tab networks' runtime where installed
+    if onnxruntime is not None:
+        environment["onnxruntime"] = onnxruntime
     if threads is not None:
         environment["threads"] = threads
     return environment
+
+
+def _onnxruntime_version() -> str | None:
+    module = sys.modules.get("onnxruntime")
+    if module is not None:
+        return module.__version__
+    for distribution in ("onnxruntime", "onnxruntime-gpu"):
+        try:
+            return importlib.metadata.version(distribution)
+        except importlib.metadata.PackageNotFoundError:
+            continue
+    return None

@@ -228,8 +228,12 @@ def test_the_cpu_is_read_from_cpuinfo_and_missing_cpuinfo_is_no_error(tmp_path):
     cpuinfo.write_text("processor\t: 0\nFeatures\t: fp asimd\n")  # ARM: no x86 flags line
     assert cpu_description(cpuinfo)["simd"] is None
     assert describe_environment(3)["threads"] == 3 and "threads" not in describe_environment()
-    import onnxruntime  # installed by make test: the runtime the pull tab networks ran on
 
+
+def test_the_environment_names_the_onnxruntime_the_networks_ran_on():
+    from tabgrasp._environment import describe_environment
+
+    onnxruntime = pytest.importorskip("onnxruntime")
     assert describe_environment()["onnxruntime"] == onnxruntime.__version__
 
 

@@ -46,6 +46,8 @@ def test_pairs_the_tabs_both_found_and_counts_better_and_worse(tmp_path):
     # the other points are equal tab by tab: no better, no worse, p 1
     assert (result["k1"]["better"], result["k1"]["worse"], result["k1"]["wilcoxon_p"]) == (0, 0, 1)
     assert result["all"]["better"] == 6 and result["all"]["worse"] == 1
+    assert k5["largest_change_mm"] == pytest.approx(1.1)  # tab (7, 0): 0.4 -> 1.5
+    assert result["k1"]["largest_change_mm"] == 0.0
     means = (1.5 + x) / 5, (1.5 + y) / 5  # each tab: 0.2 + 0.3 + 0.5 + 0.5 + k5, over five
     assert result["all"]["wilcoxon_p"] == pytest.approx(wilcoxon(*means).pvalue)
 

@@ -50,21 +50,44 @@ def test_each_runtime_gives_eager_modes_numbers_for_any_batch(name, runtime):
         assert float((got - want).abs().max()) <= 1e-4 * scale
 
 
-def test_a_runtime_that_fails_or_disagrees_falls_through_to_the_next(monkeypatch):
+def _raising(net, example):
+    def forward(x):
+        raise RuntimeError("a kernel this CPU lacks")
+
+    return forward
+
+
+def _unavailable(net, example):
+    raise inference.RuntimeUnavailable("No module named 'onnxruntime'")
+
+
+def test_a_runtime_that_fails_or_disagrees_falls_through_with_a_warning(monkeypatch):
     network, channels = _network("heatmap_mnv3s")
     x = torch.rand(2, channels, ROI, ROI)
     off_by_one = {"onnxruntime": lambda net, example: lambda y: net(y) + 1.0}
     monkeypatch.setattr(inference, "_COMPILERS", {**inference._COMPILERS, **off_by_one})
     disagreeing = CompiledForward(network)
-    disagreeing(x)
+    with pytest.warns(UserWarning, match="onnxruntime not used.*off eager mode"):
+        disagreeing(x)
     assert disagreeing.runtime_used == "torchscript"
 
-    nothing = {name: (lambda net, example: None) for name in inference._COMPILERS}
-    monkeypatch.setattr(inference, "_COMPILERS", nothing)
+    raising = {"onnxruntime": _raising, "torchscript": _raising}
+    monkeypatch.setattr(inference, "_COMPILERS", raising)
     fallback = CompiledForward(network, "onnxruntime")
-    with torch.inference_mode():
-        np.testing.assert_array_equal(fallback(x).numpy(), _eager(network, x).numpy())
+    with pytest.warns(UserWarning, match="RuntimeError: a kernel this CPU lacks"):
+        got = fallback(x)
+    np.testing.assert_array_equal(got.detach().numpy(), _eager(network, x).numpy())
     assert fallback.runtime_used == "eager"
+
+
+def test_a_runtime_not_installed_is_skipped_quietly_only_under_auto(monkeypatch, recwarn):
+    network, _ = _network("heatmap_mnv3s")
+    missing = {**inference._COMPILERS, "onnxruntime": _unavailable}
+    monkeypatch.setattr(inference, "_COMPILERS", missing)
+    assert CompiledForward(network).prepare(ROI) == "torchscript"
+    assert not [w for w in recwarn if "onnxruntime" in str(w.message)]
+    with pytest.warns(UserWarning, match="onnxruntime is not available"):
+        assert CompiledForward(network, "onnxruntime").prepare(ROI) == "torchscript"
 
 
 def test_eager_runtime_is_the_network_itself_and_unknown_runtimes_raise():
@@ -78,9 +101,12 @@ def test_eager_runtime_is_the_network_itself_and_unknown_runtimes_raise():
         CompiledForward(network, "tensorrt")
     with pytest.raises(ValueError, match="runtime must be one of"):
         KeypointDetector.load(runtime="tensorrt")
+    with pytest.raises(ValueError, match="runtime must be one of"):
+        KeypointDetector(network, "heatmap_mnv3s", runtime="tensorrt")  # even uncompiled
     # a network still being trained is never compiled
     training = KeypointDetector(network, "heatmap_mnv3s")
     assert training.runtime == "eager" and training.runtime_used is None
+    assert training.compile_for_inference() == "eager"
 
 
 def _crops_masks_boxes(count: int = 4):
@@ -101,6 +127,7 @@ def test_shipped_models_answer_alike_on_onnxruntime_and_torchscript():
         keypoints, spread = detector.predict(crops, masks, boxes)
         mask = segmenter.segment_batch(crops, list(boxes), [None] * 4, [None] * 4)
         assert detector.runtime_used == segmenter.runtime_used == runtime
+        assert detector.compile_for_inference() == segmenter.compile_for_inference() == runtime
         answers[runtime] = keypoints, spread, mask
     (k_ort, s_ort, m_ort), (k_ts, s_ts, m_ts) = answers["onnxruntime"], answers["torchscript"]
     np.testing.assert_allclose(k_ort, k_ts, atol=1e-3)  # crop pixels
@@ -121,9 +148,10 @@ def one_thread():
 
 
 def test_a_forked_worker_runs_a_session_its_parent_made(one_thread):
-    """The planning benchmark forks workers after the parent may have detected, with one
-    torch thread (:mod:`tabgrasp.bench.goals`; with two, a forked child hangs in either
-    runtime)."""
+    """A caller's process pool may fork after the parent detected (the planning benchmark
+    keeps its parent free of torch, but a user's script need not). It works with one torch
+    thread, as the benchmark's workers run; with two, a forked child hangs in either
+    runtime."""
     crops, masks, boxes = _crops_masks_boxes(2)
     detector = KeypointDetector.load(runtime="onnxruntime")
     parent = detector.predict(crops, masks, boxes)[0]

@@ -345,8 +345,11 @@ class DetectedGoals:
 
     def describe(self) -> dict:
         """What each model is (:func:`tabgrasp.bench.pulltabs.describe_model`): class,
-        architecture, training command, payload hash."""
+        architecture, training command, payload hash, inference runtime (compiled now)."""
         segmenter, keypoint_model = self.models
+        for model in self.models:  # so the record names the runtime that will serve the calls
+            if hasattr(model, "compile_for_inference"):
+                model.compile_for_inference()
         return {"segmenter": describe_model(segmenter), "keypoints": describe_model(keypoint_model)}
 
     def final_goal(self, planned: SceneWithGoals) -> tuple[np.ndarray, dict]:

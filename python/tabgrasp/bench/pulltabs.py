@@ -771,9 +771,9 @@ def _torch_threads() -> int:
 
 
 def describe_model(model) -> dict:
-    """Class, architecture, training command and payload hash of a loaded model (of an
-    ensemble: its class, which members are mirror-averaged, and each member's description
-    under ``members``)."""
+    """Class, architecture, training command, payload hash and inference runtime
+    (``runtime_used``) of a loaded model (of an ensemble: its class, which members are
+    mirror-averaged, and each member's description under ``members``)."""
     if hasattr(model, "members"):
         return {
             "class": type(model).__name__,
@@ -786,9 +786,7 @@ def describe_model(model) -> dict:
         "architecture": header.get("architecture"),
         "command": header.get("metadata", {}).get("command"),
         "payload_sha256": header.get("payload_sha256"),  # tells apart two runs of one command
-        # the runtime that served its calls, or the one requested where this process made
-        # none (the planning benchmark's workers call the models, not the parent)
-        "runtime": getattr(model, "runtime_used", None) or getattr(model, "runtime", None),
+        "runtime": getattr(model, "runtime_used", None),  # None before its first call
     }
 
 

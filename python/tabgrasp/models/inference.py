@@ -1,20 +1,22 @@
 """CPU inference of the pull tab networks: ONNX Runtime where installed, else TorchScript.
 
 :class:`CompiledForward` stands in for ``network.forward`` at inference. On its first input
-it compiles the network for the fastest runtime it can get, checks that the compiled
-network gives the eager network's numbers on that input, and keeps it:
+(or :meth:`CompiledForward.compile`) it compiles the network for the fastest runtime it can
+get, checks that the compiled network gives the eager network's numbers on a fixed random
+input of that shape, and keeps it:
 
 * ``"onnxruntime"``: the network exported to ONNX in memory (``torch.onnx.export``, needs
-  the ``onnx`` package) and run by ONNX Runtime's CPU provider. On a 2-core AMD EPYC (one
-  thread, batches of two 128 px ROIs) it took the segmenter from 12.0 to 4.7 ms a call and
-  each key point network from 8.6-10.0 to 2.6-2.9 ms (``benchmarks/RESULTS.md``, section 4).
+  the ``onnx`` package) and run by ONNX Runtime's CPU provider. About twice as fast as
+  TorchScript for one detection on a 2-core AMD EPYC, one thread
+  (``benchmarks/bench_pulltab_detection.py``; ``benchmarks/RESULTS.md``, section 4).
 * ``"torchscript"``: traced, frozen (batch norms folded into the convolutions) and
   ``torch.jit.optimize_for_inference`` (oneDNN kernels); about half eager mode's time.
 * ``"eager"``: the network itself.
 
 ``"auto"`` (the default) tries them in that order. Compilation is an optimisation only:
-a runtime that is missing, fails to export or disagrees with eager mode beyond
-:data:`AGREEMENT_TOLERANCE` falls through to the next. The compiled graph keeps the input's
+a runtime that is missing, fails or disagrees with eager mode beyond
+:data:`AGREEMENT_TOLERANCE` falls through to the next, with a warning unless the runtime
+is simply not installed under ``"auto"``. The compiled graph keeps the input's channels and
 spatial size (the interpolation sizes are baked in); the batch size may change.
 """
 
@@ -28,69 +30,90 @@ import numpy as np
 import torch
 from torch import nn
 
-__all__ = ["AGREEMENT_TOLERANCE", "RUNTIMES", "CompiledForward", "frozen_for_inference"]
+__all__ = [
+    "AGREEMENT_TOLERANCE",
+    "RUNTIMES",
+    "CompiledForward",
+    "RuntimeUnavailable",
+    "check_runtime",
+    "frozen_for_inference",
+    "onnxruntime_for_inference",
+]
 
 RUNTIMES = ("auto", "onnxruntime", "torchscript", "eager")
 #: Largest difference from eager mode, relative to the output's largest magnitude, that a
-#: compiled network may show on its first input (float32 reorderings give about 1e-6).
+#: compiled network may show on the check input (float32 reorderings give about 1e-6).
 AGREEMENT_TOLERANCE = 1e-4
 _ONNX_OPSET = 17
+_CHECK_SEED = 0
+
+
+class RuntimeUnavailable(Exception):
+    """The runtime's package is not installed (not an error under ``"auto"``)."""
+
+
+def check_runtime(runtime: str) -> str:
+    """``runtime`` if it is one of :data:`RUNTIMES`; else ValueError."""
+    if runtime not in RUNTIMES:
+        raise ValueError(f"runtime must be one of {RUNTIMES}, got {runtime!r}")
+    return runtime
 
 
 def frozen_for_inference(network: nn.Module, example: torch.Tensor):
-    """``network.forward`` traced, frozen and optimised for CPU inference (or None).
+    """``network.forward`` traced, frozen and optimised for CPU inference.
 
     Freezing folds the batch norms into the convolutions and ``optimize_for_inference``
     picks oneDNN kernels: about half the time per call on a batch of two ROIs.
     """
-    try:
-        # TorchScript is deprecated in favour of torch.compile, which needs a C++ compiler at
-        # run time; until then the warning is noise and a failure falls back to eager mode.
-        with warnings.catch_warnings(), torch.inference_mode(False), torch.no_grad():
-            warnings.simplefilter("ignore", FutureWarning)
-            traced = torch.jit.trace(network.eval(), example, check_trace=False)
-            return torch.jit.optimize_for_inference(torch.jit.freeze(traced))
-    except Exception:  # tracing is an optimisation only; eager mode gives the same numbers
-        return None
+    # TorchScript is deprecated in favour of torch.compile, which needs a C++ compiler at
+    # run time; until then the warning is noise.
+    with warnings.catch_warnings(), torch.inference_mode(False), torch.no_grad():
+        warnings.simplefilter("ignore", FutureWarning)
+        traced = torch.jit.trace(network.eval(), example, check_trace=False)
+        return torch.jit.optimize_for_inference(torch.jit.freeze(traced))
 
 
 def onnxruntime_for_inference(network: nn.Module, example: torch.Tensor):
-    """``network.forward`` as an ONNX Runtime session (tensor in, tensor out), or None.
+    """``network.forward`` as an ONNX Runtime session (tensor in, tensor out).
 
     The session runs on as many threads as torch does when it is made
-    (``torch.get_num_threads()``); with one, ONNX Runtime starts no thread pool, so a
-    process that forks workers afterwards is safe.
+    (``torch.get_num_threads()``), without spinning between calls; with one thread ONNX
+    Runtime starts no thread pool.
+
+    Raises
+    ------
+    RuntimeUnavailable
+        ``onnxruntime`` or ``onnx`` (which the exporter needs) is not installed.
     """
     try:
+        import onnx  # noqa: F401
         import onnxruntime
-    except ImportError:
-        return None
-    try:
-        graph = io.BytesIO()
-        # The TorchScript-based exporter needs only the onnx package; torch.export's needs
-        # onnxscript as well and has not been checked on these networks.
-        exporter = inspect.signature(torch.onnx.export).parameters
-        legacy = {"dynamo": False} if "dynamo" in exporter else {}
-        with warnings.catch_warnings(), torch.inference_mode(False), torch.no_grad():
-            warnings.simplefilter("ignore")
-            torch.onnx.export(
-                network.eval(),
-                (example,),
-                graph,
-                input_names=["x"],
-                output_names=["y"],
-                dynamic_axes={"x": {0: "batch"}, "y": {0: "batch"}},
-                opset_version=_ONNX_OPSET,
-                **legacy,
-            )
-        options = onnxruntime.SessionOptions()
-        options.intra_op_num_threads = max(1, torch.get_num_threads())
-        options.inter_op_num_threads = 1
-        session = onnxruntime.InferenceSession(
-            graph.getvalue(), options, providers=["CPUExecutionProvider"]
+    except ImportError as error:
+        raise RuntimeUnavailable(str(error)) from error
+    graph = io.BytesIO()
+    # The TorchScript-based exporter needs only the onnx package; torch.export's needs
+    # onnxscript as well and has not been checked on these networks.
+    exporter = inspect.signature(torch.onnx.export).parameters
+    legacy = {"dynamo": False} if "dynamo" in exporter else {}
+    with warnings.catch_warnings(), torch.inference_mode(False), torch.no_grad():
+        warnings.simplefilter("ignore")  # the legacy exporter's deprecation notices
+        torch.onnx.export(
+            network.eval(),
+            (example,),
+            graph,
+            input_names=["x"],
+            output_names=["y"],
+            dynamic_axes={"x": {0: "batch"}, "y": {0: "batch"}},
+            opset_version=_ONNX_OPSET,
+            **legacy,
         )
-    except Exception:  # the export is an optimisation only; TorchScript or eager is next
-        return None
+    options = onnxruntime.SessionOptions()
+    options.intra_op_num_threads = max(1, torch.get_num_threads())
+    options.inter_op_num_threads = 1
+    options.add_session_config_entry("session.intra_op.allow_spinning", "0")
+    session = onnxruntime.InferenceSession(
+        graph.getvalue(), options, providers=["CPUExecutionProvider"]
+    )
 
     def forward(x: torch.Tensor) -> torch.Tensor:
         array = np.ascontiguousarray(x.detach().numpy(), dtype=np.float32)
@@ -102,16 +125,19 @@ def onnxruntime_for_inference(network: nn.Module, example: torch.Tensor):
 _COMPILERS = {"onnxruntime": onnxruntime_for_inference, "torchscript": frozen_for_inference}
 
 
-def _agrees(compiled, network: nn.Module, example: torch.Tensor) -> bool:
-    try:
-        with torch.inference_mode():
-            got, want = compiled(example), network(example)
-    except Exception:
-        return False
-    if got.shape != want.shape or not torch.isfinite(got).all():
-        return False
+def _disagreement(compiled, network: nn.Module, example: torch.Tensor) -> str | None:
+    """Why ``compiled`` cannot stand in for ``network`` on ``example`` (None: it can)."""
+    with torch.inference_mode():
+        got, want = compiled(example), network(example)
+    if got.shape != want.shape:
+        return f"output shape {tuple(got.shape)} instead of {tuple(want.shape)}"
+    if not torch.isfinite(got).all():
+        return "non-finite outputs"
     scale = max(float(want.abs().max()), 1e-6)
-    return float((got - want).abs().max()) <= AGREEMENT_TOLERANCE * scale
+    difference = float((got - want).abs().max()) / scale
+    if difference > AGREEMENT_TOLERANCE:
+        return f"outputs off eager mode's by {difference:.1e} of their scale"
+    return None
 
 
 class CompiledForward:
@@ -124,37 +150,60 @@ class CompiledForward:
         would not follow).
     runtime : str
         One of :data:`RUNTIMES`. A named runtime that cannot be had falls back as
-        ``"auto"`` does, through the runtimes after it; see :attr:`runtime_used`.
+        ``"auto"`` does, through the runtimes after it, with a warning; see
+        :attr:`runtime_used`.
 
     Attributes
     ----------
     runtime_used : str or None
-        The runtime that serves the calls, once the first call has chosen it.
+        The runtime that serves the calls, once the first call (or :meth:`compile`) has
+        chosen it.
     """
 
     def __init__(self, network: nn.Module, runtime: str = "auto") -> None:
-        if runtime not in RUNTIMES:
-            raise ValueError(f"runtime must be one of {RUNTIMES}, got {runtime!r}")
         self.network = network
-        self.runtime = runtime
+        self.runtime = check_runtime(runtime)
         self.runtime_used: str | None = None
         self._compiled = None
 
-    def _compile(self, example: torch.Tensor) -> None:
+    def _candidates(self) -> list[str]:
         order = list(_COMPILERS)
         if self.runtime in _COMPILERS:
-            order = order[order.index(self.runtime) :]
-        elif self.runtime == "eager":
-            order = []
-        for name in order:
-            compiled = _COMPILERS[name](self.network, example)
-            if compiled is not None and _agrees(compiled, self.network, example):
+            return order[order.index(self.runtime) :]
+        return [] if self.runtime == "eager" else order
+
+    def compile(self, shape: tuple[int, ...]) -> str:
+        """Choose and build the runtime for inputs of ``shape`` (B, C, R, R); returns its
+        name. The check input is fixed (seeded), so the choice repeats."""
+        generator = torch.Generator().manual_seed(_CHECK_SEED)
+        example = torch.rand((max(1, shape[0]), *shape[1:]), generator=generator)
+        for name in self._candidates():
+            try:
+                compiled = _COMPILERS[name](self.network, example)
+                reason = _disagreement(compiled, self.network, example)
+            except RuntimeUnavailable as error:
+                if self.runtime != "auto":
+                    warnings.warn(f"{name} is not available ({error})", stacklevel=2)
+                continue
+            except Exception as error:  # an optimisation only: the next runtime serves
+                reason = f"{type(error).__name__}: {error}"
+            if reason is None:
                 self._compiled, self.runtime_used = compiled, name
-                return
+                return name
+            warnings.warn(f"{name} not used for this network: {reason}", stacklevel=2)
         self._compiled, self.runtime_used = self.network, "eager"
+        return "eager"
+
+    def prepare(self, size: int, batch: int = 2) -> str:
+        """The runtime for (batch, C, size, size) inputs, compiled now if not yet (C: the
+        network's first convolution's input channels); returns its name."""
+        if self.runtime_used is None:
+            first = next(m for m in self.network.modules() if isinstance(m, nn.Conv2d))
+            self.compile((batch, first.in_channels, size, size))
+        return self.runtime_used
 
     def __call__(self, x: torch.Tensor) -> torch.Tensor:
-        """``network(x)``; x: (B, C, R, R) float32, the first call's C and R."""
+        """``network(x)``; x: (B, C, R, R) float32, the compiled C and R."""
         if self._compiled is None:
-            self._compile(x)
+            self.compile(tuple(x.shape))
         return self._compiled(x)

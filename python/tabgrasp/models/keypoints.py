@@ -23,7 +23,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from .inference import CompiledForward
+from .inference import CompiledForward, check_runtime
 from .pulltab_nets import KEYPOINT_ARCHITECTURES, build_keypoint_network
 from .roi import ROI_SIZE, roi_from_boxes, roi_to_crop, sample_to_roi
 from .weights import load_state_strict, load_weights, save_weights
@@ -153,6 +153,7 @@ class KeypointDetector:
         self.architecture = architecture
         self.header = header or {}
         self.flip_average = bool(flip_average)
+        check_runtime(runtime)
         self.runtime = runtime if optimize else "eager"  # requested; see runtime_used
         self._forward = CompiledForward(self.network, self.runtime)
 
@@ -160,6 +161,11 @@ class KeypointDetector:
     def runtime_used(self) -> str | None:
         """The inference runtime serving the calls (None before the first call)."""
         return self._forward.runtime_used
+
+    def compile_for_inference(self) -> str:
+        """Compile the network for ROI inputs now rather than on the first call; returns
+        the runtime that serves the calls."""
+        return self._forward.prepare(ROI_SIZE)
 
     @classmethod
     def load(
@@ -344,6 +350,10 @@ class KeypointEnsemble:
             spread = spread + weight * member_spread
             weights += weight
         return keypoints / weights, spread / weights
+
+    def compile_for_inference(self) -> list[str]:
+        """Each member's :meth:`KeypointDetector.compile_for_inference`: their runtimes."""
+        return [member.compile_for_inference() for member in self.members]
 
     def predict_quick(
         self, crops: np.ndarray, masks: np.ndarray, boxes: np.ndarray

@@ -35,7 +35,7 @@ import torch
 from numpy.typing import ArrayLike
 from torch import nn
 
-from .inference import CompiledForward
+from .inference import CompiledForward, check_runtime
 from .keypoints import normalise_rgb
 from .prompt_checks import check_box
 from .pulltab_nets import SEGMENTER_ARCHITECTURES, build_segmenter_network
@@ -200,6 +200,7 @@ class PullTabSegmenter:
         self.architecture = architecture
         self.threshold = float(threshold)
         self.header = header or {}
+        check_runtime(runtime)
         self.runtime = runtime if optimize else "eager"  # requested; see runtime_used
         self._forward = CompiledForward(self.network, self.runtime)
 
@@ -207,6 +208,11 @@ class PullTabSegmenter:
     def runtime_used(self) -> str | None:
         """The inference runtime serving the calls (None before the first call)."""
         return self._forward.runtime_used
+
+    def compile_for_inference(self) -> str:
+        """Compile the network for ROI inputs now rather than on the first call; returns
+        the runtime that serves the calls."""
+        return self._forward.prepare(ROI_SIZE)
 
     @classmethod
     def load(
