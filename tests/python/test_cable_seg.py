@@ -138,9 +138,25 @@ def test_flip_averages_the_image_and_its_mirror_image(shipped, heldout_view):
         shipped.probabilities(rgb, flip=True),
         atol=1e-6,
     )
-    flipping = CableSegmenter(shipped.network, shipped.architecture, shipped.threshold, flip=True)
+    flipping = CableSegmenter(
+        shipped.network, shipped.architecture, shipped.threshold, flip=True, optimize=True
+    )
     np.testing.assert_array_equal(flipping.predict(rgb), shipped.predict(rgb, flip=True))
     np.testing.assert_array_equal(flipping.predict(rgb, flip=False), shipped.predict(rgb))
+
+
+def test_the_shipped_segmenter_runs_on_onnxruntime_as_eager_mode_does(shipped, heldout_view):
+    """Loaded weights are compiled per image size (tabgrasp.models.inference); a segmenter
+    built around a network (as training does) stays in eager mode, the reference here."""
+    eager = CableSegmenter(shipped.network, shipped.architecture, shipped.threshold)
+    for rgb in (heldout_view.rgb, np.ascontiguousarray(heldout_view.rgb[13:213, 7:307])):
+        compiled = shipped.probabilities(rgb)
+        assert shipped.runtime_used == "onnxruntime"
+        np.testing.assert_allclose(compiled, eager.probabilities(rgb), atol=1e-4)
+        assert np.mean(shipped.predict(rgb) != eager.predict(rgb)) < 1e-4
+    assert eager.runtime == "eager" and eager.runtime_used == "eager"
+    with pytest.raises(ValueError, match="runtime must be one of"):
+        CableSegmenter.load(runtime="tensorrt")
 
 
 def test_training_validation_and_heldout_scene_seeds_are_disjoint():

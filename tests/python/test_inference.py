@@ -166,3 +166,18 @@ def test_a_forked_worker_runs_a_session_its_parent_made(one_thread):
         if child.exitcode is None:
             child.kill()
     assert child.exitcode == 0
+
+
+def test_each_input_size_is_compiled_up_to_max_shapes_then_eager():
+    network, channels = _network("heatmap_mnv3s")
+    forward = CompiledForward(network, "onnxruntime", max_shapes=2)
+    sizes = (128, 96, 64)  # the third is beyond max_shapes: eager mode
+    for size in sizes:
+        x = torch.rand(2, channels, size, size)
+        with torch.inference_mode():
+            got = forward(x)
+        want = _eager(network, x)
+        assert float((got - want).abs().max()) <= 1e-4 * float(want.abs().max())
+    assert sorted(shape[-1] for shape in forward._compiled) == [96, 128]
+    with pytest.raises(ValueError, match="max_shapes"):
+        CompiledForward(network, max_shapes=0)

@@ -82,6 +82,7 @@ from torch import nn
 from torch.nn import functional as F
 
 from .blocks import UpBlock
+from .inference import CompiledForward, check_runtime
 from .weights import load_state_strict, load_weights, save_weights
 
 __all__ = [
@@ -255,10 +256,18 @@ class CableSegmenter:
         Default of the methods' ``flip``: average the probabilities of the image and of its
         mirror image (horizontal flip test-time augmentation). Off by default: it doubles
         the inference time for a small gain (see the module docstring).
+    optimize : bool
+        Compile the network for inference, per image size on its first call
+        (:class:`~tabgrasp.models.inference.CompiledForward`); leave it False for a network
+        that is still being trained.
+    runtime : str
+        With ``optimize``: one of :data:`tabgrasp.models.inference.RUNTIMES` (default
+        ``"auto"``: ONNX Runtime where installed, else TorchScript).
 
     Notes
     -----
-    Inference runs on the CPU with torch's current thread count (``torch.set_num_threads``).
+    Inference runs on the CPU with torch's current thread count (``torch.set_num_threads``;
+    an ONNX Runtime session takes it when it is made).
     """
 
     def __init__(
@@ -268,18 +277,33 @@ class CableSegmenter:
         threshold: float = 0.5,
         header: dict | None = None,
         flip: bool = False,
+        optimize: bool = False,
+        runtime: str = "auto",
     ) -> None:
         self.network = network.eval().to(memory_format=torch.channels_last)
         self.architecture = architecture
         self.threshold = _check_threshold(threshold)
         self.header = header or {}
         self.flip = bool(flip)
+        check_runtime(runtime)
+        self.runtime = runtime if optimize else "eager"  # requested; see runtime_used
+        self._forward = CompiledForward(self.network, self.runtime)
+
+    @property
+    def runtime_used(self) -> str | None:
+        """The inference runtime of the latest compiled image size (None before a call)."""
+        return self._forward.runtime_used
 
     @classmethod
     def load(
-        cls, path: str | Path | None = None, threshold: float | None = None, flip: bool = False
+        cls,
+        path: str | Path | None = None,
+        threshold: float | None = None,
+        flip: bool = False,
+        runtime: str = "auto",
     ) -> CableSegmenter:
-        """Load weights written by :meth:`save` (None: the weights shipped with tabgrasp).
+        """Load weights written by :meth:`save` (None: the weights shipped with tabgrasp),
+        optimised for inference by ``runtime`` (:data:`tabgrasp.models.inference.RUNTIMES`).
 
         ``threshold`` and ``flip`` are passed to the constructor; a None threshold is the
         one stored with the weights (chosen on validation scenes by the training, see
@@ -297,7 +321,7 @@ class CableSegmenter:
         load_state_strict(network, state_dict, path, header["architecture"])
         if threshold is None:
             threshold = header.get("metadata", {}).get("threshold", 0.5)
-        return cls(network, header["architecture"], threshold, header, flip)
+        return cls(network, header["architecture"], threshold, header, flip, True, runtime)
 
     def save(self, path: str | Path, metadata: dict | None = None) -> dict:
         """Write the network to a weights file (:mod:`tabgrasp.models.weights`)."""
@@ -315,7 +339,7 @@ class CableSegmenter:
         pad_h, pad_w = -height % SIZE_MULTIPLE, -width % SIZE_MULTIPLE
         if pad_h or pad_w:  # replicate: a black border would look like background
             x = F.pad(x, (0, pad_w, 0, pad_h), mode="replicate")
-        logits = self.network(x.contiguous(memory_format=torch.channels_last))
+        logits = self._forward(x.contiguous(memory_format=torch.channels_last))
         return torch.sigmoid(logits[:, 0, :height, :width])
 
     def probabilities_batch(self, images: np.ndarray, flip: bool | None = None) -> np.ndarray:

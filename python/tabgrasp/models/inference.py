@@ -1,9 +1,12 @@
-"""CPU inference of the pull tab networks: ONNX Runtime where installed, else TorchScript.
+"""CPU inference of the learned networks: ONNX Runtime where installed, else TorchScript.
 
-:class:`CompiledForward` stands in for ``network.forward`` at inference. On its first input
-(or :meth:`CompiledForward.compile`) it compiles the network for the fastest runtime it can
-get, checks that the compiled network gives the eager network's numbers on a fixed random
-input of that shape, and keeps it:
+The pull tab segmenter and key point networks and the cable segmenter run through it once
+loaded from weights files (``load``); networks still in training stay in eager mode.
+
+:class:`CompiledForward` stands in for ``network.forward`` at inference. On the first input
+of each size (or :meth:`CompiledForward.compile`) it compiles the network for the fastest
+runtime it can get, checks that the compiled network gives the eager network's numbers on
+a fixed random input of that shape, and keeps it:
 
 * ``"onnxruntime"``: the network exported to ONNX in memory (``torch.onnx.export``, needs
   the ``onnx`` package) and run by ONNX Runtime's CPU provider. About twice as fast as
@@ -16,8 +19,9 @@ input of that shape, and keeps it:
 ``"auto"`` (the default) tries them in that order. Compilation is an optimisation only:
 a runtime that is missing, fails or disagrees with eager mode beyond
 :data:`AGREEMENT_TOLERANCE` falls through to the next, with a warning unless the runtime
-is simply not installed under ``"auto"``. The compiled graph keeps the input's channels and
-spatial size (the interpolation sizes are baked in); the batch size may change.
+is simply not installed under ``"auto"``. A compiled graph keeps its input's channels and
+spatial size (the interpolation sizes are baked in), so each new size is compiled on its
+first call; the batch size may change.
 """
 
 from __future__ import annotations
@@ -143,6 +147,10 @@ def _disagreement(compiled, network: nn.Module, example: torch.Tensor) -> str | 
 class CompiledForward:
     """A network's forward pass, compiled on first use for the fastest runtime available.
 
+    A compiled graph keeps its input's channels and spatial size, so each new (C, H, W)
+    is compiled on its first call, up to :attr:`max_shapes` of them; calls of further
+    shapes run in eager mode. The batch size may change freely.
+
     Parameters
     ----------
     network : torch.nn.Module
@@ -152,19 +160,23 @@ class CompiledForward:
         One of :data:`RUNTIMES`. A named runtime that cannot be had falls back as
         ``"auto"`` does, through the runtimes after it, with a warning; see
         :attr:`runtime_used`.
+    max_shapes : int
+        How many input shapes to compile (each export takes a second or two).
 
     Attributes
     ----------
     runtime_used : str or None
-        The runtime that serves the calls, once the first call (or :meth:`compile`) has
-        chosen it.
+        The runtime chosen by the latest compilation (None before the first).
     """
 
-    def __init__(self, network: nn.Module, runtime: str = "auto") -> None:
+    def __init__(self, network: nn.Module, runtime: str = "auto", max_shapes: int = 4) -> None:
+        if isinstance(max_shapes, bool) or int(max_shapes) != max_shapes or max_shapes < 1:
+            raise ValueError(f"max_shapes must be a positive integer, got {max_shapes!r}")
         self.network = network
         self.runtime = check_runtime(runtime)
+        self.max_shapes = int(max_shapes)
         self.runtime_used: str | None = None
-        self._compiled = None
+        self._compiled: dict[tuple[int, ...], object] = {}
 
     def _candidates(self) -> list[str]:
         order = list(_COMPILERS)
@@ -173,26 +185,28 @@ class CompiledForward:
         return [] if self.runtime == "eager" else order
 
     def compile(self, shape: tuple[int, ...]) -> str:
-        """Choose and build the runtime for inputs of ``shape`` (B, C, R, R); returns its
+        """Choose and build the runtime for inputs of ``shape`` (B, C, H, W); returns its
         name. The check input is fixed (seeded), so the choice repeats."""
         generator = torch.Generator().manual_seed(_CHECK_SEED)
         example = torch.rand((max(1, shape[0]), *shape[1:]), generator=generator)
-        for name in self._candidates():
+        chosen, name = self.network, "eager"
+        for candidate in self._candidates():
             try:
-                compiled = _COMPILERS[name](self.network, example)
+                compiled = _COMPILERS[candidate](self.network, example)
                 reason = _disagreement(compiled, self.network, example)
             except RuntimeUnavailable as error:
                 if self.runtime != "auto":
-                    warnings.warn(f"{name} is not available ({error})", stacklevel=2)
+                    warnings.warn(f"{candidate} is not available ({error})", stacklevel=2)
                 continue
             except Exception as error:  # an optimisation only: the next runtime serves
                 reason = f"{type(error).__name__}: {error}"
             if reason is None:
-                self._compiled, self.runtime_used = compiled, name
-                return name
-            warnings.warn(f"{name} not used for this network: {reason}", stacklevel=2)
-        self._compiled, self.runtime_used = self.network, "eager"
-        return "eager"
+                chosen, name = compiled, candidate
+                break
+            warnings.warn(f"{candidate} not used for this network: {reason}", stacklevel=2)
+        self._compiled[tuple(shape[1:])] = chosen
+        self.runtime_used = name
+        return name
 
     def prepare(self, size: int, batch: int = 2) -> str:
         """The runtime for (batch, C, size, size) inputs, compiled now if not yet (C: the
@@ -203,7 +217,11 @@ class CompiledForward:
         return self.runtime_used
 
     def __call__(self, x: torch.Tensor) -> torch.Tensor:
-        """``network(x)``; x: (B, C, R, R) float32, the compiled C and R."""
-        if self._compiled is None:
+        """``network(x)``; x: (B, C, H, W) float32."""
+        compiled = self._compiled.get(tuple(x.shape[1:]))
+        if compiled is None:
+            if len(self._compiled) >= self.max_shapes:
+                return self.network(x)
             self.compile(tuple(x.shape))
-        return self._compiled(x)
+            compiled = self._compiled[tuple(x.shape[1:])]
+        return compiled(x)
