@@ -80,7 +80,7 @@ def main() -> None:
         milliseconds = 1e3 * np.array(seconds)
         results[runtime] = {
             "runtime_used": segmenters[runtime].runtime_used,
-            "images": len(seconds),
+            "timed_calls": len(seconds),
             "median_ms": float(np.median(milliseconds)),
             "p95_ms": float(np.percentile(milliseconds, 95)),
             "iou_vs_simulator": [_iou(m, v.cable_mask) for m, v in zip(masks, views)],

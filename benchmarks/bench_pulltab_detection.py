@@ -133,7 +133,8 @@ def time_network_calls(networks: dict, runtimes=("onnxruntime", "torchscript"), 
             forward = CompiledForward(network, runtime)
             forward.prepare(ROI_SIZE)
             for batch in (2, 4):
-                channels = next(network.parameters()).shape[1]  # the first convolution's
+                first = next(m for m in network.modules() if isinstance(m, torch.nn.Conv2d))
+                channels = first.in_channels
                 x = torch.rand(batch, channels, ROI_SIZE, ROI_SIZE)
                 seconds = []
                 with torch.inference_mode():

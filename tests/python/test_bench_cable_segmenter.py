@@ -19,10 +19,10 @@ def test_iou_of_known_masks():
     a[:2] = True  # 8 pixels
     b[1:3] = True  # 8 pixels, 4 shared
     assert bench_cable_segmenter._iou(a, b) == pytest.approx(4 / 12)
-    assert bench_cable_segmenter._iou(a & False, b & False) == 1.0
+    assert bench_cable_segmenter._iou(a & False, b & False) == 1.0  # no cable, none found
 
 
-def test_each_view_is_timed_once_per_repeat_after_an_untimed_pass():
+def test_each_view_is_timed_once_per_repeat():
     from tabgrasp.models import CableSegmenter
 
     views = bench_cable_segmenter.heldout_views(1)

@@ -148,6 +148,7 @@ def test_flip_averages_the_image_and_its_mirror_image(shipped, heldout_view):
 def test_the_shipped_segmenter_runs_on_onnxruntime_as_eager_mode_does(shipped, heldout_view):
     """Loaded weights are compiled per image size (tabgrasp.models.inference); a segmenter
     built around a network (as training does) stays in eager mode, the reference here."""
+    pytest.importorskip("onnxruntime")
     eager = CableSegmenter(shipped.network, shipped.architecture, shipped.threshold)
     for rgb in (heldout_view.rgb, np.ascontiguousarray(heldout_view.rgb[13:213, 7:307])):
         compiled = shipped.probabilities(rgb)

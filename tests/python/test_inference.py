@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import multiprocessing
+import warnings
 
 import numpy as np
 import pytest
@@ -168,16 +169,47 @@ def test_a_forked_worker_runs_a_session_its_parent_made(one_thread):
     assert child.exitcode == 0
 
 
-def test_each_input_size_is_compiled_up_to_max_shapes_then_eager():
+def test_each_input_size_is_compiled_up_to_max_shapes_then_eager(monkeypatch):
     network, channels = _network("heatmap_mnv3s")
-    forward = CompiledForward(network, "onnxruntime", max_shapes=2)
-    sizes = (128, 96, 64)  # the third is beyond max_shapes: eager mode
-    for size in sizes:
+    compiled_sizes = []
+
+    def counting(net, example):
+        compiled_sizes.append(example.shape[-1])
+        return inference.frozen_for_inference(net, example)
+
+    monkeypatch.setattr(inference, "_COMPILERS", {"torchscript": counting})
+    forward = CompiledForward(network, "torchscript", max_shapes=2)
+    for size in (128, 96, 128, 64):  # 64 is beyond max_shapes: eager mode, one warning
         x = torch.rand(2, channels, size, size)
-        with torch.inference_mode():
+        with torch.inference_mode(), warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
             got = forward(x)
         want = _eager(network, x)
         assert float((got - want).abs().max()) <= 1e-4 * float(want.abs().max())
-    assert sorted(shape[-1] for shape in forward._compiled) == [96, 128]
+    assert compiled_sizes == [128, 96]
+    assert [str(w.message) for w in caught] == [
+        "more than 2 input sizes: the others run in eager mode"
+    ]
+    assert forward.compiled_shapes == [(channels, 128, 128), (channels, 96, 96)]
+    assert forward.prepare(96) == "torchscript" and compiled_sizes == [128, 96]
     with pytest.raises(ValueError, match="max_shapes"):
         CompiledForward(network, max_shapes=0)
+
+
+def test_new_weights_after_compilation_are_used_at_the_next_call():
+    """A compiled graph holds a copy of the weights: an edit of the network's own must
+    not leave it stale (zeroed weights: the heatmap logits become the same everywhere)."""
+    network, channels = _network("heatmap_mnv3s")
+    forward = CompiledForward(network, "onnxruntime")
+    x = torch.rand(2, channels, ROI, ROI)
+    with torch.inference_mode():
+        before = forward(x)
+    with torch.no_grad():
+        for parameter in network.parameters():
+            parameter.zero_()
+    with torch.inference_mode():
+        after = forward(x)
+    want = _eager(network, x)
+    assert not torch.allclose(before, want)
+    assert float((after - want).abs().max()) <= 1e-6
+    assert forward.runtime_used == "onnxruntime"

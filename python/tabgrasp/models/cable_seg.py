@@ -303,11 +303,13 @@ class CableSegmenter:
         runtime: str = "auto",
     ) -> CableSegmenter:
         """Load weights written by :meth:`save` (None: the weights shipped with tabgrasp),
-        optimised for inference by ``runtime`` (:data:`tabgrasp.models.inference.RUNTIMES`).
+        optimised for inference.
 
         ``threshold`` and ``flip`` are passed to the constructor; a None threshold is the
         one stored with the weights (chosen on validation scenes by the training, see
         :func:`tabgrasp.models.train.choose_threshold`), or 0.5 for files without one.
+        ``runtime`` is one of :data:`tabgrasp.models.inference.RUNTIMES` (default ``"auto"``:
+        ONNX Runtime where installed); each image size is compiled on its first call.
 
         Raises
         ------
@@ -321,7 +323,9 @@ class CableSegmenter:
         load_state_strict(network, state_dict, path, header["architecture"])
         if threshold is None:
             threshold = header.get("metadata", {}).get("threshold", 0.5)
-        return cls(network, header["architecture"], threshold, header, flip, True, runtime)
+        return cls(
+            network, header["architecture"], threshold, header, flip, optimize=True, runtime=runtime
+        )
 
     def save(self, path: str | Path, metadata: dict | None = None) -> dict:
         """Write the network to a weights file (:mod:`tabgrasp.models.weights`)."""

@@ -29,6 +29,7 @@ from __future__ import annotations
 import inspect
 import io
 import warnings
+from typing import Callable
 
 import numpy as np
 import torch
@@ -50,6 +51,7 @@ RUNTIMES = ("auto", "onnxruntime", "torchscript", "eager")
 AGREEMENT_TOLERANCE = 1e-4
 _ONNX_OPSET = 17
 _CHECK_SEED = 0
+Forward = Callable[[torch.Tensor], torch.Tensor]
 
 
 class RuntimeUnavailable(Exception):
@@ -57,17 +59,48 @@ class RuntimeUnavailable(Exception):
 
 
 def check_runtime(runtime: str) -> str:
-    """``runtime`` if it is one of :data:`RUNTIMES`; else ValueError."""
+    """The runtime name, checked.
+
+    Parameters
+    ----------
+    runtime : str
+
+    Returns
+    -------
+    str
+        ``runtime`` itself.
+
+    Raises
+    ------
+    ValueError
+        It is not one of :data:`RUNTIMES`.
+    """
     if runtime not in RUNTIMES:
         raise ValueError(f"runtime must be one of {RUNTIMES}, got {runtime!r}")
     return runtime
 
 
-def frozen_for_inference(network: nn.Module, example: torch.Tensor):
+def frozen_for_inference(network: nn.Module, example: torch.Tensor) -> Forward:
     """``network.forward`` traced, frozen and optimised for CPU inference.
 
     Freezing folds the batch norms into the convolutions and ``optimize_for_inference``
     picks oneDNN kernels: about half the time per call on a batch of two ROIs.
+
+    Parameters
+    ----------
+    network : torch.nn.Module
+    example : (B, C, H, W) float32 tensor
+        An input of the size the graph will take.
+
+    Returns
+    -------
+    callable
+        Tensor in, tensor out.
+
+    Raises
+    ------
+    Exception
+        Whatever tracing raises for a network it cannot trace.
     """
     # TorchScript is deprecated in favour of torch.compile, which needs a C++ compiler at
     # run time; until then the warning is noise.
@@ -77,17 +110,30 @@ def frozen_for_inference(network: nn.Module, example: torch.Tensor):
         return torch.jit.optimize_for_inference(torch.jit.freeze(traced))
 
 
-def onnxruntime_for_inference(network: nn.Module, example: torch.Tensor):
-    """``network.forward`` as an ONNX Runtime session (tensor in, tensor out).
+def onnxruntime_for_inference(network: nn.Module, example: torch.Tensor) -> Forward:
+    """``network.forward`` as an ONNX Runtime session.
 
     The session runs on as many threads as torch does when it is made
     (``torch.get_num_threads()``), without spinning between calls; with one thread ONNX
     Runtime starts no thread pool.
 
+    Parameters
+    ----------
+    network : torch.nn.Module
+    example : (B, C, H, W) float32 tensor
+        An input of the size the graph will take (any batch size works afterwards).
+
+    Returns
+    -------
+    callable
+        Tensor in, tensor out (float32).
+
     Raises
     ------
     RuntimeUnavailable
         ``onnxruntime`` or ``onnx`` (which the exporter needs) is not installed.
+    Exception
+        Whatever the export or the session raises for a network they cannot take.
     """
     try:
         import onnx  # noqa: F401
@@ -148,25 +194,29 @@ class CompiledForward:
     """A network's forward pass, compiled on first use for the fastest runtime available.
 
     A compiled graph keeps its input's channels and spatial size, so each new (C, H, W)
-    is compiled on its first call, up to :attr:`max_shapes` of them; calls of further
-    shapes run in eager mode. The batch size may change freely.
+    is compiled on its first call, up to ``max_shapes`` of them; calls of further sizes
+    run in eager mode (with one warning). The batch size may change freely. A change of the
+    network's weights after compilation (an in-place edit or ``load_state_dict``) is
+    noticed at the next call and the graphs are compiled again; a parameter replaced by a
+    new tensor object is not.
 
     Parameters
     ----------
     network : torch.nn.Module
-        In evaluation mode; its weights must not change afterwards (the compiled copy
-        would not follow).
+        In evaluation mode.
     runtime : str
         One of :data:`RUNTIMES`. A named runtime that cannot be had falls back as
         ``"auto"`` does, through the runtimes after it, with a warning; see
         :attr:`runtime_used`.
     max_shapes : int
-        How many input shapes to compile (each export takes a second or two).
+        How many input sizes to compile (each export takes a second or two).
 
     Attributes
     ----------
     runtime_used : str or None
         The runtime chosen by the latest compilation (None before the first).
+    compiled_shapes : list of tuple
+        The (C, H, W) sizes compiled so far.
     """
 
     def __init__(self, network: nn.Module, runtime: str = "auto", max_shapes: int = 4) -> None:
@@ -176,7 +226,21 @@ class CompiledForward:
         self.runtime = check_runtime(runtime)
         self.max_shapes = int(max_shapes)
         self.runtime_used: str | None = None
-        self._compiled: dict[tuple[int, ...], object] = {}
+        self._compiled: dict[tuple[int, ...], Forward] = {}
+        self._runtime_of: dict[tuple[int, ...], str] = {}
+        # the tensors themselves: load_state_dict and in-place edits keep them (a module
+        # given a new Parameter object would not be noticed)
+        self._weights = [*network.parameters(), *network.buffers()]
+        self._weights_version = self._current_weights_version()
+        self._warned_full = False
+
+    @property
+    def compiled_shapes(self) -> list[tuple[int, ...]]:
+        return list(self._compiled)
+
+    def _current_weights_version(self) -> int:
+        # torch counts in-place writes per tensor: a sum that moves means new weights
+        return sum(t._version for t in self._weights)
 
     def _candidates(self) -> list[str]:
         order = list(_COMPILERS)
@@ -185,8 +249,20 @@ class CompiledForward:
         return [] if self.runtime == "eager" else order
 
     def compile(self, shape: tuple[int, ...]) -> str:
-        """Choose and build the runtime for inputs of ``shape`` (B, C, H, W); returns its
-        name. The check input is fixed (seeded), so the choice repeats."""
+        """Choose and build the runtime for inputs of one size.
+
+        The check input is random but seeded, so the choice repeats.
+
+        Parameters
+        ----------
+        shape : tuple of int
+            (B, C, H, W) of the inputs to come.
+
+        Returns
+        -------
+        str
+            The runtime chosen (:attr:`runtime_used`).
+        """
         generator = torch.Generator().manual_seed(_CHECK_SEED)
         example = torch.rand((max(1, shape[0]), *shape[1:]), generator=generator)
         chosen, name = self.network, "eager"
@@ -205,23 +281,49 @@ class CompiledForward:
                 break
             warnings.warn(f"{candidate} not used for this network: {reason}", stacklevel=2)
         self._compiled[tuple(shape[1:])] = chosen
+        self._runtime_of[tuple(shape[1:])] = name
         self.runtime_used = name
         return name
 
     def prepare(self, size: int, batch: int = 2) -> str:
-        """The runtime for (batch, C, size, size) inputs, compiled now if not yet (C: the
-        network's first convolution's input channels); returns its name."""
-        if self.runtime_used is None:
-            first = next(m for m in self.network.modules() if isinstance(m, nn.Conv2d))
-            self.compile((batch, first.in_channels, size, size))
-        return self.runtime_used
+        """Compile for square inputs now, if not yet.
+
+        Parameters
+        ----------
+        size : int
+            H = W of the inputs to come.
+        batch : int
+            B of the check input (any batch size works afterwards).
+
+        Returns
+        -------
+        str
+            The runtime chosen for that size.
+        """
+        first = next(m for m in self.network.modules() if isinstance(m, nn.Conv2d))
+        shape = (first.in_channels, size, size)
+        if shape not in self._compiled:
+            return self.compile((batch, *shape))
+        return self._runtime_of[shape]
 
     def __call__(self, x: torch.Tensor) -> torch.Tensor:
         """``network(x)``; x: (B, C, H, W) float32."""
-        compiled = self._compiled.get(tuple(x.shape[1:]))
+        version = self._current_weights_version()
+        if version != self._weights_version:  # the weights changed: the graphs are stale
+            self._compiled.clear()
+            self._runtime_of.clear()
+            self._weights_version = version
+        shape = tuple(x.shape[1:])
+        compiled = self._compiled.get(shape)
         if compiled is None:
             if len(self._compiled) >= self.max_shapes:
+                if not self._warned_full:
+                    warnings.warn(
+                        f"more than {self.max_shapes} input sizes: the others run in eager mode",
+                        stacklevel=2,
+                    )
+                    self._warned_full = True
                 return self.network(x)
             self.compile(tuple(x.shape))
-            compiled = self._compiled[tuple(x.shape[1:])]
+            compiled = self._compiled[shape]
         return compiled(x)
