@@ -82,7 +82,7 @@ from torch import nn
 from torch.nn import functional as F
 
 from .blocks import UpBlock
-from .inference import CompiledForward, check_runtime
+from .inference import CompiledModel
 from .weights import load_state_strict, load_weights, save_weights
 
 __all__ = [
@@ -235,7 +235,7 @@ def _check_images(images: object, name: str, ndim: int) -> np.ndarray:
     return images
 
 
-class CableSegmenter:
+class CableSegmenter(CompiledModel):
     """A trained cable segmentation network: RGB image in, binary cable mask out.
 
     The shipped weights (``tabgrasp/models/weights/cable_seg.pt``) are a
@@ -285,14 +285,7 @@ class CableSegmenter:
         self.threshold = _check_threshold(threshold)
         self.header = header or {}
         self.flip = bool(flip)
-        check_runtime(runtime)
-        self.runtime = runtime if optimize else "eager"  # requested; see runtime_used
-        self._forward = CompiledForward(self.network, self.runtime)
-
-    @property
-    def runtime_used(self) -> str | None:
-        """The inference runtime of the latest compiled image size (None before a call)."""
-        return self._forward.runtime_used
+        self._compile_network(optimize, runtime)
 
     @classmethod
     def load(

@@ -39,6 +39,7 @@ __all__ = [
     "AGREEMENT_TOLERANCE",
     "RUNTIMES",
     "CompiledForward",
+    "CompiledModel",
     "RuntimeUnavailable",
     "check_runtime",
     "frozen_for_inference",
@@ -327,3 +328,35 @@ class CompiledForward:
             self.compile(tuple(x.shape))
             compiled = self._compiled[shape]
         return compiled(x)
+
+
+class CompiledModel:
+    """What a model class whose ``network`` runs through :class:`CompiledForward` shares:
+    the requested ``runtime`` and :attr:`runtime_used`. Subclasses call
+    :meth:`_compile_network` once ``self.network`` is set."""
+
+    #: The ROI side the network reads (None: inputs of the caller's size).
+    input_size: int | None = None
+
+    def _compile_network(self, optimize: bool, runtime: str) -> None:
+        check_runtime(runtime)  # even when not compiling: a typo fails at once
+        self.runtime = runtime if optimize else "eager"  # requested; see runtime_used
+        self._forward = CompiledForward(self.network, self.runtime)
+
+    @property
+    def runtime_used(self) -> str | None:
+        """The inference runtime of the latest compilation (None before the first call)."""
+        return self._forward.runtime_used
+
+    def compile_for_inference(self) -> str:
+        """Compile the network for its :attr:`input_size` now rather than on the first
+        call; returns the runtime that serves the calls.
+
+        Raises
+        ------
+        ValueError
+            The model reads inputs of the caller's size (``input_size`` None).
+        """
+        if self.input_size is None:
+            raise ValueError(f"{type(self).__name__} compiles each image size on its first call")
+        return self._forward.prepare(self.input_size)

@@ -23,7 +23,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from .inference import CompiledForward, check_runtime
+from .inference import CompiledModel
 from .pulltab_nets import KEYPOINT_ARCHITECTURES, build_keypoint_network
 from .roi import ROI_SIZE, roi_from_boxes, roi_to_crop, sample_to_roi
 from .weights import load_state_strict, load_weights, save_weights
@@ -113,7 +113,7 @@ def _check_masks_and_boxes(
     return masks.astype(bool), boxes
 
 
-class KeypointDetector:
+class KeypointDetector(CompiledModel):
     """A trained key point network: crop + mask + prompt box in, k1..k5 out.
 
     Parameters
@@ -138,6 +138,8 @@ class KeypointDetector:
     Inference runs on the CPU with torch's current thread count.
     """
 
+    input_size = ROI_SIZE
+
     def __init__(
         self,
         network: nn.Module,
@@ -153,19 +155,7 @@ class KeypointDetector:
         self.architecture = architecture
         self.header = header or {}
         self.flip_average = bool(flip_average)
-        check_runtime(runtime)
-        self.runtime = runtime if optimize else "eager"  # requested; see runtime_used
-        self._forward = CompiledForward(self.network, self.runtime)
-
-    @property
-    def runtime_used(self) -> str | None:
-        """The inference runtime serving the calls (None before the first call)."""
-        return self._forward.runtime_used
-
-    def compile_for_inference(self) -> str:
-        """Compile the network for ROI inputs now rather than on the first call; returns
-        the runtime that serves the calls."""
-        return self._forward.prepare(ROI_SIZE)
+        self._compile_network(optimize, runtime)
 
     @classmethod
     def load(

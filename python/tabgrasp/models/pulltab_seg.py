@@ -35,7 +35,7 @@ import torch
 from numpy.typing import ArrayLike
 from torch import nn
 
-from .inference import CompiledForward, check_runtime
+from .inference import CompiledModel
 from .keypoints import normalise_rgb
 from .prompt_checks import check_box
 from .pulltab_nets import SEGMENTER_ARCHITECTURES, build_segmenter_network
@@ -164,7 +164,7 @@ def _check_prompt(box, points, labels, width: int, height: int):
     return box, points, labels.astype(np.int64)
 
 
-class PullTabSegmenter:
+class PullTabSegmenter(CompiledModel):
     """A trained promptable tab segmenter (same interface as the SAM adapter).
 
     Parameters
@@ -183,6 +183,8 @@ class PullTabSegmenter:
         ``"auto"``: ONNX Runtime where installed, else TorchScript).
     """
 
+    input_size = ROI_SIZE
+
     def __init__(
         self,
         network: nn.Module,
@@ -200,19 +202,7 @@ class PullTabSegmenter:
         self.architecture = architecture
         self.threshold = float(threshold)
         self.header = header or {}
-        check_runtime(runtime)
-        self.runtime = runtime if optimize else "eager"  # requested; see runtime_used
-        self._forward = CompiledForward(self.network, self.runtime)
-
-    @property
-    def runtime_used(self) -> str | None:
-        """The inference runtime serving the calls (None before the first call)."""
-        return self._forward.runtime_used
-
-    def compile_for_inference(self) -> str:
-        """Compile the network for ROI inputs now rather than on the first call; returns
-        the runtime that serves the calls."""
-        return self._forward.prepare(ROI_SIZE)
+        self._compile_network(optimize, runtime)
 
     @classmethod
     def load(
