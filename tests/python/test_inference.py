@@ -141,32 +141,41 @@ def _predict_in_child(detector, crops, masks, boxes, queue):
 
 
 @pytest.fixture
-def one_thread():
+def two_threads():
     previous = torch.get_num_threads()
-    torch.set_num_threads(1)
+    torch.set_num_threads(2)
     yield
     torch.set_num_threads(previous)
 
 
-def test_a_forked_worker_runs_a_session_its_parent_made(one_thread):
-    """A caller's process pool may fork after the parent detected (the planning benchmark
-    keeps its parent free of torch, but a user's script need not). It works with one torch
-    thread, as the benchmark's workers run; with two, a forked child hangs in either
-    runtime."""
-    crops, masks, boxes = _crops_masks_boxes(2)
-    detector = KeypointDetector.load(runtime="onnxruntime")
-    parent = detector.predict(crops, masks, boxes)[0]
+def _threads_in_child(queue):
+    queue.put(torch.get_num_threads())
+
+
+def _run_in_fork(target, *args):
     context = multiprocessing.get_context("fork")
     queue = context.Queue()
-    child = context.Process(target=_predict_in_child, args=(detector, crops, masks, boxes, queue))
+    child = context.Process(target=target, args=(*args, queue))
     child.start()
     try:
-        np.testing.assert_array_equal(queue.get(timeout=60), parent)
+        return queue.get(timeout=60)
     finally:
         child.join(timeout=10)
         if child.exitcode is None:
             child.kill()
-    assert child.exitcode == 0
+
+
+@pytest.mark.parametrize("runtime", ["onnxruntime", "torchscript"])
+def test_a_forked_child_runs_the_networks_its_parent_ran_on_two_threads(two_threads, runtime):
+    """A bug fixed: with two torch threads in the parent, a forked child hung at its first
+    call in either runtime. tabgrasp.models now gives forked children one torch thread."""
+    crops, masks, boxes = _crops_masks_boxes(2)
+    detector = KeypointDetector.load(runtime=runtime)
+    parent = detector.predict(crops, masks, boxes)[0]
+    child = _run_in_fork(_predict_in_child, detector, crops, masks, boxes)
+    np.testing.assert_array_equal(child, parent)
+    assert _run_in_fork(_threads_in_child) == 1
+    assert torch.get_num_threads() == 2  # the parent keeps its own
 
 
 def test_each_input_size_is_compiled_up_to_max_shapes_then_eager(monkeypatch):

@@ -10,6 +10,10 @@ Example::
     segmenter = CableSegmenter.load()          # the weights shipped with tabgrasp
     mask = segmenter.predict(view.rgb)         # (H, W) bool
 
+A process forked after this package is imported starts with one torch thread
+(``torch.set_num_threads(1)``): with more, a child forked after the parent ran torch on
+several threads hangs at its first network call. Set more threads in the child if needed.
+
 Pull tabs (:mod:`.pulltab_seg`, :mod:`.keypoints`, trained by :mod:`.pulltab_train` on
 :mod:`tabgrasp.data`'s synthetic tabs; :func:`tabgrasp.perception.detect_pulltab` joins
 them)::
@@ -27,6 +31,19 @@ except ImportError as error:  # pragma: no cover - exercised only without torch
         "tabgrasp.models needs PyTorch and torchvision, which are optional: "
         "pip install 'tabgrasp[ml]' (or pip install torch torchvision)"
     ) from error
+
+import os  # noqa: E402
+
+
+def _one_torch_thread_in_a_forked_child() -> None:
+    # A child forked after the parent ran torch on several OpenMP threads hangs at its
+    # first parallel torch call (both runtimes, measured: tests/python/test_inference.py);
+    # with one thread it runs.
+    torch.set_num_threads(1)
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_one_torch_thread_in_a_forked_child)
 
 from .cable_seg import ARCHITECTURES, SHIPPED_WEIGHTS, CableSegmenter, build_network  # noqa: E402
 from .keypoints import (  # noqa: E402
