@@ -132,10 +132,9 @@ def time_network_calls(networks: dict, runtimes=("onnxruntime", "torchscript"), 
         for runtime in runtimes:
             forward = CompiledForward(network, runtime)
             forward.prepare(ROI_SIZE)
+            (shape,) = forward.compiled_shapes  # (C, ROI_SIZE, ROI_SIZE)
             for batch in (2, 4):
-                first = next(m for m in network.modules() if isinstance(m, torch.nn.Conv2d))
-                channels = first.in_channels
-                x = torch.rand(batch, channels, ROI_SIZE, ROI_SIZE)
+                x = torch.rand(batch, *shape)
                 seconds = []
                 with torch.inference_mode():
                     for _ in range(_WARMUP):

@@ -227,8 +227,8 @@ class CompiledForward:
         self.runtime = check_runtime(runtime)
         self.max_shapes = int(max_shapes)
         self.runtime_used: str | None = None
-        self._compiled: dict[tuple[int, ...], Forward] = {}
-        self._runtime_of: dict[tuple[int, ...], str] = {}
+        # (C, H, W) -> the compiled graph and its runtime's name
+        self._compiled: dict[tuple[int, ...], tuple[Forward, str]] = {}
         # the tensors themselves: load_state_dict and in-place edits keep them (a module
         # given a new Parameter object would not be noticed)
         self._weights = [*network.parameters(), *network.buffers()]
@@ -281,8 +281,7 @@ class CompiledForward:
                 chosen, name = compiled, candidate
                 break
             warnings.warn(f"{candidate} not used for this network: {reason}", stacklevel=2)
-        self._compiled[tuple(shape[1:])] = chosen
-        self._runtime_of[tuple(shape[1:])] = name
+        self._compiled[tuple(shape[1:])] = chosen, name
         self.runtime_used = name
         return name
 
@@ -305,18 +304,16 @@ class CompiledForward:
         shape = (first.in_channels, size, size)
         if shape not in self._compiled:
             return self.compile((batch, *shape))
-        return self._runtime_of[shape]
+        return self._compiled[shape][1]
 
     def __call__(self, x: torch.Tensor) -> torch.Tensor:
         """``network(x)``; x: (B, C, H, W) float32."""
         version = self._current_weights_version()
         if version != self._weights_version:  # the weights changed: the graphs are stale
             self._compiled.clear()
-            self._runtime_of.clear()
             self._weights_version = version
         shape = tuple(x.shape[1:])
-        compiled = self._compiled.get(shape)
-        if compiled is None:
+        if shape not in self._compiled:
             if len(self._compiled) >= self.max_shapes:
                 if not self._warned_full:
                     warnings.warn(
@@ -326,8 +323,7 @@ class CompiledForward:
                     self._warned_full = True
                 return self.network(x)
             self.compile(tuple(x.shape))
-            compiled = self._compiled[shape]
-        return compiled(x)
+        return self._compiled[shape][0](x)
 
 
 class CompiledModel:
