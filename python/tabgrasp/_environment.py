@@ -85,6 +85,13 @@ def describe_environment(threads: int | None = None) -> dict:
     return environment
 
 
+def torch_threads() -> int | None:
+    """Torch's CPU thread count, or None in a process that has not imported torch (which
+    then ran no network)."""
+    torch = sys.modules.get("torch")
+    return None if torch is None else torch.get_num_threads()
+
+
 def _onnxruntime_version() -> str | None:
     module = sys.modules.get("onnxruntime")
     if module is not None:

@@ -160,6 +160,22 @@ def test_the_shipped_segmenter_runs_on_onnxruntime_as_eager_mode_does(shipped, h
         CableSegmenter.load(runtime="tensorrt")
 
 
+def test_compiling_ahead_builds_the_padded_size_the_images_then_use(heldout_view):
+    """A 200 x 300 image runs padded to 224 x 320: compiling for (200, 300) ahead must build
+    that graph, so the first image compiles nothing more."""
+    segmenter = CableSegmenter.load()
+    assert segmenter.runtime_used is None
+    runtime = segmenter.compile_for_inference((200, 300))
+    assert segmenter.runtime_used == runtime != "auto"
+    assert segmenter._forward.compiled_shapes == [(3, 224, 320)]
+    segmenter.predict(np.ascontiguousarray(heldout_view.rgb[:200, :300]))
+    assert segmenter._forward.compiled_shapes == [(3, 224, 320)]
+    assert segmenter.compile_for_inference(480) == runtime  # square: H = W
+    assert (3, 480, 480) in segmenter._forward.compiled_shapes
+    with pytest.raises(ValueError, match="pass the size"):
+        segmenter.compile_for_inference()
+
+
 def test_training_validation_and_heldout_scene_seeds_are_disjoint():
     train = set(scene_seeds("train", 0, 200)) | set(scene_seeds("train", 1, 200))
     validation = set(scene_seeds("validation", 0, 100))
@@ -294,3 +310,39 @@ def test_the_rgb_skip_network_keeps_the_input_size():
     network = build_network("unet_mnv3s_rgb").eval()
     with torch.no_grad():
         assert network(torch.zeros(1, 3, 64, 96)).shape == (1, 1, 64, 96)
+
+
+def test_a_learned_mask_run_names_its_segmenter_runtime_and_threads():
+    """The summary says which weights made the masks (their payload hash), on which runtime
+    and how many torch threads; a run on the simulator's masks names no segmenter."""
+    from tabgrasp.bench.perception import (
+        PerceptionConfig,
+        describe_cable_segmenter,
+        run_perception,
+    )
+
+    run = run_perception(1, 0, [PerceptionConfig(masks="learned")], progress=False)["run"]
+    shipped = CableSegmenter.load()
+    assert run["cable_segmenter"]["payload_sha256"] == shipped.header["payload_sha256"]
+    assert run["cable_segmenter"]["runtime"] in ("onnxruntime", "torchscript", "eager")
+    assert run["environment"]["threads"] == torch.get_num_threads()
+    # before any image: compiled for the rig's size so that the runtime is named
+    described = describe_cable_segmenter(shipped, (480, 640))
+    assert described["runtime"] == run["cable_segmenter"]["runtime"]
+    assert describe_cable_segmenter(None) is None
+    truth = run_perception(1, 0, [PerceptionConfig(masks="truth")], progress=False)["run"]
+    assert truth["cable_segmenter"] is None
+
+
+def test_a_planning_run_on_learned_masks_names_the_segmenter_and_its_threads():
+    """Two workers: the record comes from a worker, where perception runs on one torch
+    thread (forked, or spawned where this process has rendered, as it has here)."""
+    from tabgrasp.bench.planning import run_planning
+
+    run = run_planning(2, 4, ["tabgrasp"], workers=2, perception="local-learned", progress=False)
+    described = run["run"]["cable_segmenter"]
+    assert described["payload_sha256"] == CableSegmenter.load().header["payload_sha256"]
+    assert described["runtime"] in ("onnxruntime", "torchscript", "eager")
+    assert run["run"]["environment"]["threads"] == 1
+    truth = run_planning(1, 4, ["tabgrasp"], progress=False)["run"]
+    assert truth["cable_segmenter"] is None

@@ -36,3 +36,33 @@ def test_the_planner_fed_by_perception_chooses_the_true_target_and_succeeds(scen
     clouds, extra = observer(scene)
     assert len(clouds) >= 3 and all(c.shape[1] == 3 for c in clouds)
     assert np.isfinite(extra).all()
+
+
+RENDER_THEN_PLAN = """
+from tabgrasp.bench.planning import run_planning
+from tabgrasp.sim import gantry_pose, make_scene
+from tabgrasp.sim.render import has_rendered
+
+scene = make_scene({seed})
+assert not has_rendered()
+scene.render(gantry_pose(scene.keypoints[scene.target_cable][4], 0.2, (0.0, 0.05)))
+assert has_rendered()
+summary = run_planning(2, {seed}, ["tabgrasp"], workers=2, perception="local", progress=False)
+print("planned", summary["planners"]["tabgrasp"]["scenes"])
+"""
+
+
+def test_perception_workers_of_a_process_that_rendered_finish():
+    """Bug fixed: workers forked from a process that had rendered hung at their first render
+    (they inherit the GL context, not Mesa's threads); such a process now spawns them."""
+    import subprocess
+    import sys
+
+    result = subprocess.run(
+        [sys.executable, "-c", RENDER_THEN_PLAN.format(seed=SEED)],
+        capture_output=True,
+        text=True,
+        timeout=240,
+    )
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert "planned 2" in result.stdout

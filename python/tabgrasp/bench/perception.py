@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial import cKDTree
 
+from .._environment import describe_environment, torch_threads
 from ..perception import reconstruct_local
 from ..sim import StereoRig, gantry_pose, make_scene, random_appearance
 from ..sim.geometry import resample_polyline
@@ -458,13 +459,40 @@ def run_perception(
     for index in tqdm(range(int(n_scenes)), unit="scene", disable=not progress):
         pictures = out if (out is not None and index == 0) else None
         records.extend(evaluate_scene(scene_seed(seed + 1000, index), configs, segmenter, pictures))
-    summary = summarize_perception(records, configs, n_scenes=int(n_scenes), seed=int(seed))
+    summary = summarize_perception(
+        records,
+        configs,
+        n_scenes=int(n_scenes),
+        seed=int(seed),
+        cable_segmenter=describe_cable_segmenter(segmenter),
+        environment=describe_environment(torch_threads()),
+    )
     if out is not None:
         with (out / "scenes.jsonl").open("w") as stream:
             for record in records:
                 stream.write(json.dumps(record, default=float) + "\n")
         (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
     return summary
+
+
+def describe_cable_segmenter(segmenter, image_size: tuple[int, int] | None = None) -> dict | None:
+    """What the learned cable masks came from (:func:`tabgrasp.bench.pulltabs.describe_model`:
+    class, training command, payload hash, runtime); None for the simulator's masks.
+
+    Parameters
+    ----------
+    segmenter : CableSegmenter or None
+    image_size : (int, int), optional
+        (H, W) to compile for first, so that ``runtime`` is named even before any image was
+        segmented; None: describe it as it is (``runtime`` None if it has not run yet).
+    """
+    if segmenter is None:
+        return None
+    from .pulltabs import describe_model  # pulltabs imports planning, which imports this
+
+    if image_size is not None:
+        segmenter.compile_for_inference(image_size)
+    return describe_model(segmenter)
 
 
 def summarize_perception(records: list[dict], configs, **run) -> dict:

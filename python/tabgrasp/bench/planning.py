@@ -3,6 +3,10 @@
 Each scene is built and settled once; every planner then starts from the same settled state
 (``Scene.reset``), so planners are compared on identical scenes. Scenes run in worker
 processes (``workers``); each worker builds its own MuJoCo models.
+
+The workers are forked, unless this process has opened a GL context (rendered): a forked
+child inherits the context (MuJoCo's renderer on EGL or OSMesa) without the threads behind
+it, and its first render hangs. Such a process starts fresh interpreters (``spawn``) instead.
 """
 
 from __future__ import annotations
@@ -10,6 +14,9 @@ from __future__ import annotations
 import dataclasses
 import functools
 import json
+import multiprocessing
+import os
+import sys
 import time
 from collections import Counter
 from collections.abc import Sequence
@@ -18,9 +25,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .._environment import describe_environment
+from .._environment import describe_environment, torch_threads
 from ..sim import SceneConfig, make_scene
-from .perception import make_observer
+from ..sim.render import has_rendered
+from .perception import describe_cable_segmenter, make_observer
 from .stats import wilson_interval
 from .strategies import SIMULATOR, run_strategy, strategy
 
@@ -192,11 +200,22 @@ def goal_source(goals: str, segmenter_weights=None, keypoint_weights=None):
     return _goal_source(goals, _weights_key(goals, segmenter_weights, keypoint_weights))
 
 
-def _describe_goal_models(goals: str, weights: tuple) -> dict | None:
+def _describe_models(goals: str, weights: tuple, perception: str | None) -> tuple:
     """The pull tab models a detected-goal run uses, loaded as its scenes load them (so a
-    bad weights file fails before any scene); None for the simulator's goals."""
+    bad weights file fails before any scene), the cable segmenter of learned perception
+    compiled for the rig's images (each None where the simulator stands in), and the torch
+    threads of the process that runs the scenes (None: torch not imported there)."""
     source = _goal_source(goals, weights)
-    return None if source is None else source.describe()
+    observer = _observer(perception)
+    segmenter = getattr(observer, "segmenter", None)
+    image_size = (
+        None if segmenter is None else (observer.config.rig.height, observer.config.rig.width)
+    )
+    return (
+        None if source is None else source.describe(),
+        describe_cable_segmenter(segmenter, image_size),
+        torch_threads(),
+    )
 
 
 def _planned_scene(scene, estimate, goal_source, goals: str):
@@ -255,7 +274,10 @@ def run_planning(
     planners : sequence of str
         Planner names (see :func:`tabgrasp.bench.strategies.strategy`).
     workers : int
-        Worker processes (1 runs in this process).
+        Worker processes (1 runs in this process), each with one torch thread. They are
+        forked; in a process that has rendered they are spawned (a forked child's first
+        render would hang), so a script calling this must then guard its top level with
+        ``if __name__ == "__main__":``, and what it patched at run time is not seen by them.
     config : SceneConfig, optional
     out : path, optional
         Folder for ``scenes.jsonl``, ``summary.json`` and ``summary.png``.
@@ -284,7 +306,7 @@ def run_planning(
     -------
     dict
         ``{"run": {"n_scenes", "seed", "workers", "wall_time_s", "environment",
-        "pulltab_models", ...},
+        "pulltab_models", "cable_segmenter", ...},
         "planners": {name: {...}}}`` with per planner ``success_rate``, ``wilson_95``,
         ``failures``, ``success_per_port``, ``median_planning_time_s``, ``total_wall_time_s``
         (core seconds) and more.
@@ -309,14 +331,16 @@ def run_planning(
     records: list[dict] = []
     bar = _progress_bar(len(jobs), progress)
     if workers == 1:
-        models = _describe_goal_models(goals, weights)
+        models, cable_model, threads = _describe_models(goals, weights, perception)
         for job in jobs:
             records.extend(_run_scene_job(job))
             bar.update(1)
     else:
-        with ProcessPoolExecutor(max_workers=int(workers)) as pool:
+        with _worker_pool(int(workers)) as pool:
             # in a worker: this process stays free of torch (see load_pulltab_models)
-            models = pool.submit(_describe_goal_models, goals, weights).result()
+            models, cable_model, threads = pool.submit(
+                _describe_models, goals, weights, perception
+            ).result()
             for scene_records in pool.map(_run_scene_job, jobs, chunksize=4):
                 records.extend(scene_records)
                 bar.update(1)
@@ -333,12 +357,30 @@ def run_planning(
         goals=goals,
         goal_looks=_goal_looks_record(goals),
         pulltab_models=models,
+        cable_segmenter=cable_model,
         tab_model=(config or SceneConfig()).tab_model,
-        environment=describe_environment(),
+        environment=describe_environment(threads),
     )
     if out is not None:
         write_results(Path(out), records, summary)
     return summary
+
+
+def _worker_pool(workers: int) -> ProcessPoolExecutor:
+    return ProcessPoolExecutor(
+        max_workers=workers,
+        mp_context=multiprocessing.get_context("spawn") if has_rendered() else None,
+        initializer=_one_torch_thread,
+    )
+
+
+def _one_torch_thread() -> None:
+    """The workers share the cores between them: one torch thread each (what
+    :mod:`tabgrasp.models` gives a forked child), set before torch starts its thread pool."""
+    os.environ["OMP_NUM_THREADS"] = "1"
+    torch = sys.modules.get("torch")
+    if torch is not None:
+        torch.set_num_threads(1)
 
 
 def _goal_looks_record(goals: str) -> dict | None:

@@ -42,7 +42,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._environment import describe_environment
+from .._environment import describe_environment, torch_threads
 from ..data.pulltabs import is_edge_port, port_hinge
 from ..perception.pulltab import (
     GOAL_KEYPOINTS,
@@ -706,11 +706,11 @@ def run_pulltabs(
             "max_tabs_per_scene": config.max_tabs_per_scene,
             "ports": config.ports,
             "flip_average": config.flip_average,
-            "torch_threads": _torch_threads(),
+            "torch_threads": torch_threads(),
             "detection": dataclasses.asdict(config.detection),
         },
         "models": [describe_model(m) for m in models],
-        "environment": describe_environment(_torch_threads()),
+        "environment": describe_environment(torch_threads()),
         "wall_time_s": time.perf_counter() - started,
     }
     if out is not None:
@@ -762,12 +762,6 @@ def read_tab_rows(folder: str | Path) -> list[dict]:
     raise ValueError(
         f"{folder} holds neither {' nor '.join(TAB_ROWS_FILES)}: not a bench pulltabs run"
     )
-
-
-def _torch_threads() -> int:
-    import torch
-
-    return torch.get_num_threads()
 
 
 def describe_model(model) -> dict:

@@ -331,6 +331,22 @@ class CableSegmenter(CompiledModel):
             metadata=metadata,
         )
 
+    def compile_for_inference(self, size: int | tuple[int, int] | None = None) -> str:
+        """Compile the network for images of ``size`` ((H, W), or H = W) now rather than on
+        the first image of that size; returns the runtime that serves them.
+
+        Raises
+        ------
+        ValueError
+            ``size`` is None: the segmenter reads images of any size.
+        """
+        if size is None:
+            return super().compile_for_inference(None)  # raises: no size of its own
+        height, width = (size, size) if np.isscalar(size) else size
+        return super().compile_for_inference(
+            (height + (-height % SIZE_MULTIPLE), width + (-width % SIZE_MULTIPLE))
+        )
+
     def _probabilities(self, x: torch.Tensor, height: int, width: int) -> torch.Tensor:
         """(B, H, W) probabilities of normalised (B, 3, H, W) images, cropped to H x W."""
         pad_h, pad_w = -height % SIZE_MULTIPLE, -width % SIZE_MULTIPLE

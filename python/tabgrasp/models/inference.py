@@ -285,13 +285,13 @@ class CompiledForward:
         self.runtime_used = name
         return name
 
-    def prepare(self, size: int, batch: int = 2) -> str:
-        """Compile for square inputs now, if not yet.
+    def prepare(self, size: int | tuple[int, int], batch: int = 2) -> str:
+        """Compile for inputs of one spatial size now, if not yet.
 
         Parameters
         ----------
-        size : int
-            H = W of the inputs to come.
+        size : int or (int, int)
+            H = W of square inputs, or (H, W).
         batch : int
             B of the check input (any batch size works afterwards).
 
@@ -300,8 +300,9 @@ class CompiledForward:
         str
             The runtime chosen for that size.
         """
+        height, width = (size, size) if np.isscalar(size) else size
         first = next(m for m in self.network.modules() if isinstance(m, nn.Conv2d))
-        shape = (first.in_channels, size, size)
+        shape = (first.in_channels, int(height), int(width))
         if shape not in self._compiled:
             return self.compile((batch, *shape))
         return self._compiled[shape][1]
@@ -344,15 +345,24 @@ class CompiledModel:
         """The inference runtime of the latest compilation (None before the first call)."""
         return self._forward.runtime_used
 
-    def compile_for_inference(self) -> str:
-        """Compile the network for its :attr:`input_size` now rather than on the first
-        call; returns the runtime that serves the calls.
+    def compile_for_inference(self, size: int | tuple[int, int] | None = None) -> str:
+        """Compile the network now rather than on the first call; returns the runtime that
+        serves the calls.
+
+        Parameters
+        ----------
+        size : int or (int, int), optional
+            Input H = W or (H, W); None: the model's :attr:`input_size`.
 
         Raises
         ------
         ValueError
-            The model reads inputs of the caller's size (``input_size`` None).
+            No size given and the model reads inputs of the caller's size (``input_size``
+            None).
         """
-        if self.input_size is None:
-            raise ValueError(f"{type(self).__name__} compiles each image size on its first call")
-        return self._forward.prepare(self.input_size)
+        size = self.input_size if size is None else size
+        if size is None:
+            raise ValueError(
+                f"{type(self).__name__} reads images of any size: pass the size to compile for"
+            )
+        return self._forward.prepare(size)

@@ -18,6 +18,7 @@ default chosen here when nothing is set) or ``MUJOCO_GL=osmesa`` (Debian's libos
 
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass
 
 import mujoco
@@ -30,7 +31,11 @@ __all__ = [
     "look_at",
     "random_appearance",
     "gantry_pose",
+    "has_rendered",
+    "new_renderer",
 ]
+
+_renderers_made = 0  # by new_renderer, in this process
 
 # Fiber jacket colours (TIA-598): OS2 yellow, OM1/OM2 orange, OM3/OM4 aqua, OM4 violet,
 # OM5 lime; plus black, blue and white patch cords, common in data centres.
@@ -271,3 +276,22 @@ def mujoco_camera_quat(R_world_opencv: np.ndarray) -> np.ndarray:
     quat = np.empty(4)
     mujoco.mju_mat2Quat(quat, np.ascontiguousarray(R).ravel())
     return quat
+
+
+def new_renderer(model: mujoco.MjModel, height: int, width: int) -> mujoco.Renderer:
+    """A MuJoCo offscreen renderer, counted for :func:`has_rendered`."""
+    global _renderers_made
+    renderer = mujoco.Renderer(model, height, width)
+    _renderers_made += 1
+    return renderer
+
+
+def has_rendered() -> bool:
+    """Whether this process has opened an OpenGL context (a renderer of ours, or any EGL one).
+
+    A child forked from such a process inherits the context without the driver threads
+    behind it (Mesa's llvmpipe rasterisers), and its first render hangs: process pools must
+    then start fresh interpreters instead.
+    """
+    egl = sys.modules.get("mujoco.egl")
+    return _renderers_made > 0 or getattr(egl, "EGL_DISPLAY", None) is not None

@@ -118,7 +118,7 @@ from .pulltab import (
     sample_pulltab_params,
     transform_points,
 )
-from .render import Appearance, StereoRig, View, mujoco_camera_quat
+from .render import Appearance, StereoRig, View, mujoco_camera_quat, new_renderer
 
 __all__ = ["Scene", "Outcome", "make_scene", "RIG_CAMERA_NAMES"]
 
@@ -1217,7 +1217,7 @@ class Scene:
             return cached
         if cached is not None:
             cached.close()
-        self._cached_renderer = mujoco.Renderer(self.model, height, width)
+        self._cached_renderer = new_renderer(self.model, height, width)
         return self._cached_renderer
 
     def _render_view(self, renderer, camera_id: int, option, camera) -> View:
