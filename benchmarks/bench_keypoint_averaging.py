@@ -1,14 +1,14 @@
 """Held-out 2D key point errors of the shipped networks alone, mirrored and averaged together.
 
 For each held-out pull tab data set, every sample's key points from the two shipped key point
-networks (``tabgrasp.models.SHIPPED_KEYPOINT_ENSEMBLE``), each on its own and with the mirror
-image, on two kinds of masks: the true ones, and the shipped segmenter's answers to the first
-prompt (what detection feeds the first pass). From those four answers per sample the
-averages detection could use: one network mirror-averaged (shipped before), the shipped
-ensemble (the first network and its mirror image, the second once: three evaluations), both
-mirror-averaged (four), both without the mirror (two). Median and p95 (crop px) for all
-samples, per key point, and split by where the port lies (the three ports at either edge of
-the switch against the others). JSON.
+networks (``tabgrasp.models.SHIPPED_KEYPOINT_ENSEMBLE``), each on its own and with the mirror image,
+on two kinds of masks: the true ones, and the shipped segmenter's answers to the first prompt (what
+detection feeds the first pass). From those four answers per sample the averages detection could
+use: one network mirror-averaged (shipped first), the ensemble shipped next (the first network and
+its mirror image, the second once: three evaluations), both mirror-averaged (four: shipped since
+2026-12-20), both without the mirror (two). Median and p95 (crop px) for all samples, per key point,
+and split by where the port lies (the three ports at either edge of the switch against the others).
+JSON.
 
     .venv/bin/python benchmarks/bench_keypoint_averaging.py results/pulltabs/val_s1_v2 \
         --limit 1000 --out results/pulltab-heldout-averaging.json
@@ -42,12 +42,14 @@ def averages(plain: list[np.ndarray], mirrored: list[np.ndarray]) -> dict[str, n
     mirror_only = [2.0 * m - p for p, m in zip(plain, mirrored)]  # mirrored = (plain + mirror)/2
     return {
         "first network": plain[0],
-        "first network mirror-averaged (shipped before)": mirrored[0],
+        "first network mirror-averaged (shipped first)": mirrored[0],
         "second network mirror-averaged": mirrored[1],
         "both networks, no mirror (2 evaluations)": 0.5 * (plain[0] + plain[1]),
-        "ensemble: first + its mirror + second (3, shipped)": (plain[0] + mirror_only[0] + plain[1])
+        "ensemble: first + its mirror + second (3, shipped before)": (
+            plain[0] + mirror_only[0] + plain[1]
+        )
         / 3.0,
-        "both mirror-averaged (4 evaluations)": 0.5 * (mirrored[0] + mirrored[1]),
+        "both mirror-averaged (4 evaluations, shipped)": 0.5 * (mirrored[0] + mirrored[1]),
     }
 
 

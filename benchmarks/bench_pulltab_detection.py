@@ -1,16 +1,17 @@
 """Wall time of one pull tab detection (segment, key points, refine, triangulate), quiet.
 
-``tabgrasp bench pulltabs`` times every detection too, but between renders and beside
-whatever else runs; this renders a few tabs first, then times only
+``tabgrasp bench pulltabs`` times every detection too, but between renders and beside whatever
+else runs; this renders a few tabs first, then times only
 :func:`tabgrasp.perception.detect_pulltab` on them, repeated, with one torch thread (the
 fastest setting, see its docstring), for the four combinations of refinement and mirror
 averaging, with the shipped key point ensemble (its quick first pass) and, side by side in the
 same run, its first network alone on both passes as shipped before
-(``keypoints=first,quick_first_pass=False``), the triangulation without the spread
-weights (``spread_weighted=False``) and the shipped models on TorchScript instead of ONNX
-Runtime (``runtime=torchscript``, :mod:`tabgrasp.models.inference`). Median and p95 in ms,
-as JSON, with the runtime each model ran on; also each network's time per call on either
-runtime (``per_call_ms``: random batches of 2 and 4 ROIs).
+(``keypoints=first,quick_first_pass=False``), the ensemble with only the first network
+mirror-averaged, as shipped until 2026-12-20 (``mirrored=[True,False]``), the triangulation
+without the spread weights (``spread_weighted=False``) and the shipped models on TorchScript
+instead of ONNX Runtime (``runtime=torchscript``, :mod:`tabgrasp.models.inference`). Median and
+p95 in ms, as JSON, with the runtime each model ran on; also each network's time per call on
+either runtime (``per_call_ms``: random batches of 2 and 4 ROIs).
 
     .venv/bin/python benchmarks/bench_pulltab_detection.py --scenes 3 --repeats 4 \
         --extra-height 0.05 --out results/pulltab-detection-timing.json
@@ -183,6 +184,8 @@ def main() -> None:
 
     torch.set_num_threads(1)  # before the first call: ONNX Runtime takes torch's thread count
     first_alone = load_pulltab_models()[1].members[0]  # before the first render (see there)
+    # the ensemble as shipped before 2026-12-20: the second network not mirror-averaged
+    three_evaluations = KeypointEnsemble.load(mirrored=[True, False])
     # the shipped models on TorchScript, the runtime before 2026-12-18's ninth session
     torchscript = (
         PullTabSegmenter.load(runtime="torchscript"),
@@ -192,6 +195,8 @@ def main() -> None:
     results = time_detections(shots, args.repeats)
     before = "keypoints=first,quick_first_pass=False,"
     results.update(time_detections(shots, args.repeats, before, first_alone, False))
+    prefix = "mirrored=[True,False],"
+    results.update(time_detections(shots, args.repeats, prefix, three_evaluations))
     # the robust merge's plain least squares, as before 2026-12-18's seventh session
     plain = "spread_weighted=False,"
     results.update(time_detections(shots, args.repeats, plain, spread_weighted=False))

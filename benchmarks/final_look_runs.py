@@ -1,10 +1,10 @@
 """What the scripts that rerun the planning loop with one part changed share.
 
-``final_look_first_pose.py``, ``first_look_sideways.py`` and ``final_look_poses.py`` each
-patch one piece of ``--goals detected-final-look`` (the benchmark's workers are forked, so
-they inherit the patch; they would be spawned, without it, had this process rendered
-first: see :func:`tabgrasp.bench.planning.run_planning`) and run the benchmark as ``tabgrasp bench planning`` would, on the
-same scenes, so ``compare_planning_runs.py`` can pair them with the shipped loop.
+``final_look_first_pose.py``, ``first_look_sideways.py`` and ``final_look_poses.py`` each patch one
+piece of ``--goals detected-final-look`` (the benchmark's workers are forked, so they inherit the
+patch; they would be spawned, without it, had this process rendered first: see
+:func:`tabgrasp.bench.planning.run_planning`) and run the benchmark as ``tabgrasp bench planning``
+would, on the same scenes, so ``compare_planning_runs.py`` can pair them with the shipped loop.
 """
 
 from __future__ import annotations

@@ -14,7 +14,7 @@ writes JSON and a PNG of the medians and p95s per height bin.
         --out results/pulltab-models-by-height
 
 ``--model NAME SEGMENTER KEYPOINTS...``: ``shipped`` for a shipped model; several key point
-files are an ensemble (the first mirror-averaged, the others once, as shipped).
+files are an ensemble (each mirror-averaged, as shipped).
 """
 
 from __future__ import annotations

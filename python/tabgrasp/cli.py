@@ -319,7 +319,7 @@ def _add_pulltab_weights_options(parser: argparse.ArgumentParser, when: str = ""
         type=Path,
         action="append",
         help=f"{when}a trained key point model (default: shipped); repeated: their ensemble, "
-        "the first mirror-averaged, the others once (as shipped)",
+        "each mirror-averaged (as shipped)",
     )
 
 

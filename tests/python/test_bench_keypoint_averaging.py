@@ -11,15 +11,15 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
 import bench_keypoint_averaging as averaging  # noqa: E402
 
 
-def test_the_shipped_average_counts_each_evaluation_once():
+def test_each_average_counts_each_evaluation_once():
     rng = np.random.default_rng(0)
     plain = [rng.normal(size=(4, 5, 2)) for _ in range(2)]
     mirror = [rng.normal(size=(4, 5, 2)) for _ in range(2)]
     mirrored = [0.5 * (p + m) for p, m in zip(plain, mirror)]
     result = averaging.averages(plain, mirrored)
-    shipped = result["ensemble: first + its mirror + second (3, shipped)"]
-    np.testing.assert_allclose(shipped, (plain[0] + mirror[0] + plain[1]) / 3.0, atol=1e-12)
-    both = result["both mirror-averaged (4 evaluations)"]
+    before = result["ensemble: first + its mirror + second (3, shipped before)"]
+    np.testing.assert_allclose(before, (plain[0] + mirror[0] + plain[1]) / 3.0, atol=1e-12)
+    both = result["both mirror-averaged (4 evaluations, shipped)"]
     np.testing.assert_allclose(both, (plain[0] + mirror[0] + plain[1] + mirror[1]) / 4.0)
 
 

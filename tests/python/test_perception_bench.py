@@ -10,6 +10,7 @@ from tabgrasp.bench.perception import (
     global_view_groups,
     make_observer,
     mask_iou,
+    perception_config,
     reconstruction_metrics,
     tracing_metrics,
     voxel_reduce,
@@ -78,6 +79,27 @@ def test_mask_iou_and_configuration_checks():
         PerceptionConfig(masks="guessed")
     with pytest.raises(ValueError):
         make_observer("local-guessed")
+
+
+def test_a_perception_mode_is_checked_without_loading_a_network(monkeypatch):
+    """Bug fixed: ``run_planning`` checked the mode by building its observer, so the parent
+    loaded the learned cable segmenter (and torch) only to throw it away."""
+    from tabgrasp.bench import planning
+
+    def no_loading(*args, **kwargs):
+        raise AssertionError("the check built an observer")
+
+    config = perception_config("global-learned")
+    assert (config.scan, config.masks) == ("global", "learned")
+    assert perception_config("local").masks == "truth"
+    assert perception_config(None) is None and perception_config("truth") is None
+    for bad in ("local-guessed", "nowhere", 3):
+        with pytest.raises(ValueError):
+            perception_config(bad)
+    monkeypatch.setattr(planning, "make_observer", no_loading)
+    # the goals check comes after the perception check: reaching it proves nothing loaded
+    with pytest.raises(ValueError, match="goals must be one of"):
+        planning.run_planning(1, 0, ["tabgrasp"], perception="local-learned", goals="guessed")
 
 
 def test_thin_mask_keeps_every_second_pixel_of_the_mask(rng):

@@ -494,20 +494,27 @@ def test_shipped_key_points_land_on_the_projected_key_points(detector, heldout):
 
 
 def test_shipped_ensemble_is_the_mean_of_its_network_evaluations(heldout):
-    """The first network and its mirror image, the second once: each counts once in the mean;
-    every network alone and the ensemble land on the projected key points."""
+    """Both networks and their mirror images: each evaluation counts once in the mean (and
+    the first with its mirror, the second once, when asked); every network alone and the
+    ensemble land on the projected key points."""
     ensemble = KeypointEnsemble.load()
     assert [m.header["payload_sha256"] for m in ensemble.members] == [
         KeypointDetector.load(path).header["payload_sha256"] for path in SHIPPED_KEYPOINT_ENSEMBLE
     ]
     args = (heldout.image[:6], heldout.mask[:6], heldout.prompt_box[:6])
     first_mirrored = KeypointDetector.load(SHIPPED_KEYPOINT_ENSEMBLE[0]).predict(*args)
+    second_mirrored = KeypointDetector.load(SHIPPED_KEYPOINT_ENSEMBLE[1]).predict(*args)
     second_alone = KeypointDetector.load(SHIPPED_KEYPOINT_ENSEMBLE[1], False).predict(*args)
     keypoints, spread = ensemble.predict(*args)
+    np.testing.assert_allclose(
+        keypoints, 0.5 * (first_mirrored[0] + second_mirrored[0]), atol=1e-12
+    )
+    np.testing.assert_allclose(spread, 0.5 * (first_mirrored[1] + second_mirrored[1]), atol=1e-12)
+    assert not np.allclose(first_mirrored[0], second_mirrored[0], atol=1e-3)  # two networks
+    three = KeypointEnsemble.load(mirrored=[True, False]).predict(*args)
     expected = (2.0 * first_mirrored[0] + second_alone[0]) / 3.0
-    np.testing.assert_allclose(keypoints, expected, atol=1e-12)
-    np.testing.assert_allclose(spread, (2.0 * first_mirrored[1] + second_alone[1]) / 3.0)
-    assert not np.allclose(first_mirrored[0], second_alone[0], atol=1e-3)  # two networks
+    np.testing.assert_allclose(three[0], expected, atol=1e-12)
+    np.testing.assert_allclose(three[1], (2.0 * first_mirrored[1] + second_alone[1]) / 3.0)
     quick = ensemble.predict_quick(*args)[0]
     np.testing.assert_allclose(quick, KeypointDetector.load(None, False).predict(*args)[0])
     # neither call changes a member's own setting, so the answers repeat in any order
@@ -523,8 +530,8 @@ def test_ensemble_settings_and_bad_members(tmp_path, heldout):
     plain = KeypointEnsemble.load(flip_average=False)
     alone = [KeypointDetector.load(p, False).predict(*args)[0] for p in SHIPPED_KEYPOINT_ENSEMBLE]
     np.testing.assert_allclose(plain.predict(*args)[0], 0.5 * (alone[0] + alone[1]), atol=1e-12)
-    assert KeypointEnsemble.load(SHIPPED_KEYPOINT_ENSEMBLE).mirrored == (True, False)
-    assert plain.mirrored == (True, False) and not plain.flip_average
+    assert KeypointEnsemble.load(SHIPPED_KEYPOINT_ENSEMBLE).mirrored == (True, True)
+    assert plain.mirrored == (True, True) and not plain.flip_average
     with pytest.raises(ValueError, match="at least one"):
         KeypointEnsemble.load([])
     with pytest.raises(ValueError, match="KeypointDetector"):

@@ -652,7 +652,7 @@ def test_bench_pulltabs_runs_the_weights_it_is_given(tmp_path, capsys):
     ]
     assert main([*common, *pair, "--out", str(out)]) == 0
     models = json.loads((out / "summary.json").read_text())["run"]["models"]
-    assert models[1]["class"] == "KeypointEnsemble" and models[1]["mirrored"] == [True, False]
+    assert models[1]["class"] == "KeypointEnsemble" and models[1]["mirrored"] == [True, True]
     assert [m["command"] for m in models[1]["members"]] == [
         "a key point copy",
         KeypointDetector.load().header["metadata"]["command"],

@@ -569,14 +569,34 @@ class PerceptionObserver:
         return int(np.bincount(owner[nearest]).argmax())
 
 
+def perception_config(perception: str | None) -> PerceptionConfig | None:
+    """The pipeline a perception mode names, loading nothing (``None`` for ground truth).
+
+    Parameters
+    ----------
+    perception : str or None
+        ``None`` or ``truth``; ``local``, ``global``, ``local-learned``, ``global-learned``.
+
+    Raises
+    ------
+    ValueError
+        For any other name.
+    """
+    if perception is None or perception == "truth":
+        return None
+    if not isinstance(perception, str):
+        raise ValueError(f"perception must be a mode name, got {perception!r}")
+    scan, _, masks = perception.partition("-")
+    return PerceptionConfig(scan=scan, masks=masks or "truth")
+
+
 def make_observer(perception: str | None, segmenter=None):
     """``None`` -> ground truth; ``local``, ``global``, ``local-learned``, ``global-learned``."""
     from .strategies import SIMULATOR
 
-    if perception is None or perception == "truth":
+    config = perception_config(perception)
+    if config is None:
         return SIMULATOR
-    scan, _, masks = perception.partition("-")
-    config = PerceptionConfig(scan=scan, masks=masks or "truth")
     if config.masks == "learned" and segmenter is None:
         # Now, before this process renders: torchvision's Triton and Mesa's LLVM (llvmpipe)
         # crash when torch is imported after a render (see perception.load_pulltab_models).

@@ -28,7 +28,7 @@ import numpy as np
 from .._environment import describe_environment, torch_threads
 from ..sim import SceneConfig, make_scene
 from ..sim.render import has_rendered
-from .perception import describe_cable_segmenter, make_observer
+from .perception import describe_cable_segmenter, make_observer, perception_config
 from .stats import wilson_interval
 from .strategies import SIMULATOR, run_strategy, strategy
 
@@ -320,7 +320,9 @@ def run_planning(
         raise ValueError("planners is empty")
     for name in planners:
         strategy(name)  # fail before any scene is built
-    make_observer(perception)  # fail on a bad name before any scene is built
+    # a bad name fails before any scene is built, loading nothing: with workers, only they
+    # load the learned segmenter (this process stays free of torch)
+    perception_config(perception)
     _check_goals(goals, config)
     weights = _weights_key(goals, segmenter_weights, keypoint_weights)
     jobs = [

@@ -263,19 +263,21 @@ class KeypointEnsemble:
     Two networks trained alike on masks of different segmenters err partly independently;
     averaging them cancels part of that, as the mirror averaging of one does for its own
     noise. A member may be mirror-averaged or not (``mirrored``); its answer then counts as
-    its two evaluations in the mean. The shipped pair: the first network and its mirror
-    image, the second network once. Held-out (1,000 samples, segmenter masks) that took the
-    median 2D error from 0.554 px (the first network mirror-averaged) to 0.534, about what
-    both mirror-averaged give (0.532) for three evaluations instead of four. Same interface
-    as :class:`KeypointDetector`, so :func:`tabgrasp.perception.detect_pulltab` takes either.
+    its two evaluations in the mean. The shipped pair: both networks and their mirror images
+    (four evaluations; since 2026-12-20, when ONNX Runtime had made the fourth cost about
+    2 ms). Over the pull tab benchmark's seeds 3-7 (1,350 tabs) that lowered the all-points
+    error against the three evaluations shipped before (the second network once; paired p
+    2e-11; k2 p 4e-16, k5 p95 1.78 -> 1.70 mm; ``benchmarks/RESULTS.md``, section 4). Same
+    interface as :class:`KeypointDetector`, so :func:`tabgrasp.perception.detect_pulltab`
+    takes either.
 
     Parameters
     ----------
     members : sequence of KeypointDetector
         At least one.
     mirrored : sequence of bool, optional
-        Per member, whether to average it with the mirror image; default: the first only
-        (as the shipped pair).
+        Per member, whether to average it with the mirror image; default: every member (as
+        the shipped pair).
 
     Attributes
     ----------
@@ -288,7 +290,7 @@ class KeypointEnsemble:
         if not members or not all(isinstance(m, KeypointDetector) for m in members):
             raise ValueError("KeypointEnsemble needs one or more KeypointDetector members")
         if mirrored is None:
-            mirrored = [True] + [False] * (len(members) - 1)
+            mirrored = [True] * len(members)
         if isinstance(mirrored, (bool, str)) or not hasattr(mirrored, "__len__"):
             raise ValueError("mirrored must be a sequence of bools, one per member")
         if len(mirrored) != len(members) or not all(isinstance(m, bool) for m in mirrored):
@@ -308,7 +310,7 @@ class KeypointEnsemble:
         paths : sequence of paths, optional
             Default: the shipped pair (:data:`SHIPPED_KEYPOINT_ENSEMBLE`).
         mirrored : sequence of bool, optional
-            Default: the first member mirror-averaged, the others once.
+            Default: every member mirror-averaged (as shipped).
         flip_average : bool
         runtime : str
             The members' inference runtime (:data:`tabgrasp.models.inference.RUNTIMES`).

@@ -13,8 +13,8 @@ switch model and calibration):
    they only place the next prompt);
 4. the refined prompt (:func:`tabgrasp.data.prompts.refined_prompt`: background at the
    centre of k1..k4, foreground at the midpoints of k3-k5 and k4-k5, the box kept), segment
-   again, key points again (the model's full answer: the shipped pair of networks, the
-   first averaged with its mirror image, the second once).
+   again, key points again (the model's full answer: the shipped pair of networks, each
+   averaged with its mirror image).
 
 The refined key points of all views are triangulated (:func:`tabgrasp.triangulate_robust`):
 from a stereo pair, a point whose reprojection error exceeds ``max_reprojection_px`` in a
@@ -215,7 +215,7 @@ def load_pulltab_models(segmenter_weights=None, keypoint_weights=None) -> tuple:
     keypoint_weights : path or sequence of paths, optional
         Key point networks trained by ``tabgrasp train keypoints`` (None or empty: the
         shipped pair); several: their :class:`~tabgrasp.models.keypoints.KeypointEnsemble`,
-        the first mirror-averaged and the others once, as the shipped pair.
+        each mirror-averaged, as the shipped pair.
 
     Returns
     -------
