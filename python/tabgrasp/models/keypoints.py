@@ -267,9 +267,10 @@ class KeypointEnsemble:
     (four evaluations; since 2026-12-20, when ONNX Runtime had made the fourth cost about
     2 ms). Over the pull tab benchmark's seeds 3-7 (1,350 tabs) that lowered the all-points
     error against the three evaluations shipped before (the second network once; paired p
-    2e-11; k2 p 4e-16, k5 p95 1.78 -> 1.70 mm; ``benchmarks/RESULTS.md``, section 4). Same
-    interface as :class:`KeypointDetector`, so :func:`tabgrasp.perception.detect_pulltab`
-    takes either.
+    2e-11; k2 p 4e-16, k5 p95 1.78 -> 1.70 mm); in the planning loop the success stayed
+    884 of 1,000 and the gripper's final k5 p95 fell 1.41 -> 1.31 mm
+    (``benchmarks/RESULTS.md``, section 4). Same interface as :class:`KeypointDetector`, so
+    :func:`tabgrasp.perception.detect_pulltab` takes either.
 
     Parameters
     ----------
