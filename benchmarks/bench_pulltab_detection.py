@@ -11,7 +11,9 @@ mirror-averaged, as shipped until 2026-12-20 (``mirrored=[True,False]``), the tr
 without the spread weights (``spread_weighted=False``) and the shipped models on TorchScript
 instead of ONNX Runtime (``runtime=torchscript``, :mod:`tabgrasp.models.inference`). Median and
 p95 in ms, as JSON, with the runtime each model ran on; also each network's time per call on
-either runtime (``per_call_ms``: random batches of 2 and 4 ROIs).
+either runtime (``per_call_ms``: random batches of 2 and 4 ROIs). The variants are
+interleaved, each tab detected by all of them in turn, so their ratios hold while the
+machine's speed drifts (since 2026-12-20; before, each variant was timed in its own block).
 
     .venv/bin/python benchmarks/bench_pulltab_detection.py --scenes 3 --repeats 4 \
         --extra-height 0.05 --out results/pulltab-detection-timing.json
@@ -73,49 +75,52 @@ def detect_pose_by_pose(images, cameras, hinge, segmenter, keypoints, config=Non
     return merge_detections(looks, pairs, config)[0]
 
 
-def time_detections(
-    shots: list[tuple],
-    repeats: int,
-    prefix: str = "",
-    keypoints=None,
-    quick_first_pass=True,
-    spread_weighted=True,
-    segmenter=None,
-) -> dict:
-    """Times of :func:`detect_pose_by_pose` per combination; ``keypoints``, ``segmenter``:
-    the models (default: the shipped ones)."""
+def time_detections(shots: list[tuple], repeats: int, variants: dict | None = None) -> dict:
+    """Times of :func:`detect_pose_by_pose` per variant and combination of refinement and
+    mirror averaging.
+
+    ``variants`` maps a name prefix to the settings that differ from the shipped detection
+    (``keypoints``, ``segmenter``: models; ``quick_first_pass``, ``spread_weighted``); the
+    default is the shipped detection alone (prefix ``""``). Each shot is detected by every
+    variant in turn, so the machine's drift (more than 2 ms from one block of calls to the
+    next on a shared 2-core machine) falls on all of them alike and their ratios hold.
+    """
     import torch
 
     torch.set_num_threads(1)
     shipped_segmenter, shipped = load_pulltab_models()
-    keypoints = shipped if keypoints is None else keypoints
-    segmenter = shipped_segmenter if segmenter is None else segmenter
-    for shot in shots[:_WARMUP]:
-        detect_pose_by_pose(*shot, segmenter, keypoints)
-    results, flip_before = {}, keypoints.flip_average
+    runs = []
+    for prefix, settings in (variants or {"": {}}).items():
+        keypoints = settings.get("keypoints") or shipped
+        segmenter = settings.get("segmenter") or shipped_segmenter
+        options = {k: settings.get(k, True) for k in ("quick_first_pass", "spread_weighted")}
+        runs.append((prefix, segmenter, keypoints, options))
+        for shot in shots[:_WARMUP]:
+            detect_pose_by_pose(*shot, segmenter, keypoints)
+    flips_before = {id(run[2]): (run[2], run[2].flip_average) for run in runs}
+    results = {}
     try:
         for refine in (True, False):
             for flip in (True, False):
-                keypoints.flip_average = flip
-                config = DetectionConfig(
-                    refine=refine,
-                    quick_first_pass=quick_first_pass,
-                    spread_weighted=spread_weighted,
-                )
-                seconds = []
+                seconds = {run[0]: [] for run in runs}
                 for _ in range(repeats):
                     for shot in shots:
-                        started = time.perf_counter()
-                        detect_pose_by_pose(*shot, segmenter, keypoints, config)
-                        seconds.append(time.perf_counter() - started)
-                milliseconds = 1e3 * np.array(seconds)
-                results[f"{prefix}refine={refine},flip_average={flip}"] = {
-                    "n": len(seconds),
-                    "median_ms": float(np.median(milliseconds)),
-                    "p95_ms": float(np.percentile(milliseconds, 95)),
-                }
+                        for prefix, segmenter, keypoints, options in runs:
+                            keypoints.flip_average = flip
+                            config = DetectionConfig(refine=refine, **options)
+                            started = time.perf_counter()
+                            detect_pose_by_pose(*shot, segmenter, keypoints, config)
+                            seconds[prefix].append(time.perf_counter() - started)
+                for prefix, times in seconds.items():
+                    milliseconds = 1e3 * np.array(times)
+                    results[f"{prefix}refine={refine},flip_average={flip}"] = {
+                        "n": len(times),
+                        "median_ms": float(np.median(milliseconds)),
+                        "p95_ms": float(np.percentile(milliseconds, 95)),
+                    }
     finally:
-        keypoints.flip_average = flip_before  # the models are shared (cached)
+        for keypoints, flip_before in flips_before.values():
+            keypoints.flip_average = flip_before  # the models are shared (cached)
     return results
 
 
@@ -192,26 +197,30 @@ def main() -> None:
         KeypointEnsemble.load(runtime="torchscript"),
     )
     shots = render_tabs(args.scenes, args.seed)
-    results = time_detections(shots, args.repeats)
-    before = "keypoints=first,quick_first_pass=False,"
-    results.update(time_detections(shots, args.repeats, before, first_alone, False))
-    prefix = "mirrored=[True,False],"
-    results.update(time_detections(shots, args.repeats, prefix, three_evaluations))
-    # the robust merge's plain least squares, as before 2026-12-18's seventh session
-    plain = "spread_weighted=False,"
-    results.update(time_detections(shots, args.repeats, plain, spread_weighted=False))
     segmenter, keypoints = torchscript
-    prefix = "runtime=torchscript,"
-    results.update(time_detections(shots, args.repeats, prefix, keypoints, segmenter=segmenter))
+    variants = {
+        "": {},
+        # the first network alone on both passes, as shipped before the ensemble (2026-12-13)
+        "keypoints=first,quick_first_pass=False,": {
+            "keypoints": first_alone,
+            "quick_first_pass": False,
+        },
+        "mirrored=[True,False],": {"keypoints": three_evaluations},
+        # the robust merge's plain least squares, as before 2026-12-18's seventh session
+        "spread_weighted=False,": {"spread_weighted": False},
+        "runtime=torchscript,": {"keypoints": keypoints, "segmenter": segmenter},
+    }
+    results = time_detections(shots, args.repeats, variants)
     if args.extra_height:
         extra = tuple(args.extra_height)
         shots = render_tabs(args.scenes, args.seed, extra)
-        results.update(time_detections(shots, args.repeats, f"extra_heights={list(extra)},"))
+        prefix = f"extra_heights={list(extra)},"
+        results.update(time_detections(shots, args.repeats, {prefix: {}}))
     if args.sideways:
         extra, sideways = tuple(args.extra_height or ()), tuple(args.sideways)
         shots = render_tabs(args.scenes, args.seed, extra, sideways)
         prefix = f"sideways={list(sideways)},extra_heights={list(extra)},"
-        results.update(time_detections(shots, args.repeats, prefix))
+        results.update(time_detections(shots, args.repeats, {prefix: {}}))
     shipped = load_pulltab_models()
     networks = {"segmenter": shipped[0].network}
     networks.update({f"keypoints_{i}": m.network for i, m in enumerate(shipped[1].members)})
@@ -229,6 +238,7 @@ def main() -> None:
         "environment": describe_environment(1),  # the CPU decides these times
         "runtimes": {
             "shipped": _runtimes(*shipped),
+            "mirrored=[True,False]": _runtimes(shipped[0], three_evaluations),
             "runtime=torchscript": _runtimes(*torchscript),
         },
         "results": results,

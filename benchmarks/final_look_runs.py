@@ -13,7 +13,7 @@ import argparse
 import json
 from pathlib import Path
 
-from tabgrasp.bench.planning import run_planning
+from tabgrasp.bench.planning import run_planning, worker_context
 from tabgrasp.sim import SceneConfig
 
 
@@ -34,7 +34,19 @@ def run_final_look_loop(
 ) -> None:
     """``tabgrasp bench planning --tabs parametric --goals detected-final-look`` with ``args``'
     scenes, seed, workers, planner and output folder; ``goal_looks`` entries overwrite those
-    of the summary's ``run.goal_looks`` (to say what the patch changed)."""
+    of the summary's ``run.goal_looks`` (to say what the patch changed).
+
+    Raises
+    ------
+    RuntimeError
+        When the workers would not inherit the patch (spawned: this process has rendered, or
+        the platform cannot fork), instead of recording an unpatched run as the patched one.
+    """
+    if worker_context().get_start_method() != "fork":
+        raise RuntimeError(
+            "the benchmark's workers would be spawned and miss the patch: run this before "
+            "anything renders, on a platform that forks"
+        )
     run_planning(
         args.scenes,
         args.seed,

@@ -336,7 +336,8 @@ def test_a_learned_mask_run_names_its_segmenter_runtime_and_threads():
 
 def test_a_planning_run_on_learned_masks_names_the_segmenter_and_its_threads():
     """Two workers: the record comes from a worker, where perception runs on one torch
-    thread (forked, or spawned where this process has rendered, as it has here)."""
+    thread, forked or spawned (where this process has rendered: in the full run, this
+    module's earlier tests have)."""
     from tabgrasp.bench.planning import run_planning
 
     run = run_planning(2, 4, ["tabgrasp"], workers=2, perception="local-learned", progress=False)

@@ -93,7 +93,7 @@ def test_a_perception_mode_is_checked_without_loading_a_network(monkeypatch):
     assert (config.scan, config.masks) == ("global", "learned")
     assert perception_config("local").masks == "truth"
     assert perception_config(None) is None and perception_config("truth") is None
-    for bad in ("local-guessed", "nowhere", 3):
+    for bad in ("local-guessed", "nowhere", "global-", 3):
         with pytest.raises(ValueError):
             perception_config(bad)
     monkeypatch.setattr(planning, "make_observer", no_loading)

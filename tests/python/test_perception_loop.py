@@ -39,14 +39,14 @@ def test_the_planner_fed_by_perception_chooses_the_true_target_and_succeeds(scen
 
 
 RENDER_THEN_PLAN = """
-from tabgrasp.bench.planning import run_planning
+from tabgrasp.bench.planning import run_planning, worker_context
 from tabgrasp.sim import gantry_pose, make_scene
 from tabgrasp.sim.render import has_rendered
 
 scene = make_scene({seed})
-assert not has_rendered()
+assert not has_rendered() and worker_context().get_start_method() == "fork"
 scene.render(gantry_pose(scene.keypoints[scene.target_cable][4], 0.2, (0.0, 0.05)))
-assert has_rendered()
+assert has_rendered() and worker_context().get_start_method() == "spawn"
 summary = run_planning(2, {seed}, ["tabgrasp"], workers=2, perception="local", progress=False)
 print("planned", summary["planners"]["tabgrasp"]["scenes"])
 """

@@ -586,8 +586,8 @@ def perception_config(perception: str | None) -> PerceptionConfig | None:
         return None
     if not isinstance(perception, str):
         raise ValueError(f"perception must be a mode name, got {perception!r}")
-    scan, _, masks = perception.partition("-")
-    return PerceptionConfig(scan=scan, masks=masks or "truth")
+    scan, dash, masks = perception.partition("-")
+    return PerceptionConfig(scan=scan, masks=masks if dash else "truth")  # "local-": an error
 
 
 def make_observer(perception: str | None, segmenter=None):

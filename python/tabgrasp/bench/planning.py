@@ -370,10 +370,20 @@ def run_planning(
 
 def _worker_pool(workers: int) -> ProcessPoolExecutor:
     return ProcessPoolExecutor(
-        max_workers=workers,
-        mp_context=multiprocessing.get_context("spawn") if has_rendered() else None,
-        initializer=_one_torch_thread,
+        max_workers=workers, mp_context=worker_context(), initializer=_one_torch_thread
     )
+
+
+def worker_context():
+    """How :func:`run_planning` starts its workers: spawned once this process has rendered
+    (a forked child would inherit a GL context without Mesa's threads and hang at its first
+    render), forked otherwise where the platform can (fast, and a patch made in this process
+    reaches them), else the platform's default."""
+    if has_rendered():
+        return multiprocessing.get_context("spawn")
+    if "fork" in multiprocessing.get_all_start_methods():
+        return multiprocessing.get_context("fork")
+    return multiprocessing.get_context()
 
 
 def _one_torch_thread() -> None:

@@ -287,7 +287,9 @@ def new_renderer(model: mujoco.MjModel, height: int, width: int) -> mujoco.Rende
 
 
 def has_rendered() -> bool:
-    """Whether this process has opened an OpenGL context (a renderer of ours, or any EGL one).
+    """Whether this process has opened an OpenGL context: a renderer made by
+    :func:`new_renderer` (as every tabgrasp render is), or an EGL display MuJoCo opened. An
+    OSMesa or GLFW context opened some other way is not seen.
 
     A child forked from such a process inherits the context without the driver threads
     behind it (Mesa's llvmpipe rasterisers), and its first render hangs: process pools must
