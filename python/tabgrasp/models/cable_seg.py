@@ -82,7 +82,7 @@ from torch import nn
 from torch.nn import functional as F
 
 from .blocks import UpBlock
-from .inference import CompiledModel
+from .inference import CompiledModel, spatial_size
 from .weights import load_state_strict, load_weights, save_weights
 
 __all__ = [
@@ -342,7 +342,7 @@ class CableSegmenter(CompiledModel):
         """
         if size is None:
             return super().compile_for_inference(None)  # raises: no size of its own
-        height, width = (size, size) if np.isscalar(size) else size
+        height, width = spatial_size(size)
         return super().compile_for_inference(
             (height + (-height % SIZE_MULTIPLE), width + (-width % SIZE_MULTIPLE))
         )

@@ -59,6 +59,12 @@ class RuntimeUnavailable(Exception):
     """The runtime's package is not installed (not an error under ``"auto"``)."""
 
 
+def spatial_size(size: int | tuple[int, int]) -> tuple[int, int]:
+    """(H, W) of ``size``: one int for square inputs, or a pair."""
+    height, width = (size, size) if np.isscalar(size) else size
+    return int(height), int(width)
+
+
 def check_runtime(runtime: str) -> str:
     """The runtime name, checked.
 
@@ -300,9 +306,8 @@ class CompiledForward:
         str
             The runtime chosen for that size.
         """
-        height, width = (size, size) if np.isscalar(size) else size
         first = next(m for m in self.network.modules() if isinstance(m, nn.Conv2d))
-        shape = (first.in_channels, int(height), int(width))
+        shape = (first.in_channels, *spatial_size(size))
         if shape not in self._compiled:
             return self.compile((batch, *shape))
         return self._compiled[shape][1]
