@@ -22,7 +22,8 @@ import numpy as np
 from tqdm import tqdm
 
 from tabgrasp.bench.planning import scene_seed
-from tabgrasp.bench.strategies import run_strategy, strategy
+from tabgrasp.planning.loop import run_strategy
+from tabgrasp.planning.strategies import strategy
 from tabgrasp.sim import SceneConfig, make_scene
 
 

@@ -45,7 +45,8 @@ TIP_MATCH_M = 1e-5
 def rerun_scene(seed: int, source, planner: str, plan_above: float) -> dict:
     """Both corrections of one scene from one detection: ``{"straight": r, "planned": r}``."""
     from tabgrasp.bench.goals import SceneWithGoals
-    from tabgrasp.bench.strategies import run_strategy, strategy
+    from tabgrasp.planning.loop import run_strategy
+    from tabgrasp.planning.strategies import strategy
     from tabgrasp.sim import SceneConfig, make_scene
 
     scene = make_scene(seed, SceneConfig(tab_model="parametric"))

@@ -65,7 +65,8 @@ def collect(
     from tqdm import tqdm
 
     from tabgrasp.bench.pulltabs import NOMINAL_TIP, PullTabBenchConfig, benchmark_ports
-    from tabgrasp.bench.strategies import run_strategy, strategy
+    from tabgrasp.planning.loop import run_strategy
+    from tabgrasp.planning.strategies import strategy
     from tabgrasp.sim import gantry_pose
 
     if after_plan and not target_only:

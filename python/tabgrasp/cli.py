@@ -93,7 +93,8 @@ def bench_perception(args: argparse.Namespace) -> int:
 
 def show(args: argparse.Namespace) -> int:
     from .bench.plots import plot_scene
-    from .bench.strategies import run_strategy, strategy
+    from .planning.loop import run_strategy
+    from .planning.strategies import strategy
     from .sim import make_scene
 
     scene = make_scene(args.seed)

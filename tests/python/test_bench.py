@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from tabgrasp.bench import run_planning, strategy, wilson_interval
-from tabgrasp.bench.strategies import path_prefix
+from tabgrasp.planning.loop import path_prefix
 from tabgrasp.cli import main
 
 
@@ -107,7 +107,7 @@ def test_clear_above_goes_over_a_cable_and_pushes_it_down():
     from types import SimpleNamespace
 
     from tabgrasp import PlannerConfig
-    from tabgrasp.bench.strategies import cables_above_goal, plan_over_cables
+    from tabgrasp.planning.strategies import cables_above_goal, plan_over_cables
 
     pp = np.array([0.0, -0.05, -0.01])
     scene = SimpleNamespace(
@@ -149,7 +149,7 @@ def _goal_scene():
 
 def test_push_under_descends_behind_a_cable_on_the_rear_edge_then_advances():
     from tabgrasp import PlannerConfig
-    from tabgrasp.bench.strategies import plan_over_cables, strategy
+    from tabgrasp.planning.strategies import plan_over_cables, strategy
 
     scene = _goal_scene()
     pp = scene.pp
@@ -185,7 +185,7 @@ def test_push_under_descends_behind_a_cable_on_the_rear_edge_then_advances():
 
 def test_push_under_setback_shrinks_when_the_advance_would_slide_under_or_sweep_a_cable():
     from tabgrasp import PlannerConfig
-    from tabgrasp.bench.strategies import cables_above_goal, descent_setback
+    from tabgrasp.planning.strategies import cables_above_goal, descent_setback
 
     scene = _goal_scene()
     pp = scene.pp

@@ -13,7 +13,8 @@ import pytest
 
 from tabgrasp.bench.goals import GoalEstimate, SceneWithGoals, goals_from_keypoints
 from tabgrasp.bench.planning import FINAL_LOOK_POSES, run_planning, run_scene, scene_seed
-from tabgrasp.bench.strategies import run_strategy, strategy
+from tabgrasp.planning.loop import run_strategy
+from tabgrasp.planning.strategies import strategy
 from tabgrasp.sim import SceneConfig, make_scene
 
 try:  # before any render (see load_pulltab_models); the model tests skip without torch

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from tabgrasp.bench.perception import PerceptionConfig, PerceptionObserver, evaluate_scene
-from tabgrasp.bench.strategies import run_strategy, strategy
+from tabgrasp.planning.loop import run_strategy
+from tabgrasp.planning.strategies import strategy
 from tabgrasp.sim import make_scene
 
 SEED = 4

@@ -5,7 +5,8 @@ Only this package compares with the simulator's truth.
 
 from .planning import run_planning, run_scene, scene_seed, summarize
 from .stats import wilson_interval
-from .strategies import IMPROVEMENTS, TABGRASP_RECIPE, Strategy, run_strategy, strategy
+from ..planning.loop import run_strategy
+from ..planning.strategies import IMPROVEMENTS, TABGRASP_RECIPE, Strategy, strategy
 
 __all__ = [
     "IMPROVEMENTS",

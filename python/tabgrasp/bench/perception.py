@@ -592,7 +592,7 @@ def perception_config(perception: str | None) -> PerceptionConfig | None:
 
 def make_observer(perception: str | None, segmenter=None):
     """``None`` -> ground truth; ``local``, ``global``, ``local-learned``, ``global-learned``."""
-    from .strategies import SIMULATOR
+    from ..planning.loop import SIMULATOR
 
     config = perception_config(perception)
     if config is None:

@@ -30,7 +30,8 @@ from ..sim import SceneConfig, make_scene
 from ..sim.render import has_rendered
 from .perception import describe_cable_segmenter, make_observer, perception_config
 from .stats import wilson_interval
-from .strategies import SIMULATOR, run_strategy, strategy
+from ..planning.loop import SIMULATOR, run_strategy
+from ..planning.strategies import strategy
 
 
 def scene_seed(seed: int, index: int) -> int:

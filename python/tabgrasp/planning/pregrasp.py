@@ -12,8 +12,8 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 from numpy.typing import ArrayLike
 
-from . import _core
-from ._validation import as_array, as_point, as_points, positive
+from .. import _core
+from .._validation import as_array, as_point, as_points, positive
 
 PLAN_STATUSES = ("found", "no_path", "budget_exhausted", "invalid_input")
 
