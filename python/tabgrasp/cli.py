@@ -431,6 +431,21 @@ def main(argv: list[str] | None = None) -> int:
     pulltabs_bench.add_argument("--quiet", action="store_true", help="no progress bar")
     pulltabs_bench.set_defaults(run=bench_pulltabs)
 
+    compare = bench.add_parser(
+        "compare", help="two runs of one benchmark (planning or pull tabs), paired"
+    )
+    compare.add_argument("a", help="a run folder (several joined by commas: pooled)")
+    compare.add_argument("b", help="the run compared against it (the same form)")
+    compare.add_argument("--planner", help="planning runs: this planner only (default: all)")
+    compare.add_argument("--out", type=Path, help="write the comparison as JSON")
+
+    def bench_compare(args: argparse.Namespace) -> int:
+        from .bench.compare import run_cli
+
+        return run_cli(args)
+
+    compare.set_defaults(run=bench_compare)
+
     data = commands.add_parser("data", help="synthetic data sets").add_subparsers(
         dest="data", required=True
     )
