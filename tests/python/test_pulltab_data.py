@@ -236,9 +236,8 @@ def test_heights_option_puts_the_rig_that_high_above_the_tip(dataset_dir, tmp_pa
 
 
 def test_edge_ports_are_the_three_at_either_end_of_the_row():
-    from tabgrasp.data import is_edge_port
-    from tabgrasp.data.pulltabs import ROW_PORTS
     from tabgrasp.sim import SceneConfig
+    from tabgrasp.switch import ROW_PORTS, is_edge_port
 
     assert ROW_PORTS == SceneConfig().n_columns
     edge = is_edge_port(np.arange(ROW_PORTS))

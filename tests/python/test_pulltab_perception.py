@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 
 from tabgrasp import triangulate
-from tabgrasp.data.pulltabs import port_hinge
 from tabgrasp.perception import DetectionConfig, detect_pulltab, load_pulltab_models
 from tabgrasp.sim import SceneConfig, StereoRig, gantry_pose, make_scene
+from tabgrasp.switch import port_hinge
 
 try:  # before any render (see load_pulltab_models); the model tests skip without torch
     import torchvision  # noqa: F401
@@ -123,7 +123,7 @@ def two_pose_truth(scene) -> tuple[np.ndarray, list, np.ndarray, np.ndarray]:
     """The target's hinge, its four views (:func:`two_pose_views`), its true key points (5, 3)
     and their crop pixels in each view (4, 5, 2)."""
     from tabgrasp.data.prompts import first_prompt
-    from tabgrasp.data.pulltabs import crop_origin
+    from tabgrasp.switch import crop_origin
 
     tab_index = scene.target_cable
     hinge, views = two_pose_views(scene, tab_index)
@@ -279,7 +279,7 @@ class PoseOrderKeypoints:
 def test_second_look_only_when_the_first_is_unsure(scene, first_view_wrong):
     from tabgrasp.bench.pulltabs import PullTabBenchConfig, look_and_detect
     from tabgrasp.data.prompts import first_prompt
-    from tabgrasp.data.pulltabs import crop_origin
+    from tabgrasp.switch import crop_origin
 
     tab_index = scene.target_cable
     hinge = port_hinge(scene, scene.occupied_ports[tab_index])
@@ -310,7 +310,7 @@ def test_second_look_only_when_the_first_is_unsure(scene, first_view_wrong):
 def test_a_sideways_first_look_takes_every_pose_and_triangulates_the_truth(scene):
     from tabgrasp.bench.pulltabs import PullTabBenchConfig, look_and_detect
     from tabgrasp.data.prompts import first_prompt
-    from tabgrasp.data.pulltabs import crop_origin
+    from tabgrasp.switch import crop_origin
 
     tab_index = scene.target_cable
     hinge = port_hinge(scene, scene.occupied_ports[tab_index])
@@ -342,7 +342,7 @@ def test_a_sideways_first_look_takes_the_second_look_when_its_merge_is_unsure(
 ):
     from tabgrasp.bench.pulltabs import PullTabBenchConfig, look_and_detect
     from tabgrasp.data.prompts import first_prompt
-    from tabgrasp.data.pulltabs import crop_origin
+    from tabgrasp.switch import crop_origin
 
     tab_index = scene.target_cable
     hinge = port_hinge(scene, scene.occupied_ports[tab_index])

@@ -38,8 +38,8 @@ def test_a_rig_far_above_sees_nothing_and_the_shipped_pose_sees_the_target():
     from the benchmark's pose the target tab's hinge corners are in view."""
     from tabgrasp.bench import scene_seed
     from tabgrasp.bench.pulltabs import NOMINAL_TIP, PullTabBenchConfig
-    from tabgrasp.data.pulltabs import port_hinge
     from tabgrasp.sim import SceneConfig, gantry_pose, make_scene
+    from tabgrasp.switch import port_hinge
 
     scene = make_scene(scene_seed(0, 0), SceneConfig(tab_model="parametric"))
     tab = scene.target_cable

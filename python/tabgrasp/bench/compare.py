@@ -188,7 +188,7 @@ def _failures(rows: dict[int, dict], scenes: list[int]) -> dict[str, int]:
 
 
 def _by_place(scenes: list[int], rows: dict[int, dict]) -> dict[str, list[int]]:
-    from ..data.pulltabs import is_edge_port
+    from ..switch import is_edge_port
 
     placed = [s for s in scenes if "target_port" in rows[s]]
     edge = [s for s in placed if is_edge_port(int(rows[s]["target_port"]))]

@@ -38,9 +38,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..data.pulltabs import port_hinge
 from ..perception.pulltab import GOAL_KEYPOINTS
 from ..sim import random_appearance
+from ..switch import port_hinge
 from .planning import FINAL_LOOK_POSES
 from .pulltabs import (
     Look,

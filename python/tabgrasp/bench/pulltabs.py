@@ -43,7 +43,6 @@ from pathlib import Path
 import numpy as np
 
 from .._environment import describe_environment, torch_threads
-from ..data.pulltabs import is_edge_port, port_hinge
 from ..perception.pulltab import (
     GOAL_KEYPOINTS,
     DetectionConfig,
@@ -54,6 +53,7 @@ from ..perception.pulltab import (
 from ..sim import SceneConfig, StereoRig, gantry_pose, make_scene, random_appearance
 from ..sim.pulltab import KEYPOINT_NAMES
 from ..sim.render import TAB_COLORS
+from ..switch import is_edge_port, port_hinge
 from .planning import scene_seed
 
 __all__ = [
@@ -205,7 +205,7 @@ def _triangulated_error(cameras, pixels: np.ndarray, truth: np.ndarray) -> np.nd
 
 def _truth_crop_masks(views, tab: int, hinge, crop_size: int) -> np.ndarray | None:
     from ..data.prompts import first_prompt
-    from ..data.pulltabs import crop_origin
+    from ..switch import crop_origin
 
     masks = []
     for view in views:

@@ -13,7 +13,6 @@ from .prompts import Prompt, expected_tab_region, first_prompt, refined_prompt
 from .pulltabs import (
     PullTabDataConfig,
     generate_pulltab_dataset,
-    is_edge_port,
     read_manifest,
     read_shard,
     training_scene_seed,
@@ -27,7 +26,6 @@ __all__ = [
     "expected_tab_region",
     "first_prompt",
     "generate_pulltab_dataset",
-    "is_edge_port",
     "read_manifest",
     "read_shard",
     "refined_prompt",

@@ -92,6 +92,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..switch import crop_origin, port_hinge
 from .prompts import first_prompt
 
 __all__ = [
@@ -101,11 +102,8 @@ __all__ = [
     "MANIFEST_NAME",
     "PULLTAB_TAG",
     "PullTabDataConfig",
-    "crop_origin",
     "generate_pulltab_dataset",
-    "is_edge_port",
     "keypoint_visibility",
-    "port_hinge",
     "read_manifest",
     "read_shard",
     "training_scene_seed",
@@ -117,20 +115,6 @@ MANIFEST_NAME = "manifest.json"
 PULLTAB_TAG = 0x70746273  # "ptbs": keys every seed sequence of this data set
 TRAIN_SPLIT = 1
 _OCCLUSION_TOLERANCE = 0.0015  # m: a surface this much nearer than a key point hides it
-ROW_PORTS = 18  # ports of the switch's top row: tabgrasp.sim.SceneConfig().n_columns
-EDGE_PORTS = 3  # at either end of the row
-
-
-def is_edge_port(port, row_ports: int = ROW_PORTS) -> np.ndarray | bool:
-    """True where ``port`` is one of the three at either end of the row (0-2, 15-17 of 18).
-
-    There the other ports' cables sweep across the tab on their way to the bundle; the
-    planning loop's targets lie uniformly along the row (a third there), a scene's ports
-    cluster in its middle.
-    """
-    port = np.asarray(port)
-    edge = (port < EDGE_PORTS) | (port >= row_ports - EDGE_PORTS)
-    return bool(edge) if edge.ndim == 0 else edge
 
 
 # name: (per-sample shape with S for the crop size, dtype, description)
@@ -287,20 +271,6 @@ def keypoint_visibility(view, pixels: np.ndarray, depths: np.ndarray, tab: int) 
     return inside & (own | ~nearer)
 
 
-def crop_origin(box: np.ndarray, crop: int, width: int, height: int) -> np.ndarray | None:
-    """(u0, v0) of the crop centred on the prompt box, or None if the box breaks the crop rule.
-
-    Perception cuts its crops by this same rule (:func:`tabgrasp.perception.detect_pulltab`).
-    """
-    if box[0] < 0 or box[1] < 0 or box[2] > width - 1 or box[3] > height - 1:
-        return None
-    if box[2] - box[0] > crop - 1 or box[3] - box[1] > crop - 1:
-        return None
-    centre = 0.5 * (box[:2] + box[2:])
-    origin = np.rint(centre - 0.5 * (crop - 1)).astype(int)
-    return np.clip(origin, 0, [width - crop, height - crop]).astype(np.int32)
-
-
 def view_sample(
     view, keypoints_world: np.ndarray, hinge: np.ndarray, tab: int, config: PullTabDataConfig
 ) -> dict | None:
@@ -356,13 +326,6 @@ def view_sample(
 
 
 # ====================================================================== one scene
-def port_hinge(scene, column: int) -> np.ndarray:
-    """What the switch model says: the centre of the module's top front edge of a port."""
-    config = scene.config
-    top = config.top_row_z + 0.5 * config.module_height
-    return np.array([config.column_x(column), -config.module_standout, top])
-
-
 def _droop_deg(tab_pose: np.ndarray) -> np.float64:
     """Hinge tilt of a tab from its pose: local +y is (0, -cos d, -sin d) in the world."""
     return np.float64(np.degrees(np.arctan2(-tab_pose[2, 1], -tab_pose[1, 1])))

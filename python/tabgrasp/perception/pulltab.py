@@ -41,7 +41,7 @@ import numpy as np
 
 from ..camera import Camera
 from ..data.prompts import first_prompt, refined_prompt
-from ..data.pulltabs import crop_origin
+from ..switch import crop_origin
 from ..triangulation import triangulate_robust
 
 __all__ = [

@@ -100,6 +100,7 @@ import mujoco
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from ..switch import hinge_point
 from .config import SceneConfig
 from .geometry import (
     fit_chain_to_length,
@@ -355,8 +356,7 @@ def _tab_frame(
     column_x: float, config: SceneConfig, droop: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Pivot (module top front edge centre), unit direction along the tab, unit normal."""
-    module_top = config.top_row_z + 0.5 * config.module_height
-    pivot = np.array([column_x, -config.module_standout, module_top])
+    pivot = hinge_point(config, column_x)
     along = np.array([0.0, -np.cos(droop), -np.sin(droop)])
     normal = np.array([0.0, -np.sin(droop), np.cos(droop)])
     return pivot, along, normal
