@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 import tabgrasp
-from tabgrasp.sim.render import look_at  # noqa: F401 (tests import it from here)
+from tabgrasp.rig import look_at  # noqa: F401 (tests import it from here)
 
 
 @pytest.fixture

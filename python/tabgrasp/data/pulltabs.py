@@ -92,6 +92,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..rig import StereoRig
 from ..switch import crop_origin, port_hinge
 from .prompts import first_prompt
 
@@ -210,9 +211,7 @@ class PullTabDataConfig:
             )
 
     def rig(self):
-        """The :class:`tabgrasp.sim.StereoRig` these settings describe."""
-        from ..sim import StereoRig
-
+        """The :class:`tabgrasp.rig.StereoRig` these settings describe."""
         return StereoRig(width=self.image_width, height=self.image_height, fovy_deg=self.fovy_deg)
 
 

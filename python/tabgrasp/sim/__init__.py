@@ -12,12 +12,12 @@ Example::
     print(outcome.to_dict())
 """
 
-import os
+from .._runtime import configure_gl
 
-# Offscreen rendering on a machine without a display: Mesa's EGL (llvmpipe) unless the user
-# chose a backend. MuJoCo reads this when it is first imported.
-os.environ.setdefault("MUJOCO_GL", "egl")
+# Offscreen rendering without a display; MuJoCo reads the backend when it is first imported.
+configure_gl()
 
+from ..rig import StereoRig, gantry_pose, look_at  # noqa: E402
 from .config import SceneConfig  # noqa: E402
 from .pulltab import (  # noqa: E402
     PullTabParams,
@@ -25,7 +25,7 @@ from .pulltab import (  # noqa: E402
     pulltab_mesh,
     sample_pulltab_params,
 )
-from .render import Appearance, StereoRig, View, gantry_pose, look_at, random_appearance  # noqa: E402
+from .render import Appearance, View, random_appearance  # noqa: E402
 from .scene import Outcome, Scene, make_scene, tab_keypoints  # noqa: E402
 
 __all__ = [

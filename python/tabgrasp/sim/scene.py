@@ -100,6 +100,7 @@ import mujoco
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from ..rig import StereoRig
 from ..switch import hinge_point
 from .config import SceneConfig
 from .geometry import (
@@ -119,7 +120,7 @@ from .pulltab import (
     sample_pulltab_params,
     transform_points,
 )
-from .render import Appearance, StereoRig, View, mujoco_camera_quat, new_renderer
+from .render import Appearance, View, mujoco_camera_quat, new_renderer
 
 __all__ = ["Scene", "Outcome", "make_scene", "RIG_CAMERA_NAMES"]
 
@@ -1177,7 +1178,7 @@ class Scene:
         Parameters
         ----------
         pose : (4, 4) array
-            T_world_rig (see :func:`tabgrasp.sim.render.gantry_pose`).
+            T_world_rig (see :func:`tabgrasp.rig.gantry_pose`).
         rig : StereoRig, optional
             Camera geometry and image size; defaults to ``StereoRig()``.
         appearance : Appearance, optional
