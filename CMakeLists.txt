@@ -9,8 +9,9 @@ option(TABGRASP_BUILD_EXAMPLES "Build the C++ examples" OFF)
 include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
 
-find_package(Eigen3 3.3 REQUIRED NO_MODULE)
-find_package(nanoflann REQUIRED)
+list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
+# Eigen3::Eigen and tabgrasp_nanoflann: the system's, else cmeel-eigen / the vendored header.
+include(TabgraspDependencies)
 find_package(Threads REQUIRED)  # raycast.hpp splits its rays over std::thread
 
 # The library itself is header-only: an INTERFACE target that carries its include path,
@@ -21,7 +22,7 @@ target_include_directories(tabgrasp INTERFACE
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_compile_features(tabgrasp INTERFACE cxx_std_17)
-target_link_libraries(tabgrasp INTERFACE Eigen3::Eigen nanoflann::nanoflann Threads::Threads)
+target_link_libraries(tabgrasp INTERFACE Eigen3::Eigen tabgrasp_nanoflann Threads::Threads)
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
@@ -32,7 +33,11 @@ if(TABGRASP_BUILD_PYTHON)
   add_subdirectory(bindings)
 else()
   install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
-  install(TARGETS tabgrasp EXPORT tabgraspTargets)
+  if(TABGRASP_VENDORED_NANOFLANN_USED)
+    install(FILES third_party/nanoflann/include/nanoflann.hpp third_party/nanoflann/COPYING
+            DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/tabgrasp/third_party/nanoflann)
+  endif()
+  install(TARGETS tabgrasp tabgrasp_nanoflann EXPORT tabgraspTargets)
   install(EXPORT tabgraspTargets NAMESPACE tabgrasp::
           DESTINATION ${CMAKE_INSTALL_DATADIR}/cmake/tabgrasp)
   configure_package_config_file(cmake/tabgraspConfig.cmake.in
