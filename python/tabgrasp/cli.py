@@ -11,6 +11,9 @@ from pathlib import Path
 
 import numpy as np
 
+from .perception.cables import MASK_SOURCES, PERCEPTION_MODES, SCAN_MODES
+from .planning.goals import GOAL_SOURCES
+
 
 def demo(args: argparse.Namespace) -> int:
     """Triangulate noisy pixels of random points seen by two cameras and print the error."""
@@ -280,7 +283,6 @@ def bench_pulltabs(args: argparse.Namespace) -> int:
     config = PullTabBenchConfig(
         distance=args.distance,
         height=args.height,
-        sideways=tuple(args.sideways or (0.0,)),
         extra_heights=tuple(args.extra_height or ()),
         second_look_below=args.second_look_below,
         masks=args.masks,
@@ -350,22 +352,15 @@ def main(argv: list[str] | None = None) -> int:
     planning.add_argument("--quiet", action="store_true", help="no progress bar")
     planning.add_argument(
         "--perception",
-        choices=["local", "global", "local-learned", "global-learned"],
+        choices=PERCEPTION_MODES,
         help="plan on perceived (traced) cables instead of the simulator's clouds",
     )
     planning.add_argument(
         "--goals",
-        choices=[
-            "truth",
-            "detected",
-            "detected-two-poses",
-            "detected-second-look",
-            "detected-final-look",
-        ],
+        choices=GOAL_SOURCES,
         default="truth",
-        help="p_p, p_f from the simulator or the detected pull tab, seen from one rig pose, "
-        "two, or a second only when unsure; final-look: that, and once more when the "
-        "gripper has pushed the cables down and arrived (needs --tabs parametric)",
+        help="p_p, p_f from the simulator or the detected pull tab (looked at again once the "
+        "gripper has pushed the cables down and arrived; needs --tabs parametric)",
     )
     planning.add_argument(
         "--tabs",
@@ -373,14 +368,14 @@ def main(argv: list[str] | None = None) -> int:
         default="boxes",
         help="pull tab model of the scenes (the published figures use boxes)",
     )
-    _add_pulltab_weights_options(planning, "with --goals detected*: ")
+    _add_pulltab_weights_options(planning, "with --goals detected: ")
     planning.set_defaults(run=bench_planning)
 
     perception = bench.add_parser("perception", help="cable perception against the truth")
     perception.add_argument("--scenes", type=int, default=10)
     perception.add_argument("--seed", type=int, default=0)
-    perception.add_argument("--scan", action="append", choices=["local", "global"])
-    perception.add_argument("--masks", action="append", choices=["truth", "learned"])
+    perception.add_argument("--scan", action="append", choices=SCAN_MODES)
+    perception.add_argument("--masks", action="append", choices=MASK_SOURCES)
     perception.add_argument("--out", type=Path, default=Path("results/perception"))
     perception.add_argument("--quiet", action="store_true", help="no progress bar")
     perception.set_defaults(run=bench_perception)
@@ -388,16 +383,9 @@ def main(argv: list[str] | None = None) -> int:
     pulltabs_bench = bench.add_parser("pulltabs", help="pull tab detection against the truth")
     pulltabs_bench.add_argument("--scenes", type=int, default=30)
     pulltabs_bench.add_argument("--seed", type=int, default=0)
-    pulltabs_bench.add_argument("--masks", choices=["learned", "truth"], default="learned")
+    pulltabs_bench.add_argument("--masks", choices=MASK_SOURCES, default="learned")
     pulltabs_bench.add_argument("--distance", type=float, default=0.2, help="rig distance, m")
     pulltabs_bench.add_argument("--height", type=float, default=0.03, help="rig height, m")
-    pulltabs_bench.add_argument(
-        "--sideways",
-        type=float,
-        nargs="+",
-        help="the first look's poses at --height: the rig shifted sideways by each (m), each "
-        "pair detected and all merged (default: one pose, 0)",
-    )
     pulltabs_bench.add_argument(
         "--extra-height",
         type=float,
@@ -424,8 +412,7 @@ def main(argv: list[str] | None = None) -> int:
         help="every tab of each scene, or only its target (the tab the planning loop reaches for)",
     )
     _add_pulltab_weights_options(pulltabs_bench)
-    # Batches of two ROIs do not split well over threads: on this shared 2-core machine one
-    # thread took 38 ms per tab, two 90 ms (one waits for the busier core).
+    # Batches of two ROIs do not split well over threads: one thread is the faster.
     pulltabs_bench.add_argument("--threads", type=int, default=1, help="torch threads (1)")
     pulltabs_bench.add_argument("--out", type=Path, default=Path("results/pulltabs_bench"))
     pulltabs_bench.add_argument("--quiet", action="store_true", help="no progress bar")

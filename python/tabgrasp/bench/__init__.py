@@ -3,10 +3,10 @@
 Only this package compares with the simulator's truth.
 """
 
-from .planning import run_planning, run_scene, scene_seed, summarize
-from .stats import wilson_interval
 from ..planning.loop import run_strategy
 from ..planning.strategies import IMPROVEMENTS, TABGRASP_RECIPE, Strategy, strategy
+from .planning import run_planning, run_scene, scene_seed, summarize
+from .stats import wilson_interval
 
 __all__ = [
     "IMPROVEMENTS",

@@ -3,20 +3,13 @@
 Each scene is built and settled once; every planner then starts from the same settled state
 (``Scene.reset``), so planners are compared on identical scenes. Scenes run in worker
 processes (``workers``); each worker builds its own MuJoCo models.
-
-The workers are forked, unless this process has opened a GL context (rendered): a forked
-child inherits the context (MuJoCo's renderer on EGL or OSMesa) without the threads behind
-it, and its first render hangs. Such a process starts fresh interpreters (``spawn``) instead.
+Workers are forked, or spawned once this process has rendered (:mod:`tabgrasp._runtime`).
 """
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import json
-import multiprocessing
-import os
-import sys
 import time
 from collections import Counter
 from collections.abc import Sequence
@@ -26,12 +19,21 @@ from pathlib import Path
 import numpy as np
 
 from .._environment import describe_environment, torch_threads
-from ..sim import SceneConfig, make_scene
-from ..sim.render import has_rendered
-from .perception import describe_cable_segmenter, make_observer, perception_config
-from .stats import wilson_interval
+from .._runtime import one_torch_thread, worker_context
+from ..perception.cables import perception_config
+from ..planning.goals import (
+    GOAL_SOURCES,
+    PLANNED_CORRECTION_ABOVE,
+    DetectedGoals,
+    GoalEstimate,
+    SceneWithGoals,
+)
 from ..planning.loop import SIMULATOR, run_strategy
 from ..planning.strategies import strategy
+from ..sim import SceneConfig, SimulatedRobot, loop_appearance, make_scene
+from ..switch import port_hinge
+from .observers import describe_cable_segmenter, make_observer
+from .stats import wilson_interval
 
 
 def scene_seed(seed: int, index: int) -> int:
@@ -51,24 +53,26 @@ def run_scene(
     """Every planner on the scene built from ``seed``; one record per planner.
 
     ``perception`` (``local``, ``global``, ``local-learned``, ...) feeds the planners traced
-    cables instead of the simulator's clouds (see :mod:`tabgrasp.bench.perception`);
+    cables instead of the simulator's clouds (:func:`tabgrasp.perception.cables.make_observer`);
     ``goals="detected"`` gives them p_p and p_f from the detected pull tab instead of the
-    simulator's key points (see :mod:`tabgrasp.bench.goals`), with the shipped pull tab
-    models or those of ``segmenter_weights`` / ``keypoint_weights`` (see
-    :func:`tabgrasp.perception.load_pulltab_models`).
+    simulator's key points, looked at again once the gripper is under the tab
+    (:class:`tabgrasp.planning.goals.DetectedGoals`), with the shipped pull tab models or
+    those of ``segmenter_weights`` / ``keypoint_weights``.
     """
     _check_goals(goals, config)
     weights = _weights_key(goals, segmenter_weights, keypoint_weights)
-    # Models first: torch after a MuJoCo render crashes (see load_pulltab_models).
-    goal_source = _goal_source(goals, weights)
+    # Models first: torch after a MuJoCo render crashes (tabgrasp._runtime, rule 2).
+    source = _goal_source(goals, weights)
     observer = _observer(perception)
     started = time.perf_counter()
     scene = make_scene(seed, config)
     build_time = time.perf_counter() - started
-    estimate, goal_record = None, {}
-    if goal_source is not None:
-        estimate = goal_source(scene)
-        goal_record = estimate.to_record()
+    estimate, goal_record, robot, hinge = None, {}, None, None
+    if source is not None:
+        robot = SimulatedRobot(scene, appearance=loop_appearance(scene))
+        hinge = port_hinge(scene, scene.target_port)
+        estimate = source.first_look(robot.capture, hinge, scene.config.pregrasp_drop)
+        goal_record = _estimate_record(estimate, scene)
     records = []
     for name in planners:
         started = time.perf_counter()
@@ -76,13 +80,15 @@ def run_scene(
             observer.last = None  # shared across scenes: no timings from the scene before
         if estimate is not None and not estimate.found:
             record = _not_found_record(name)
+        elif estimate is None:
+            record = run_strategy(scene, strategy(name), observer=observer)
         else:
-            planned, final_goal = _planned_scene(scene, estimate, goal_source, goals)
+            planned = SceneWithGoals(scene, estimate)  # a fresh one: the final look updates it
             record = run_strategy(
                 planned,
                 strategy(name),
                 observer=observer,
-                final_goal=final_goal,
+                final_goal=_final_look_hook(source, robot, hinge),
                 plan_correction_above=PLANNED_CORRECTION_ABOVE,
             )
         last = getattr(observer, "last", None)
@@ -100,31 +106,43 @@ def run_scene(
     return records
 
 
-SECOND_LOOK_HEIGHT = 0.05  # m above the nominal tip: the second rig pose
-# k1, k2 or k5 confidence under which detected-second-look looks again: chosen on the 30 seed-2
-# pull tab scenes (k5 p95 2.45 mm at 0.1, 1.84 at 0.2 with 64 of 270 tabs looked at twice, the
-# merge's angle check on; benchmarks/RESULTS.md section 4, "Where the k5 tail comes from")
-SECOND_LOOK_BELOW = 0.2
-#: The final look's rig poses (``--goals detected-final-look``), (sideways, height) m from the
-#: nominal tip: the first pose (3 cm above) shifted 1 cm to either side, both always taken.
-#: Chosen on the 200 scenes of seed 2 among 19 pose sets (benchmarks/final_look_poses.py;
-#: RESULTS.md section 4, "The final look from two poses 1 cm to either side"): final k5
-#: within 1 mm in 184 scenes against 174 with the first pose and the higher one when unsure.
-FINAL_LOOK_POSES = ((-0.01, 0.03), (0.01, 0.03))
-# goals -> (extra rig heights, second look only below this confidence; None: always)
-_GOAL_LOOKS = {
-    "detected": ((), None),
-    "detected-two-poses": ((SECOND_LOOK_HEIGHT,), None),
-    "detected-second-look": ((SECOND_LOOK_HEIGHT,), SECOND_LOOK_BELOW),
-    "detected-final-look": ((SECOND_LOOK_HEIGHT,), SECOND_LOOK_BELOW),
-}
-# modes that look at the tab once more when the gripper has arrived (bench.goals.look_again)
-_FINAL_LOOK_GOALS = frozenset({"detected-final-look"})
-# a final-look correction longer than this (m) is planned, not a straight move: 2005377912 of
-# seed 1 went from "obstacle above" to success; the 38 scenes of seeds 0, 1 corrected by more
-# than 0.5 mm lost none (benchmarks/final_look_corrections.py, RESULTS.md section 4)
-PLANNED_CORRECTION_ABOVE = 0.001
-GOAL_SOURCES = ("truth", *_GOAL_LOOKS)
+def _keypoint_error_m(estimate: GoalEstimate, scene) -> np.ndarray:
+    """(5,) distance of each detected key point to the simulator's, m (NaN: not found)."""
+    if not estimate.found:
+        return np.full(5, np.nan)
+    return np.linalg.norm(estimate.keypoints - scene.keypoints[scene.target_cable], axis=1)
+
+
+def _estimate_record(estimate: GoalEstimate, scene) -> dict:
+    """The first look's fields of ``scenes.jsonl`` (errors in mm, against the truth)."""
+    error = _keypoint_error_m(estimate, scene) * 1e3
+    return {
+        "goals_found": estimate.found,
+        "keypoint_error_mm": [None if not np.isfinite(e) else float(e) for e in error],
+        "goal_detection_s": estimate.seconds,
+        "goal_poses": estimate.poses,
+    }
+
+
+def _final_look_hook(source: DetectedGoals, robot: SimulatedRobot, hinge: np.ndarray):
+    """The ``final_goal`` hook of :func:`run_strategy`: the final look once the gripper is
+    there; the planned scene takes the final estimate, the record its errors and timing."""
+
+    def final_goal(planned: SceneWithGoals) -> tuple[np.ndarray, dict]:
+        first = planned.estimate
+        drop = planned.truth.config.pregrasp_drop
+        again, merged = source.final_look(robot.capture, hinge, first, drop)
+        planned.use(again)
+        fields = {
+            "final_look_k5_error_mm": float(_keypoint_error_m(again, planned.truth)[4] * 1e3),
+            "final_look_correction_mm": float(np.linalg.norm(again.pp - first.pp) * 1e3),
+            "final_look_merged": merged,
+            "final_look_poses": again.poses - first.poses,
+            "final_look_s": again.seconds - first.seconds,
+        }
+        return again.pp, fields
+
+    return final_goal
 
 
 def _check_goals(goals: str, config: SceneConfig | None) -> None:
@@ -152,14 +170,9 @@ def _weights_key(goals: str, segmenter_weights, keypoint_weights) -> tuple:
     return segmenter, keypoints
 
 
-@functools.lru_cache(maxsize=2 * len(_GOAL_LOOKS))
-def _detected_goals(goals: str, weights: tuple = (None, ())):
-    from .goals import DetectedGoals
-    from .pulltabs import PullTabBenchConfig
-
-    extra_heights, below = _GOAL_LOOKS[goals]
-    looks = PullTabBenchConfig(extra_heights=extra_heights, second_look_below=below)
-    return DetectedGoals(looks, *weights)  # loads the networks once per worker process
+@functools.lru_cache(maxsize=4)
+def _detected_goals(weights: tuple = (None, ())) -> DetectedGoals:
+    return DetectedGoals(*weights)  # loads the networks once per worker process
 
 
 @functools.lru_cache(maxsize=4)
@@ -169,36 +182,8 @@ def _observer(perception: str | None):
     return make_observer(perception)
 
 
-def _goal_source(goals: str, weights: tuple = (None, ())):
-    return None if goals == "truth" else _detected_goals(goals, weights)
-
-
-def goal_source(goals: str, segmenter_weights=None, keypoint_weights=None):
-    """The goal source the benchmark's scenes use in mode ``goals``.
-
-    Parameters
-    ----------
-    goals : str
-        One of :data:`GOAL_SOURCES`.
-    segmenter_weights : path, optional
-        A trained segmenter (None: the shipped one); detected modes only.
-    keypoint_weights : path or sequence of paths, optional
-        Trained key point networks (None: the shipped pair); detected modes only.
-
-    Returns
-    -------
-    DetectedGoals or None
-        None for the simulator's goals, else a :class:`tabgrasp.bench.goals.DetectedGoals`
-        with that mode's looks and the models, loaded once per process (before its first
-        render).
-
-    Raises
-    ------
-    ValueError
-        An unknown mode, weights given with the simulator's goals, or a missing file.
-    """
-    _check_goals(goals, SceneConfig(tab_model="parametric"))
-    return _goal_source(goals, _weights_key(goals, segmenter_weights, keypoint_weights))
+def _goal_source(goals: str, weights: tuple = (None, ())) -> DetectedGoals | None:
+    return None if goals == "truth" else _detected_goals(weights)
 
 
 def _describe_models(goals: str, weights: tuple, perception: str | None) -> tuple:
@@ -216,19 +201,8 @@ def _describe_models(goals: str, weights: tuple, perception: str | None) -> tupl
         None if source is None else source.describe(),
         describe_cable_segmenter(segmenter, image_size),
         torch_threads(),
+        None if source is None else source.record(),
     )
-
-
-def _planned_scene(scene, estimate, goal_source, goals: str):
-    """The scene a planner sees (the detected goals' stand-in, a fresh one per planner since
-    a final look updates it) and the run's ``final_goal`` hook (None: no final look)."""
-    if estimate is None:
-        return scene, None
-    from .goals import SceneWithGoals  # here: goals imports planning at load time
-
-    planned = SceneWithGoals(scene, estimate)
-    final_goal = goal_source.final_goal if goals in _FINAL_LOOK_GOALS else None
-    return planned, final_goal
 
 
 def _not_found_record(name: str) -> dict:
@@ -273,12 +247,12 @@ def run_planning(
     seed : int
         Run seed; scene i is built from :func:`scene_seed` (seed, i).
     planners : sequence of str
-        Planner names (see :func:`tabgrasp.bench.strategies.strategy`).
+        Planner names (see :func:`tabgrasp.planning.strategies.strategy`).
     workers : int
         Worker processes (1 runs in this process), each with one torch thread. They are
         forked; in a process that has rendered they are spawned (a forked child's first
         render would hang), so a script calling this must then guard its top level with
-        ``if __name__ == "__main__":``, and what it patched at run time is not seen by them.
+        ``if __name__ == "__main__":``.
     config : SceneConfig, optional
     out : path, optional
         Folder for ``scenes.jsonl``, ``summary.json`` and ``summary.png``.
@@ -288,15 +262,9 @@ def run_planning(
         Plan on perceived cables: ``local``, ``global``, ``local-learned``, ``global-learned``
         (None: the simulator's cable clouds).
     goals : str
-        ``truth`` (the simulator's key points), ``detected`` (p_p, p_f from the pull tab
-        detected in one stereo pair; needs ``config.tab_model == "parametric"``) or
-        ``detected-two-poses`` (a second pair from ``SECOND_LOOK_HEIGHT`` above the nominal
-        tip joins the detection) or ``detected-second-look`` (that second pair only when the
-        first detection's k1, k2 or k5 confidence is below ``SECOND_LOOK_BELOW``) or
-        ``detected-final-look`` (that, and one look more once the gripper is under the tab,
-        merged with the first, the gripper then moved to the merged p_p: planned when
-        further than ``PLANNED_CORRECTION_ABOVE``), see
-        :mod:`tabgrasp.bench.goals`.
+        ``truth`` (the simulator's key points) or ``detected`` (p_p, p_f from the detected
+        pull tab, looked at again once the gripper is under it; needs
+        ``config.tab_model == "parametric"``; :class:`tabgrasp.planning.goals.DetectedGoals`).
     segmenter_weights : path, optional
         Detected goals: a trained pull tab segmenter instead of the shipped one.
     keypoint_weights : path or sequence of paths, optional
@@ -334,14 +302,14 @@ def run_planning(
     records: list[dict] = []
     bar = _progress_bar(len(jobs), progress)
     if workers == 1:
-        models, cable_model, threads = _describe_models(goals, weights, perception)
+        models, cable_model, threads, looks = _describe_models(goals, weights, perception)
         for job in jobs:
             records.extend(_run_scene_job(job))
             bar.update(1)
     else:
         with _worker_pool(int(workers)) as pool:
             # in a worker: this process stays free of torch (see load_pulltab_models)
-            models, cable_model, threads = pool.submit(
+            models, cable_model, threads, looks = pool.submit(
                 _describe_models, goals, weights, perception
             ).result()
             for scene_records in pool.map(_run_scene_job, jobs, chunksize=4):
@@ -358,7 +326,7 @@ def run_planning(
         workers=int(workers),
         perception=perception,
         goals=goals,
-        goal_looks=_goal_looks_record(goals),
+        goal_looks=looks,
         pulltab_models=models,
         cable_segmenter=cable_model,
         tab_model=(config or SceneConfig()).tab_model,
@@ -370,56 +338,10 @@ def run_planning(
 
 
 def _worker_pool(workers: int) -> ProcessPoolExecutor:
+    # tabgrasp._runtime: fork or spawn (rule 3), one torch thread per worker (rule 4)
     return ProcessPoolExecutor(
-        max_workers=workers, mp_context=worker_context(), initializer=_one_torch_thread
+        max_workers=workers, mp_context=worker_context(), initializer=one_torch_thread
     )
-
-
-def worker_context():
-    """How :func:`run_planning` starts its workers: spawned once this process has rendered
-    (a forked child would inherit a GL context without Mesa's threads and hang at its first
-    render), forked otherwise where the platform can (fast, and a patch made in this process
-    reaches them), else the platform's default."""
-    if has_rendered():
-        return multiprocessing.get_context("spawn")
-    if "fork" in multiprocessing.get_all_start_methods():
-        return multiprocessing.get_context("fork")
-    return multiprocessing.get_context()
-
-
-def _one_torch_thread() -> None:
-    """The workers share the cores between them: one torch thread each (what
-    :mod:`tabgrasp.models` gives a forked child), set before torch starts its thread pool."""
-    os.environ["OMP_NUM_THREADS"] = "1"
-    torch = sys.modules.get("torch")
-    if torch is not None:
-        torch.set_num_threads(1)
-
-
-def _goal_looks_record(goals: str) -> dict | None:
-    """The rig poses, second-look threshold and detection settings of a detected-goal mode
-    (None: the truth)."""
-    if goals not in _GOAL_LOOKS:
-        return None
-    from ..perception.pulltab import DetectionConfig  # torch-free, but only needed here
-
-    extra_heights, below = _GOAL_LOOKS[goals]
-    return {
-        "extra_heights_m": list(extra_heights),
-        "second_look_below": below,
-        "final_look": goals in _FINAL_LOOK_GOALS,
-        "planned_correction_above_m": PLANNED_CORRECTION_ABOVE
-        if goals in _FINAL_LOOK_GOALS
-        else None,
-        # the final look's poses (tabgrasp.bench.goals.look_again), all taken; the first
-        # pose's higher second look when unsure is the rule without them (false here)
-        "final_look_poses_m": [list(p) for p in FINAL_LOOK_POSES]
-        if goals in _FINAL_LOOK_GOALS
-        else None,
-        "final_look_second_look": False,
-        # every look detects with the default settings (the goal sources set none)
-        "detection": dataclasses.asdict(DetectionConfig()),
-    }
 
 
 def summarize(records: list[dict], planners: Sequence[str], **run: object) -> dict:

@@ -36,21 +36,15 @@ from __future__ import annotations
 import dataclasses
 import json
 import time
-from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from .._environment import describe_environment, torch_threads
-from ..perception.pulltab import (
-    GOAL_KEYPOINTS,
-    DetectionConfig,
-    PullTab,
-    detect_pulltab,
-    merge_detections,
-)
-from ..sim import SceneConfig, StereoRig, gantry_pose, make_scene, random_appearance
+from ..perception.pulltab import DetectionConfig, describe_model
+from ..perception.pulltab.look import LookConfig, look_and_detect, look_poses
+from ..sim import SceneConfig, SimulatedRobot, StereoRig, make_scene, random_appearance
 from ..sim.pulltab import KEYPOINT_NAMES
 from ..sim.render import TAB_COLORS
 from ..switch import is_edge_port, port_hinge
@@ -59,21 +53,13 @@ from .planning import scene_seed
 __all__ = [
     "PullTabBenchConfig",
     "TruthSegmenter",
-    "Look",
-    "check_offsets",
     "benchmark_ports",
     "benchmark_views",
-    "describe_model",
-    "is_unsure",
-    "look_and_detect",
     "read_tab_rows",
-    "render_offsets",
     "run_pulltabs",
     "summarize_pulltabs",
 ]
 
-NOMINAL_TIP = np.array([0.0, -0.0375, 0.0])  # hinge -> tip of a mid-length (37.5 mm) tab
-MAX_POSES = 16  # rig poses of one look: each is a render and a detection
 STRONG_BEND_DEG = 20.0
 _APPEARANCE_TAG = 0x62746162  # "btab"
 _PANELS = 12
@@ -90,9 +76,6 @@ class PullTabBenchConfig:
     height : float
         Rig above the nominal tip, m (the rig looks straight in; from above it sees the
         tab's upper face).
-    sideways : tuple of float
-        The first look's poses at ``height``: the rig shifted sideways by each of these (m),
-        every pair detected on its own and merged; ``(0.0,)``: one pose in front of the tip.
     extra_heights : tuple of float
         More rig poses at the same distance and these heights (m); each pose's stereo pair is
         detected on its own and merged with the first (4 views for one extra pose): a
@@ -114,43 +97,23 @@ class PullTabBenchConfig:
     flip_average : bool
         The key point model averages each crop with its mirror image (the shipped default;
         False halves its work).
-    show_gripper : bool
-        Render the gripper (False: the robot looks before it reaches in; a final look with
-        the gripper under the tab shows it).
     detection : DetectionConfig
     rig : StereoRig
     """
 
     distance: float = 0.2
     height: float = 0.03
-    sideways: tuple[float, ...] = (0.0,)
     extra_heights: tuple[float, ...] = ()
     second_look_below: float | None = None
     masks: str = "learned"
     max_tabs_per_scene: int | None = None
     ports: str = "all"
     flip_average: bool = True
-    show_gripper: bool = False
     detection: DetectionConfig = dataclasses.field(default_factory=DetectionConfig)
     rig: StereoRig = dataclasses.field(default_factory=StereoRig)
 
     def __post_init__(self) -> None:
-        if not 0.1 <= self.distance <= 0.5:
-            raise ValueError("PullTabBenchConfig.distance must be in [0.1, 0.5] m")
-        if not all(abs(h) <= 0.1 for h in (self.height, *self.extra_heights)):
-            raise ValueError("PullTabBenchConfig.height and extra_heights must be within 0.1 m")
-        try:
-            sideways = tuple(float(x) for x in self.sideways)
-        except (TypeError, ValueError):
-            raise ValueError("PullTabBenchConfig.sideways must be numbers (m)") from None
-        check_offsets([(x, self.height) for x in sideways])  # 1 to MAX_POSES, finite
-        object.__setattr__(self, "sideways", sideways)  # frozen: a list given becomes a tuple
-        if self.second_look_below is not None and not 0.0 < self.second_look_below <= 1.0:
-            raise ValueError("PullTabBenchConfig.second_look_below must be in (0, 1] or None")
-        if self.second_look_below is not None and not self.extra_heights:
-            raise ValueError(
-                "PullTabBenchConfig.second_look_below needs extra_heights: the poses to look from"
-            )
+        object.__setattr__(self, "extra_heights", self.look.extra_heights)  # checks the look
         if self.masks not in ("learned", "truth"):
             raise ValueError("PullTabBenchConfig.masks must be 'learned' or 'truth'")
         tabs = self.max_tabs_per_scene
@@ -162,6 +125,13 @@ class PullTabBenchConfig:
             raise ValueError(
                 "PullTabBenchConfig: max_tabs_per_scene has no use with ports='target'"
             )
+
+    @property
+    def look(self) -> LookConfig:
+        """The robot's side of these settings."""
+        return LookConfig(
+            self.distance, self.height, self.extra_heights, self.second_look_below, self.detection
+        )
 
 
 class TruthSegmenter:
@@ -204,7 +174,7 @@ def _triangulated_error(cameras, pixels: np.ndarray, truth: np.ndarray) -> np.nd
 
 
 def _truth_crop_masks(views, tab: int, hinge, crop_size: int) -> np.ndarray | None:
-    from ..data.prompts import first_prompt
+    from ..perception.prompts import first_prompt
     from ..switch import crop_origin
 
     masks = []
@@ -263,189 +233,14 @@ def _tab_record(scene, tab: int, views, detection, seconds: float) -> dict:
     return record
 
 
-def render_offsets(
-    scene, hinge, config: PullTabBenchConfig, offsets: Sequence[tuple[float, float]], appearance
-) -> list:
-    """The stereo pairs of the rig in front of the port's nominal tip, shifted.
-
-    Parameters
-    ----------
-    scene, hinge, config, appearance
-        The scene, the port's hinge (3,), the rig's distance and stereo rig, the render's
-        appearance.
-    offsets : sequence of (sideways, height)
-        Each pose's shift from the nominal tip (m, at ``config.distance``); the rig keeps
-        looking straight in (:func:`tabgrasp.sim.gantry_pose`).
-
-    Returns
-    -------
-    list of View
-        Two per pose (left, right), in the order of ``offsets``.
-    """
-    views = []
-    for sideways, height in offsets:
-        pose = gantry_pose(hinge + NOMINAL_TIP, config.distance, (float(sideways), float(height)))
-        views.extend(scene.render(pose, config.rig, appearance, show_gripper=config.show_gripper))
-    return views
-
-
 def look_at_port(scene, hinge: np.ndarray, config: PullTabBenchConfig, appearance) -> list:
     """The views the robot takes of one port: the rig in front of the nominal tip at
-    ``config.height`` (at each of ``config.sideways``) and at each of ``config.extra_heights``
-    (2 views per pose)."""
-    offsets = [(x, config.height) for x in config.sideways]
-    offsets += [(0.0, height) for height in config.extra_heights]
-    return render_offsets(scene, hinge, config, offsets, appearance)
-
-
-@dataclass
-class Look:
-    """What :func:`look_and_detect` saw: the views used, the detection, the poses taken and
-    the wall and process time of the detections (rendering excluded)."""
-
-    views: list
-    detection: PullTab
-    poses: int
-    seconds: float
-    cpu_seconds: float
-
-
-def is_unsure(detection: PullTab, below: float) -> bool:
-    """No tab found, or the confidence of k1, k2 or k5 (the planner's goals) below ``below``."""
-    if isinstance(below, bool) or not isinstance(below, (int, float)) or not 0 < below <= 1:
-        raise ValueError(f"below must be a confidence in (0, 1], got {below!r}")
-    return not detection.found or float(np.min(detection.confidence[GOAL_KEYPOINTS])) < below
-
-
-def look_and_detect(
-    scene,
-    hinge,
-    config: PullTabBenchConfig,
-    appearance,
-    models,
-    before_detection=None,
-    offsets: Sequence[tuple[float, float]] | None = None,
-) -> Look:
-    """Look at one port as the robot would and detect its tab.
-
-    From ``config.height`` first (at each of ``config.sideways``, merged); the pair of each of
-    ``config.extra_heights`` is taken always, or, with ``config.second_look_below``, only when
-    that first detection :func:`is_unsure`. With ``offsets`` the rig takes exactly those poses
-    instead. Each pose's pair is detected on its own and the found ones merged
-    (:func:`tabgrasp.perception.merge_detections`: one robust triangulation of all their views).
-
-    Parameters
-    ----------
-    scene, hinge, config, appearance
-        The scene, the port's hinge (3,), the rig poses, the render's appearance.
-    models : tuple
-        ``(segmenter, keypoint_model)``.
-    before_detection : callable, optional
-        Called with the views before each detection (the truth-mask segmenter's hook).
-    offsets : sequence of (sideways, height), optional
-        Rig poses (m from the nominal tip, at ``config.distance``), every one taken; None:
-        ``config``'s heights and second-look rule.
-
-    Returns
-    -------
-    Look
-        ``views`` are those of the merged poses; ``poses`` counts every pose taken.
-    """
-    segmenter, keypoint_model = models
-    spent = np.zeros(2)  # wall, process seconds
-
-    def detect(views):
-        if before_detection is not None:
-            before_detection(views)
-        started = np.array([time.perf_counter(), time.process_time()])
-        images = np.stack([view.rgb for view in views])
-        cameras = [view.camera for view in views]
-        found = detect_pulltab(images, cameras, hinge, segmenter, keypoint_model, config.detection)
-        spent[:] += np.array([time.perf_counter(), time.process_time()]) - started
-        return found
-
-    looks: list = []
-
-    def take(poses) -> None:
-        for offset in poses:  # each pose's pair detected on its own
-            views = render_offsets(scene, hinge, config, [offset], appearance)
-            looks.append((views, detect(views)))
-
-    if offsets is not None:
-        take(check_offsets(offsets))
-        return _merged_look(looks, config, spent)
-    take([(x, config.height) for x in config.sideways])
-    below = config.second_look_below
-    if config.extra_heights and (
-        below is None or is_unsure(_timed_merge(looks, config, spent)[0], below)
-    ):
-        take([(0.0, height) for height in config.extra_heights])
-    return _merged_look(looks, config, spent)
-
-
-def _timed_merge(looks: list, config: PullTabBenchConfig, spent: np.ndarray) -> tuple:
-    """:func:`merge_looks`, its wall and process seconds added to ``spent``."""
-    started = np.array([time.perf_counter(), time.process_time()])
-    merged = merge_looks(looks, config.detection)
-    spent[:] += np.array([time.perf_counter(), time.process_time()]) - started
-    return merged
-
-
-def _merged_look(looks: list, config: PullTabBenchConfig, spent: np.ndarray) -> Look:
-    """The :class:`Look` of the merged ``looks``; ``spent`` (wall, process s) gains the merge."""
-    detection, used_views = _timed_merge(looks, config, spent)
-    return Look(used_views, detection, len(looks), float(spent[0]), float(spent[1]))
-
-
-def check_offsets(offsets: Sequence[tuple[float, float]]) -> tuple[tuple[float, float], ...]:
-    """Rig pose offsets as a tuple of ``(sideways, height)`` pairs (m).
-
-    Parameters
-    ----------
-    offsets : sequence of (sideways, height)
-        Shifts of the rig from its pose in front of the nominal tip, m.
-
-    Returns
-    -------
-    tuple of (float, float)
-
-    Raises
-    ------
-    ValueError
-        If there are none, more than :data:`MAX_POSES`, one is not two finite numbers, or
-        one is more than 0.1 m from the nominal tip either way.
-    """
-    try:
-        array = np.asarray(offsets, dtype=float)
-    except (TypeError, ValueError) as error:
-        raise ValueError(f"rig offsets must be (sideways, height) pairs: {error}") from None
-    if array.ndim != 2 or array.shape[1] != 2 or not 1 <= len(array) <= MAX_POSES:
-        raise ValueError(
-            f"rig offsets must be 1 to {MAX_POSES} (sideways, height) pairs, got shape "
-            f"{array.shape}"
-        )
-    if not np.isfinite(array).all() or np.abs(array).max() > 0.1:
-        raise ValueError("rig offsets must be finite and within 0.1 m of the nominal tip")
-    return tuple((float(x), float(z)) for x, z in array)
-
-
-def merge_looks(looks: list, config: DetectionConfig) -> tuple[PullTab, list]:
-    """One detection from several looks at a tab, each ``(views, detection)``.
-
-    The found looks are triangulated together (:func:`tabgrasp.perception.merge_detections`).
-
-    Returns
-    -------
-    detection : PullTab
-    views : list of View
-        Those of the merged looks, in order (the first look's when none was found).
-    """
-    detection, used = merge_detections(
-        [tab for _, tab in looks],
-        [[view.camera for view in views] for views, _ in looks],
-        config,
-    )
-    return detection, [view for i in used or [0] for view in looks[i][0]]
+    ``config.height`` and at each of ``config.extra_heights`` (2 views per pose)."""
+    offsets = [(0.0, config.height)] + [(0.0, height) for height in config.extra_heights]
+    robot = SimulatedRobot(scene, config.rig, appearance)
+    return [
+        view for pose in look_poses(hinge, config.distance, offsets) for view in robot.capture(pose)
+    ]
 
 
 def benchmark_ports(index: int, seed: int, max_tabs: int | None, target_only: bool = False):
@@ -498,7 +293,8 @@ def _scene_tabs(index: int, seed: int, config: PullTabBenchConfig, models, panel
             segmenter.set_crops(crop_masks if crop_masks is not None else np.zeros((0, 1, 1)))
 
         hook = set_true_masks if config.masks == "truth" else None
-        look = look_and_detect(scene, hinge, config, appearance, models, hook)
+        capture = SimulatedRobot(scene, config.rig, appearance).capture
+        look = look_and_detect(capture, hinge, config.look, models, hook)
         views, detection = look.views, look.detection
         record = _tab_record(scene, tab, views, detection, look.seconds)
         record["poses"] = look.poses
@@ -687,11 +483,8 @@ def run_pulltabs(
     for index in tqdm(range(n_scenes), desc="scenes", disable=not progress):
         rows.extend(_scene_tabs(index, seed, config, models, panels))
     summary = summarize_pulltabs(rows)
-    # "seen from more poses" counts every tab of a sideways first look: these took the
-    # extra heights' pairs too (the second look)
-    summary["tabs_with_extra_height_poses"] = sum(
-        r.get("poses", 1) > len(config.sideways) for r in rows
-    )
+    # the tabs that took the extra heights' pairs too (the second look)
+    summary["tabs_with_extra_height_poses"] = sum(r.get("poses", 1) > 1 for r in rows)
     summary["run"] = {
         "scenes": n_scenes,
         "seed": seed,
@@ -699,7 +492,6 @@ def run_pulltabs(
         "config": {
             "distance": config.distance,
             "height": config.height,
-            "sideways": list(config.sideways),
             "extra_heights": list(config.extra_heights),
             "second_look_below": config.second_look_below,
             "masks": config.masks,
@@ -762,26 +554,6 @@ def read_tab_rows(folder: str | Path) -> list[dict]:
     raise ValueError(
         f"{folder} holds neither {' nor '.join(TAB_ROWS_FILES)}: not a bench pulltabs run"
     )
-
-
-def describe_model(model) -> dict:
-    """Class, architecture, training command, payload hash and inference runtime
-    (``runtime_used``) of a loaded model (of an ensemble: its class, which members are
-    mirror-averaged, and each member's description under ``members``)."""
-    if hasattr(model, "members"):
-        return {
-            "class": type(model).__name__,
-            "mirrored": list(getattr(model, "mirrored", [])),
-            "members": [describe_model(m) for m in model.members],
-        }
-    header = getattr(model, "header", {}) or {}
-    return {
-        "class": type(model).__name__,
-        "architecture": header.get("architecture"),
-        "command": header.get("metadata", {}).get("command"),
-        "payload_sha256": header.get("payload_sha256"),  # tells apart two runs of one command
-        "runtime": getattr(model, "runtime_used", None),  # None before its first call
-    }
 
 
 def plot_detections(panels: list, path: Path) -> None:

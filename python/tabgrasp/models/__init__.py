@@ -32,18 +32,9 @@ except ImportError as error:  # pragma: no cover - exercised only without torch
         "pip install 'tabgrasp[ml]' (or pip install torch torchvision)"
     ) from error
 
-import os  # noqa: E402
+from .._runtime import one_torch_thread_after_fork  # noqa: E402
 
-
-def _one_torch_thread_in_a_forked_child() -> None:
-    # A child forked after the parent ran torch on several OpenMP threads hangs at its
-    # first parallel torch call (both runtimes, measured: tests/python/test_inference.py);
-    # with one thread it runs.
-    torch.set_num_threads(1)
-
-
-if hasattr(os, "register_at_fork"):
-    os.register_at_fork(after_in_child=_one_torch_thread_in_a_forked_child)
+one_torch_thread_after_fork()  # tabgrasp._runtime, rule 4
 
 from .cable_seg import ARCHITECTURES, SHIPPED_WEIGHTS, CableSegmenter, build_network  # noqa: E402
 from .keypoints import (  # noqa: E402

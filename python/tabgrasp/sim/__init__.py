@@ -26,6 +26,7 @@ from .pulltab import (  # noqa: E402
     sample_pulltab_params,
 )
 from .render import Appearance, View, random_appearance  # noqa: E402
+from .robot import SimulatedRobot, loop_appearance  # noqa: E402
 from .scene import Outcome, Scene, make_scene, tab_keypoints  # noqa: E402
 
 __all__ = [
@@ -33,11 +34,13 @@ __all__ = [
     "Outcome",
     "PullTabParams",
     "Scene",
+    "SimulatedRobot",
     "SceneConfig",
     "StereoRig",
     "View",
     "gantry_pose",
     "look_at",
+    "loop_appearance",
     "make_scene",
     "pulltab_keypoints",
     "pulltab_mesh",
