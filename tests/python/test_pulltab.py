@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from tabgrasp.data.prompts import expected_tab_region
+from tabgrasp.perception.prompts import expected_tab_region
 from tabgrasp.sim import SceneConfig, gantry_pose, make_scene
 from tabgrasp.sim.pulltab import (
     PullTabParams,
@@ -319,7 +319,7 @@ def test_tabs_clear_their_own_cable():
             world = transform_points(hinge_pose(np.array(hinge), droop), vertices)
             over_cable = np.abs(world[:, 0] - hinge[0]) < config.cable_radius
             assert (world[over_cable, 2] >= cable_top + 2.4e-4).all()
-            # ... and stays in the region the first prompt expects (data.prompts).
+            # ... and stays in the region the first prompt expects (perception.prompts).
             region = expected_tab_region(np.array(hinge))
             assert (world >= region.min(axis=0)).all() and (world <= region.max(axis=0)).all()
 

@@ -16,7 +16,7 @@ import pytest
 torch = pytest.importorskip("torch")
 pytest.importorskip("torchvision")
 
-from tabgrasp.data import PullTabDataConfig, generate_pulltab_dataset, refined_prompt  # noqa: E402
+from tabgrasp.data import PullTabDataConfig, generate_pulltab_dataset  # noqa: E402
 from tabgrasp.models.keypoints import (  # noqa: E402
     SHIPPED_KEYPOINT_ENSEMBLE,
     SHIPPED_KEYPOINT_WEIGHTS,
@@ -52,6 +52,7 @@ from tabgrasp.models.roi import (  # noqa: E402
     sample_from_roi,
     sample_to_roi,
 )
+from tabgrasp.perception.prompts import refined_prompt  # noqa: E402
 
 HELDOUT_SEED = 987654  # a data set seed no shipped model was trained or validated on
 

@@ -4,12 +4,10 @@
   points, masks, prompts and cameras (format in :mod:`tabgrasp.data.pulltabs`).
 * :class:`PullTabDataset`: the torch ``Dataset`` over such a directory, with augmentation
   (:mod:`tabgrasp.data.dataset`; the only module here that imports torch, on first use).
-* :mod:`tabgrasp.data.prompts`: the first and the refined segmentation prompt (no simulator).
 """
 
 from __future__ import annotations
 
-from .prompts import Prompt, expected_tab_region, first_prompt, refined_prompt
 from .pulltabs import (
     PullTabDataConfig,
     generate_pulltab_dataset,
@@ -20,15 +18,11 @@ from .pulltabs import (
 
 __all__ = [
     "Augmentation",
-    "Prompt",
     "PullTabDataConfig",
     "PullTabDataset",
-    "expected_tab_region",
-    "first_prompt",
     "generate_pulltab_dataset",
     "read_manifest",
     "read_shard",
-    "refined_prompt",
     "training_scene_seed",
 ]
 

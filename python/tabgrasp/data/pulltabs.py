@@ -25,7 +25,7 @@ every scene seed, so a benchmark can check that its scenes were never trained on
 
 The crop rule (the first prompt)
 --------------------------------
-For each tab, the port's expected tab region (:func:`tabgrasp.data.prompts.first_prompt`:
+For each tab, the port's expected tab region (:func:`tabgrasp.perception.prompts.first_prompt`:
 a world box in front of the port's hinge, known from the switch model) is projected into
 the image; its bounding rectangle is the prompt box. The crop is the ``crop_size`` square
 centred on the box centre (rounded to whole pixels), shifted to lie inside the image. A
@@ -92,9 +92,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ..perception.prompts import first_prompt
 from ..rig import StereoRig
 from ..switch import crop_origin, port_hinge
-from .prompts import first_prompt
 
 __all__ = [
     "DATASET_FORMAT",

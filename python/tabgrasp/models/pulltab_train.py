@@ -56,8 +56,8 @@ from torch.nn import functional as F
 
 from .._environment import describe_environment
 from ..data.dataset import Augmentation, augment_sample
-from ..data.prompts import refined_prompt
 from ..data.pulltabs import DATASET_VERSION, read_manifest, read_shard
+from ..perception.prompts import refined_prompt
 from ..switch import is_edge_port
 from .keypoints import KeypointDetector, keypoint_inputs
 from .pulltab_nets import (

@@ -11,11 +11,12 @@ default chosen here when nothing is set) or ``MUJOCO_GL=osmesa`` (Debian's libos
 
 from __future__ import annotations
 
-import sys
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
+
+from .._runtime import note_renderer_made
 
 __all__ = [
     "Appearance",

@@ -1,7 +1,7 @@
 """Segmentation prompts for a pull tab: the first one (from the switch model) and the refined one.
 
 No simulator here: perception on a real robot builds the same prompts from its switch model
-and calibration (paper.txt III-A-1, DESIGN.md section 6).
+and calibration (paper.txt III-A-1, ``docs/design.md``).
 
 First prompt
 ------------
@@ -25,7 +25,7 @@ Refined prompt
 From the first key points: background point at the centre of k1..k4, foreground points at
 the midpoints of k3-k5 and k4-k5; the box is kept.
 
-Pixels follow DESIGN.md section 3: (u, v) = (column, row), origin at the top-left pixel
+Pixels follow ``docs/design.md``: (u, v) = (column, row), origin at the top-left pixel
 centre. Boxes are ``(u_min, v_min, u_max, v_max)``. Point labels: 1 foreground,
 0 background (SAM's convention).
 """
