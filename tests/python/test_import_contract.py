@@ -6,6 +6,7 @@ but cli importing cli. The contract is checked on the package's sources, and on 
 with a back edge planted, to show that it catches one.
 """
 
+import ast
 import shutil
 import site
 import subprocess
@@ -56,6 +57,14 @@ def copy_sources(destination):
     return destination / "tabgrasp"
 
 
+@pytest.fixture(scope="module")
+def unplanted_report(tmp_path_factory):
+    """lint-imports' report on an unchanged copy of the sources."""
+    root = tmp_path_factory.mktemp("unplanted")
+    copy_sources(root)
+    return lint_imports(root)[1]
+
+
 def test_package_keeps_the_import_contract():
     code, output = lint_imports(PACKAGE.parent)
     assert code == 0, (
@@ -73,13 +82,12 @@ def test_package_keeps_the_import_contract():
         ("sim", "tabgrasp.cli", "nothing but cli imports cli"),
     ],
 )
-def test_contract_catches_a_planted_back_edge(tmp_path, package, planted, contract):
+def test_contract_catches_a_planted_back_edge(
+    tmp_path, unplanted_report, package, planted, contract
+):
     sources = copy_sources(tmp_path)
-    importer = f"tabgrasp.{package}"
-    edge = f"{importer} -> {planted}"
-
-    code, before = lint_imports(tmp_path)
-    assert edge not in before, before
+    edge = f"tabgrasp.{package} -> {planted}"
+    assert edge not in unplanted_report, unplanted_report
 
     init = sources / package / "__init__.py"
     init.write_text(init.read_text() + f"\nimport {planted}  # planted back edge\n")
@@ -88,3 +96,39 @@ def test_contract_catches_a_planted_back_edge(tmp_path, package, planted, contra
     broken = after.split("Broken contracts", 1)[-1]
     assert contract in broken, after
     assert edge in broken, after
+
+
+def _root_imports(path):
+    """(line, names) of each `from <tabgrasp root> import names` in a module of the package."""
+    module = path.relative_to(PACKAGE.parent).with_suffix("").parts
+    package = module[:-1]  # the package a relative import starts from (also for __init__)
+    for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+        if isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package[: len(package) - node.level + 1]
+                target = ".".join(base + ((node.module,) if node.module else ()))
+            else:
+                target = node.module
+            if target == "tabgrasp":
+                yield node.lineno, [alias.name for alias in node.names]
+        elif isinstance(node, ast.Import):
+            for alias in node.names:
+                if alias.name == "tabgrasp":
+                    yield node.lineno, ["tabgrasp"]
+
+
+def test_root_package_imports_are_only_the_compiled_module():
+    """The contracts ignore imports of the bare `tabgrasp` (the import graph's name for
+    `from . import _core`): below cli, such an import may bring in `_core` and nothing else."""
+    offenders = []
+    for path in sorted(PACKAGE.rglob("*.py")):
+        relative = path.relative_to(PACKAGE)
+        if relative.parts[0] in ("cli", "cli.py") or relative == Path("__init__.py"):
+            continue
+        for line, names in _root_imports(path):
+            if set(names) - {"_core"}:
+                offenders.append(f"{relative}:{line} imports {names} from the tabgrasp root")
+    assert not offenders, (
+        "import these from their own modules (tabgrasp.camera, tabgrasp.planning, ...), not from "
+        "the package root, so that the import contract sees the edge:\n" + "\n".join(offenders)
+    )
