@@ -1,5 +1,6 @@
 #include "bindings.hpp"
 #include "tabgrasp/planner.hpp"
+#include "tabgrasp/recipe.hpp"
 
 namespace tabgrasp::bindings {
 
@@ -7,6 +8,11 @@ void bind_planner(py::module_& module) {
   using Config = PlannerConfig<double>;
   py::class_<Config>(module, "PlannerConfig", "Planner settings (see tabgrasp.PlannerConfig).")
       .def(py::init<>())
+      .def_static("paper", &Config::paper, "The paper's planner: every improvement off.")
+      .def_static("shipped", &Config::shipped, "The shipped recipe (planner name 'tabgrasp').")
+      .def(
+          "validate", [](const Config& config) { detail::validatePlannerConfig(config); },
+          "Raise ValueError for a setting the planner refuses.")
       .def_readwrite("resolution", &Config::resolution)
       .def_readwrite("connectivity", &Config::connectivity)
       .def_readwrite("crop_size", &Config::crop_size)
@@ -21,7 +27,11 @@ void bind_planner(py::module_& module) {
       .def_readwrite("avoid_contact", &Config::avoid_contact)
       .def_readwrite("refuse_slide_under", &Config::refuse_slide_under)
       .def_readwrite("validate_smoothing", &Config::validate_smoothing)
-      .def_readwrite("trajectory_step", &Config::trajectory_step);
+      .def_readwrite("trajectory_step", &Config::trajectory_step)
+      .def_readwrite("crop_growth", &Config::crop_growth)
+      .def_readwrite("clear_above", &Config::clear_above)
+      .def_readwrite("rear_margin", &Config::rear_margin)
+      .def_readwrite("max_setback", &Config::max_setback);
 
   using NativePlan = Plan<double>;
   py::class_<NativePlan>(module, "Plan")
@@ -49,6 +59,31 @@ void bind_planner(py::module_& module) {
       py::arg("target_points"), py::arg("obstacle_points"), py::arg("start"), py::arg("goal"),
       py::arg("final_goal"), py::arg("gripper_size"), py::arg("config"));
 
+  // The recipe's entry points share their arguments; the result is a Plan or None.
+  auto def_recipe = [&module](const char* name, auto planner, const char* doc) {
+    module.def(
+        name,
+        [planner](const PointsIn& target, const PointsIn& obstacles, const Vector3<double>& start,
+                  const Vector3<double>& goal, const Vector3<double>& final_goal,
+                  const Vector3<double>& gripper_size, const Config& config, double cable_radius) {
+          py::gil_scoped_release release;
+          return planner(target, obstacles, start, goal, final_goal, gripper_size, config,
+                         cable_radius);
+        },
+        py::arg("target_points"), py::arg("obstacle_points"), py::arg("start"), py::arg("goal"),
+        py::arg("final_goal"), py::arg("gripper_size"), py::arg("config"), py::arg("cable_radius"),
+        doc);
+  };
+  def_recipe("plan_approach", &planApproach<double>,
+             "The plan with every improvement the config turns on.");
+  def_recipe("plan_over_cables", &planOverCables<double>,
+             "The plan over the cables above the goal, or None when none is over the footprint.");
+
+  module.def("plan_straight", &planStraight<double>, py::arg("start"), py::arg("goal"),
+             py::arg("final_goal"), py::arg("step"));
+  module.def("straight_line", &straightLine<double>, py::arg("start"), py::arg("end"),
+             py::arg("step"));
+
   module.def(
       "select_target_cable",
       [](const std::vector<Points3<double>>& clouds, const Vector3<double>& tip) {
@@ -63,26 +98,10 @@ void bind_planner(py::module_& module) {
       [](const PointsIn& points, double spacing) { return densifyPolyline(points, spacing); },
       py::arg("points"), py::arg("spacing"));
 
-  module.def(
-      "pushing_rules_allow",
-      [](const PointsIn& target, const PointsIn& obstacles, const Vector3<double>& from,
-         const Vector3<double>& to, const Vector3<double>& gripper_size, const Config& config,
-         const Vector3<double>& goal) {
-        const Vector3<double> center = goal + config.crop_offset;
-        BoxCounter<double> all_points(center - config.crop_size / 2, center + config.crop_size / 2,
-                                      config.index_cell);
-        BoxCounter<double> obstacle_points = all_points;
-        all_points.insert(target);
-        all_points.insert(obstacles);
-        obstacle_points.insert(obstacles);
-        all_points.build();
-        obstacle_points.build();
-        return PushingRules<double>(&all_points, &obstacle_points, gripper_size, config)
-            .allowed(from, to);
-      },
-      py::arg("target_points"), py::arg("obstacle_points"), py::arg("start"), py::arg("end"),
-      py::arg("gripper_size"), py::arg("config"), py::arg("goal"),
-      "Whether one move start -> end of the tip obeys the three rules (crop around goal).");
+  module.def("pushing_rules_allow", &moveAllowed<double>, py::arg("target_points"),
+             py::arg("obstacle_points"), py::arg("start"), py::arg("end"), py::arg("gripper_size"),
+             py::arg("goal"), py::arg("config"),
+             "Whether one move start -> end of the tip obeys the rules (crop around goal).");
 }
 
 }  // namespace tabgrasp::bindings

@@ -70,6 +70,32 @@ struct PlannerConfig {
   /// Check the smoothed trajectory against the rules and keep the lattice path if it fails.
   bool validate_smoothing = false;
   Scalar trajectory_step = Scalar(0.001);  ///< spacing of the executed trajectory samples
+  /// Enlarge the crop by this much (x, y, z), the extra y in front of the goal and the extra z
+  /// above it, so the gripper can back out from under a cable and rise over it. 0 = paper.
+  Vec3 crop_growth{Scalar(0), Scalar(0), Scalar(0)};
+  /// Goal handling of planApproach (recipe.hpp): when obstacle points lie over the gripper's
+  /// footprint at the goal, plan to the pose above the goal that clears them and descend,
+  /// pushing them down, instead of sliding under them (the direct plan when that fails).
+  bool clear_above = false;
+  /// With clear_above: descend this far behind the cables over the footprint nearest the rear
+  /// face, then advance to the goal, so that they end under the gripper instead of rolling off
+  /// its rear edge and springing back over it. 0 descends straight onto the goal.
+  Scalar rear_margin = Scalar(0);
+  Scalar max_setback = Scalar(0.01);  ///< cap of that setback (m)
+
+  /// The planner of the paper: every improvement off.
+  static PlannerConfig paper() { return {}; }
+  /// The shipped recipe (`tabgrasp`): the improvements that measured best together
+  /// (benchmarks/RESULTS.md), each of which `paper` leaves off.
+  static PlannerConfig shipped() {
+    PlannerConfig config;
+    config.point_inflation = Scalar(0.001);  // the rules see the cable surface (1 mm radius)
+    config.refuse_slide_under = true;
+    config.crop_growth = Vec3(Scalar(0), Scalar(0.03), Scalar(0.02));
+    config.clear_above = true;
+    config.rear_margin = Scalar(0.005);
+    return config;
+  }
 };
 
 template <typename Scalar>
@@ -198,8 +224,75 @@ void validatePlannerConfig(const PlannerConfig<Scalar>& config) {
               std::isfinite(config.rule2_side_margin) && std::isfinite(config.trajectory_step),
           "rule-2 sizes and trajectory_step must be finite");
   require(config.trajectory_step > Scalar(0), "trajectory_step must be positive");
-  const Scalar nodes = (config.crop_size / config.resolution).array().floor().prod();
+  requireFinite(config.crop_growth, "crop_growth");
+  require((config.crop_growth.array() >= Scalar(0)).all(), "crop_growth must be non-negative");
+  const Vector3<Scalar> crop = config.crop_size + config.crop_growth;
+  const Scalar nodes = (crop / config.resolution).array().floor().prod();
   require(nodes <= Scalar(2e7), "the lattice has over 20 million nodes: raise the resolution");
+  require(std::isfinite(config.rear_margin) && config.rear_margin >= 0,
+          "rear_margin must be finite and non-negative");
+  // The setback search tries every whole millimetre up to max_setback: bounded by the crop.
+  require(std::isfinite(config.max_setback) && config.max_setback >= 0 &&
+              config.max_setback <= crop.y(),
+          "max_setback must be non-negative and within the crop's depth");
+}
+
+/// The config with its crop grown by crop_growth (and crop_growth zero): the crop centre
+/// moves by half the growth towards -y (in front of the goal) and +z (above it).
+template <typename Scalar>
+PlannerConfig<Scalar> grownCrop(PlannerConfig<Scalar> config) {
+  const Vector3<Scalar>& growth = config.crop_growth;
+  config.crop_offset = config.crop_offset + Vector3<Scalar>(0, -growth.y(), growth.z()) / 2;
+  config.crop_size = config.crop_size + growth;
+  config.crop_growth.setZero();
+  return config;
+}
+
+/// The crop box around a goal and the indexes over the cable points inside it; points outside
+/// are dropped, as in the paper.
+template <typename Scalar>
+struct CroppedPoints {
+  Vector3<Scalar> lower, upper;
+  BoxCounter<Scalar> all, obstacles;
+  Eigen::Index targets_used = 0, obstacles_used = 0;
+
+  /// `config` has its crop grown already (grownCrop).
+  CroppedPoints(const Eigen::Ref<const Points3<Scalar>>& target_points,
+                const Eigen::Ref<const Points3<Scalar>>& obstacle_points,
+                const Vector3<Scalar>& goal, const PlannerConfig<Scalar>& config)
+      : lower(goal + config.crop_offset - config.crop_size / 2),
+        upper(goal + config.crop_offset + config.crop_size / 2),
+        all(lower, upper, config.index_cell),
+        obstacles(lower, upper, config.index_cell) {
+    all.insert(target_points);
+    all.insert(obstacle_points);
+    obstacles.insert(obstacle_points);
+    all.build();
+    obstacles.build();
+    for (Eigen::Index i = 0; i < target_points.rows(); ++i)
+      targets_used += contains(target_points.row(i).transpose());
+    for (Eigen::Index i = 0; i < obstacle_points.rows(); ++i)
+      obstacles_used += contains(obstacle_points.row(i).transpose());
+  }
+  bool contains(const Vector3<Scalar>& p) const {
+    return (p.array() >= lower.array()).all() && (p.array() <= upper.array()).all();
+  }
+};
+
+template <typename Scalar>
+void validatePlanInput(const Eigen::Ref<const Points3<Scalar>>& target_points,
+                       const Eigen::Ref<const Points3<Scalar>>& obstacle_points,
+                       const Vector3<Scalar>& start, const Vector3<Scalar>& goal,
+                       const Vector3<Scalar>& final_goal, const Vector3<Scalar>& gripper_size,
+                       const PlannerConfig<Scalar>& config) {
+  validatePlannerConfig(config);
+  requireFinite(target_points, "target_points");
+  requireFinite(obstacle_points, "obstacle_points");
+  requireFinite(start, "start");
+  requireFinite(goal, "goal");
+  requireFinite(final_goal, "final_goal");
+  requireFinite(gripper_size, "gripper_size");
+  require((gripper_size.array() > Scalar(0)).all(), "gripper_size must be positive");
 }
 
 /// Integer lattice anchored at the goal, clipped to the crop.
@@ -264,18 +357,22 @@ Points3<Scalar> smoothPath(const Points3<Scalar>& path, Scalar step) {
   return smooth;
 }
 
+}  // namespace detail
+
+/// Points (K, 3) from `from` to `to` at most `step` apart (at most 100000), both ends included.
 template <typename Scalar>
 Points3<Scalar> straightLine(const Vector3<Scalar>& from, const Vector3<Scalar>& to, Scalar step) {
-  const int samples = std::max(2, static_cast<int>(std::ceil((to - from).norm() / step)) + 1);
-  Points3<Scalar> line(std::min(samples, 100000), 3);
+  detail::requireFinite(from, "from");
+  detail::requireFinite(to, "to");
+  detail::require(step > Scalar(0) && std::isfinite(step), "step must be positive and finite");
+  const Scalar pieces = std::min(std::ceil((to - from).norm() / step), Scalar(99999));
+  Points3<Scalar> line(std::max(2, static_cast<int>(pieces) + 1), 3);
   for (Eigen::Index i = 0; i < line.rows(); ++i) {
     const Scalar t = Scalar(i) / Scalar(line.rows() - 1);
     line.row(i) = ((Scalar(1) - t) * from + t * to).transpose();
   }
   return line;
 }
-
-}  // namespace detail
 
 /// Resamples an ordered polyline (N, 3) so that consecutive points are at most `spacing`
 /// apart. The paper feeds the planner the chain joints (1 cm apart), so a cable can pass
@@ -306,17 +403,12 @@ Plan<Scalar> planPregrasp(const Eigen::Ref<const Points3<Scalar>>& target_points
                           const Eigen::Ref<const Points3<Scalar>>& obstacle_points,
                           const Vector3<Scalar>& start, const Vector3<Scalar>& goal,
                           const Vector3<Scalar>& final_goal, const Vector3<Scalar>& gripper_size,
-                          const PlannerConfig<Scalar>& config = {}) {
+                          const PlannerConfig<Scalar>& given = {}) {
   using Vec3 = Vector3<Scalar>;
   const auto clock_start = std::chrono::steady_clock::now();
-  detail::validatePlannerConfig(config);
-  detail::requireFinite(target_points, "target_points");
-  detail::requireFinite(obstacle_points, "obstacle_points");
-  detail::requireFinite(start, "start");
-  detail::requireFinite(goal, "goal");
-  detail::requireFinite(final_goal, "final_goal");
-  detail::requireFinite(gripper_size, "gripper_size");
-  detail::require((gripper_size.array() > Scalar(0)).all(), "gripper_size must be positive");
+  detail::validatePlanInput(target_points, obstacle_points, start, goal, final_goal, gripper_size,
+                            given);
+  const PlannerConfig<Scalar> config = detail::grownCrop(given);
 
   Plan<Scalar> plan;
   auto finish = [&](PlanStatus status, std::string message) {
@@ -327,36 +419,22 @@ Plan<Scalar> planPregrasp(const Eigen::Ref<const Points3<Scalar>>& target_points
     return plan;
   };
 
-  const Vec3 crop_center = goal + config.crop_offset;
-  const Vec3 crop_lower = crop_center - config.crop_size / 2;
-  const Vec3 crop_upper = crop_center + config.crop_size / 2;
-  auto inCrop = [&](const Vec3& p) {
-    return (p.array() >= crop_lower.array()).all() && (p.array() <= crop_upper.array()).all();
-  };
-  if (!inCrop(start)) return finish(PlanStatus::kInvalidInput, "start lies outside the crop");
+  const detail::CroppedPoints<Scalar> cropped(target_points, obstacle_points, goal, config);
+  if (!cropped.contains(start)) {
+    return finish(PlanStatus::kInvalidInput, "start lies outside the crop");
+  }
+  plan.target_points_used = cropped.targets_used;
+  plan.obstacle_points_used = cropped.obstacles_used;
+  const PushingRules<Scalar> rules(&cropped.all, &cropped.obstacles, gripper_size, config);
 
-  // The index covers the crop only: points outside it are dropped, as in the paper.
-  BoxCounter<Scalar> all_points(crop_lower, crop_upper, config.index_cell);
-  BoxCounter<Scalar> obstacles(crop_lower, crop_upper, config.index_cell);
-  all_points.insert(target_points);
-  all_points.insert(obstacle_points);
-  obstacles.insert(obstacle_points);
-  all_points.build();
-  obstacles.build();
-  for (Eigen::Index i = 0; i < target_points.rows(); ++i)
-    plan.target_points_used += inCrop(target_points.row(i).transpose());
-  for (Eigen::Index i = 0; i < obstacle_points.rows(); ++i)
-    plan.obstacle_points_used += inCrop(obstacle_points.row(i).transpose());
-  const PushingRules<Scalar> rules(&all_points, &obstacles, gripper_size, config);
-
-  const detail::Lattice<Scalar> lattice(goal, config.resolution, crop_lower, crop_upper);
+  const detail::Lattice<Scalar> lattice(goal, config.resolution, cropped.lower, cropped.upper);
   const Eigen::Vector3i goal_cell = Eigen::Vector3i::Zero();
   if (!lattice.contains(goal_cell)) {
     return finish(PlanStatus::kInvalidInput, "the goal is not on the cropped lattice");
   }
   // The start is off the lattice (which is anchored at the goal): enter it at the nearest
   // corner of the start's lattice cell that the rules let the gripper reach.
-  Eigen::Vector3i start_cell;
+  Eigen::Vector3i start_cell = Eigen::Vector3i::Zero();
   bool entered = false, any_inside = false;
   {
     const Vec3 scaled = (start - goal) / config.resolution;
@@ -459,8 +537,24 @@ Plan<Scalar> planPregrasp(const Eigen::Ref<const Points3<Scalar>>& target_points
     }
     if (!plan.smoothing_kept) plan.trajectory = plan.waypoints;
   }
-  plan.final_segment = detail::straightLine(goal, final_goal, config.trajectory_step);
+  plan.final_segment = straightLine(goal, final_goal, config.trajectory_step);
   return finish(PlanStatus::kFound, "");
+}
+
+/// Whether the single tip move from -> to obeys the rules, with the points cropped around
+/// `goal` exactly as planPregrasp crops them.
+template <typename Scalar>
+bool moveAllowed(const Eigen::Ref<const Points3<Scalar>>& target_points,
+                 const Eigen::Ref<const Points3<Scalar>>& obstacle_points,
+                 const Vector3<Scalar>& from, const Vector3<Scalar>& to,
+                 const Vector3<Scalar>& gripper_size, const Vector3<Scalar>& goal,
+                 const PlannerConfig<Scalar>& given = {}) {
+  detail::validatePlanInput(target_points, obstacle_points, from, goal, goal, gripper_size, given);
+  detail::requireFinite(to, "end");
+  const PlannerConfig<Scalar> config = detail::grownCrop(given);
+  const detail::CroppedPoints<Scalar> cropped(target_points, obstacle_points, goal, config);
+  return PushingRules<Scalar>(&cropped.all, &cropped.obstacles, gripper_size, config)
+      .allowed(from, to);
 }
 
 /// Index of the cable whose least-squares spline passes closest to `tip` (the pull tab's k5).

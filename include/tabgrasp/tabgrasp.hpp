@@ -6,6 +6,7 @@
 #include "tabgrasp/kdtree.hpp"
 #include "tabgrasp/planner.hpp"
 #include "tabgrasp/raycast.hpp"
+#include "tabgrasp/recipe.hpp"
 #include "tabgrasp/spline.hpp"
 #include "tabgrasp/tracing.hpp"
 #include "tabgrasp/triangulation.hpp"

@@ -6,6 +6,7 @@ add_executable(tabgrasp_tests
   test_kdtree.cpp
   test_spline.cpp
   test_planner.cpp
+  test_recipe.cpp
   test_raycast.cpp
   test_tracing.cpp)
 target_link_libraries(tabgrasp_tests PRIVATE tabgrasp::tabgrasp GTest::gtest GTest::gtest_main)

@@ -1,13 +1,15 @@
 """The planning benchmark end to end on a handful of scenes, plus its statistics."""
 
 import json
+import re
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
-from tabgrasp.bench import run_planning, strategy, wilson_interval
-from tabgrasp.planning.loop import path_prefix
+from tabgrasp.bench import TABGRASP_RECIPE, run_planning, strategy, wilson_interval
 from tabgrasp.cli import main
+from tabgrasp.planning.loop import path_prefix
 
 
 def test_wilson_interval_closed_forms():
@@ -27,9 +29,11 @@ def test_strategy_names():
     assert combined.closed_loop and combined.config.point_inflation > 0
     assert strategy("avoid").config.avoid_contact
     ours = strategy("tabgrasp+recover")
-    assert ours.recoveries == 2 and ours.clear_above and ours.config.refuse_slide_under
+    assert ours.recoveries == 2 and ours.config.clear_above and ours.config.refuse_slide_under
     assert strategy("tabgrasp").recoveries == 0
-    assert strategy("tabgrasp").rear_margin > 0 and strategy("paper").rear_margin == 0
+    assert strategy("tabgrasp").config.rear_margin > 0 and strategy("paper").config.rear_margin == 0
+    # The shipped recipe is its named improvements over the paper.
+    assert strategy(TABGRASP_RECIPE).config == strategy("tabgrasp").config
     with pytest.raises(ValueError, match="unknown planner"):
         strategy("magic")
     with pytest.raises(ValueError, match="unknown improvement"):
@@ -103,72 +107,64 @@ def test_cli_bench_and_show(tmp_path, capsys):
     assert "n_scenes" in capsys.readouterr().err
 
 
-def test_clear_above_goes_over_a_cable_and_pushes_it_down():
-    from types import SimpleNamespace
+PP = np.array([0.0, -0.05, -0.01])
+BOX = np.array([0.01, 0.03, 0.006])
+NOTHING = np.zeros((0, 3))
 
-    from tabgrasp import PlannerConfig
-    from tabgrasp.planning.strategies import cables_above_goal, plan_over_cables
 
-    pp = np.array([0.0, -0.05, -0.01])
-    scene = SimpleNamespace(
-        pp=pp,
-        pf=pp + [0, 0.03, 0],
-        gripper_size=np.array([0.01, 0.03, 0.006]),
-        config=SimpleNamespace(cable_radius=0.001),
+def _over_cables(cable, start, config, target=NOTHING):
+    from tabgrasp.planning.pregrasp import plan_over_cables
+
+    return plan_over_cables(
+        target, cable, start, PP, BOX, config, cable_radius=0.001, final_goal=PP + [0, 0.03, 0]
     )
-    config = PlannerConfig(crop_offset=(0.0, -0.015, 0.01), point_inflation=0.001)
+
+
+def _cable_along_x(y, z):
+    return np.column_stack([np.linspace(-0.03, 0.03, 61), np.full(61, y), np.full(61, z)])
+
+
+def test_clear_above_goes_over_a_cable_and_pushes_it_down():
+    from tabgrasp import PlannerConfig
+
+    config = PlannerConfig(point_inflation=0.001, clear_above=True)
     # A cable over the rear of the goal footprint, 8 mm above the top face.
-    cable = np.column_stack([np.linspace(-0.03, 0.03, 61), np.full(61, -0.07), np.full(61, -0.004)])
-    assert len(cables_above_goal(cable, scene, config)) > 0
-    start = pp + [0.0, -0.025, 0.02]
-    plan = plan_over_cables(np.zeros((0, 3)), cable, start, scene, config)
+    cable = _cable_along_x(-0.07, -0.004)
+    start = PP + [0.0, -0.025, 0.02]
+    plan = _over_cables(cable, start, config)
     assert plan is not None and plan.found
     top_over_cable = cable[0, 2] + 0.001 + 0.003
     descent = plan.trajectory[plan.trajectory[:, 2] > top_over_cable]
     # The gripper reaches the pose above the goal higher than the cable, then comes straight down.
-    np.testing.assert_allclose(plan.trajectory[-1], pp)
-    assert np.allclose(plan.trajectory[-5:, :2], pp[:2])
+    np.testing.assert_allclose(plan.trajectory[-1], PP)
+    assert np.allclose(plan.trajectory[-5:, :2], PP[:2])
     assert len(descent) > 0
     # The pose above the goal clears the cable: the gripper's bottom passes above it.
     assert plan.trajectory[:, 2].max() - 0.003 > cable[0, 2] + 0.001
-    assert cables_above_goal(cable + [0, 0, -0.02], scene, config).size == 0
-    assert plan_over_cables(np.zeros((0, 3)), cable + [0, 0, -0.02], start, scene, config) is None
-
-
-def _goal_scene():
-    from types import SimpleNamespace
-
-    pp = np.array([0.0, -0.05, -0.01])
-    return SimpleNamespace(
-        pp=pp,
-        pf=pp + [0, 0.03, 0],
-        gripper_size=np.array([0.01, 0.03, 0.006]),
-        config=SimpleNamespace(cable_radius=0.001),
-    )
+    assert _over_cables(cable + [0, 0, -0.02], start, config) is None
 
 
 def test_push_under_descends_behind_a_cable_on_the_rear_edge_then_advances():
     from tabgrasp import PlannerConfig
-    from tabgrasp.planning.strategies import plan_over_cables, strategy
 
-    scene = _goal_scene()
-    pp = scene.pp
     config = PlannerConfig(
-        crop_offset=(0.0, -0.03, 0.02), crop_size=(0.08, 0.07, 0.06), point_inflation=0.001
+        crop_offset=(0.0, -0.03, 0.02),
+        crop_size=(0.08, 0.07, 0.06),
+        point_inflation=0.001,
+        clear_above=True,
+        rear_margin=0.005,
     )
-    rear = pp[1] - 0.03
+    assert strategy("paper+push_under").config.rear_margin == 0.005
+    rear = PP[1] - 0.03
     # A cable along x, 1 mm inside the rear face, 8 mm above the top face: pushed down there
     # it rolls off the rear edge, so the descent must happen 4 mm further back (5 mm margin).
-    cable = np.column_stack(
-        [np.linspace(-0.03, 0.03, 61), np.full(61, rear + 0.001), np.full(61, -0.004)]
-    )
-    start = pp + [0.0, -0.035, 0.02]
-    assert strategy("tabgrasp+push_under").rear_margin == 0.005
-    plan = plan_over_cables(np.zeros((0, 3)), cable, start, scene, config, rear_margin=0.005)
+    cable = _cable_along_x(rear + 0.001, -0.004)
+    start = PP + [0.0, -0.035, 0.02]
+    plan = _over_cables(cable, start, config)
     assert plan is not None and plan.found
-    bottom = pp - [0.0, 0.004, 0.0]
+    bottom = PP - [0.0, 0.004, 0.0]
     trajectory = plan.trajectory
-    np.testing.assert_allclose(trajectory[-1], pp)
+    np.testing.assert_allclose(trajectory[-1], PP)
     at_bottom = np.flatnonzero(np.all(np.abs(trajectory - bottom) < 1e-9, axis=1))
     assert at_bottom.size == 1
     descent, advance = trajectory[: at_bottom[0] + 1], trajectory[at_bottom[0] :]
@@ -176,40 +172,42 @@ def test_push_under_descends_behind_a_cable_on_the_rear_edge_then_advances():
     vertical = descent[descent[:, 2] < cable[0, 2] + 0.001 + 0.003]
     np.testing.assert_allclose(vertical[:, :2], np.tile(bottom[:2], (len(vertical), 1)), atol=1e-9)
     assert descent[:, 2].max() - 0.003 > cable[0, 2] + 0.001
-    np.testing.assert_allclose(advance[:, [0, 2]], np.tile(pp[[0, 2]], (len(advance), 1)))
+    np.testing.assert_allclose(advance[:, [0, 2]], np.tile(PP[[0, 2]], (len(advance), 1)))
     assert np.all(np.diff(advance[:, 1]) > 0)
-    # No margin asked: straight down onto p_p as before.
-    plain = plan_over_cables(np.zeros((0, 3)), cable, start, scene, config)
-    np.testing.assert_allclose(plain.trajectory[-5:, :2], np.tile(pp[:2], (5, 1)))
+    # No margin asked: straight down onto p_p.
+    plain = _over_cables(cable, start, replace(config, rear_margin=0.0))
+    np.testing.assert_allclose(plain.trajectory[-5:, :2], np.tile(PP[:2], (5, 1)))
 
 
 def test_push_under_setback_shrinks_when_the_advance_would_slide_under_or_sweep_a_cable():
     from tabgrasp import PlannerConfig
-    from tabgrasp.planning.strategies import cables_above_goal, descent_setback
 
-    scene = _goal_scene()
-    pp = scene.pp
-    config = PlannerConfig(point_inflation=0.001)
-    rear = pp[1] - 0.03
-    cable = np.column_stack(
-        [np.linspace(-0.03, 0.03, 61), np.full(61, rear + 0.001), np.full(61, -0.004)]
+    config = PlannerConfig(
+        crop_offset=(0.0, -0.03, 0.02),
+        crop_size=(0.08, 0.07, 0.06),
+        point_inflation=0.001,
+        clear_above=True,
     )
-    nothing = np.zeros((0, 3))
+    rear = PP[1] - 0.03
+    cable = _cable_along_x(rear + 0.001, -0.004)
+    start = PP + [0.0, -0.035, 0.02]
 
-    def setback(obstacles, target=nothing, margin=0.005):
-        above = cables_above_goal(obstacles, scene, config)
-        return descent_setback(above, target, obstacles, scene, config, margin, 0.01)
+    def setback_mm(obstacles, target=NOTHING, margin=0.005):
+        plan = _over_cables(obstacles, start, replace(config, rear_margin=margin), target)
+        assert plan.found
+        behind = re.fullmatch(r"via the pose above the goal, (\d+) mm behind it", plan.message)
+        return int(behind[1])
 
-    assert setback(cable) == pytest.approx(0.004)
-    assert setback(cable, margin=0.012) == pytest.approx(0.01)  # capped by max_setback
-    assert setback(cable, margin=0.0) == 0.0
+    assert setback_mm(cable) == 4
+    assert setback_mm(cable, margin=0.012) == 10  # capped by max_setback
+    assert setback_mm(cable, margin=0.0) == 0
     # An obstacle 1.5 mm behind the front face and above it: any advance slides under it.
-    over_front = np.array([[0.0, pp[1] - 0.0015, pp[2] + 0.008]])
-    assert setback(np.vstack([cable, over_front])) == 0.0
+    over_front = np.array([[0.0, PP[1] - 0.0015, PP[2] + 0.008]])
+    assert setback_mm(np.vstack([cable, over_front])) == 0
     # A target point 3.5 mm behind p_p at gripper height: the front face advancing from 4 or
     # 3 mm back sweeps over it (1 mm inflation), from 2 mm back it does not (rule 1).
-    in_path = np.array([[0.0, pp[1] - 0.0035, pp[2]]])
-    assert setback(cable, target=in_path) == pytest.approx(0.002)
+    in_path = np.array([[0.0, PP[1] - 0.0035, PP[2]]])
+    assert setback_mm(cable, target=in_path) == 2
 
 
 def test_the_cpu_is_read_from_cpuinfo_and_missing_cpuinfo_is_no_error(tmp_path):

@@ -134,7 +134,7 @@ def test_densify_polyline_spacing():
         ({"target_points": [[np.nan, 0, 0]]}, "NaN"),
         ({"obstacle_points": np.zeros((3, 2))}, "shape"),
         ({"start": [0.0, 0.0]}, "shape"),
-        ({"box": [0.01, -0.03, 0.006]}, "box"),
+        ({"box": [0.01, -0.03, 0.006]}, "gripper_size"),
     ],
 )
 def test_invalid_inputs_raise(kwargs, message):

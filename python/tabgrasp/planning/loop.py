@@ -4,14 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .pregrasp import Plan, densify_polyline, plan_pregrasp, select_target_cable
-from .strategies import (
-    Strategy,
-    plan_over_cables,
-    sampled_line,
-    scene_planner_config,
-    straight_plan,
-)
+from .pregrasp import Plan, densify_polyline, plan_straight, select_target_cable, straight_line
+from .strategies import Strategy
 
 
 class SimulatorObserver:
@@ -52,32 +46,7 @@ def plan_once(
     scene, strategy_: Strategy, start: np.ndarray, observer=SIMULATOR
 ) -> tuple[Plan, int]:
     target_points, obstacle_points, target = observe(scene, strategy_, observer)
-    config = scene_planner_config(strategy_, scene)
-    plan, spent = None, 0.0
-    if strategy_.clear_above:
-        plan = plan_over_cables(
-            target_points,
-            obstacle_points,
-            start,
-            scene,
-            config,
-            rear_margin=strategy_.rear_margin,
-            max_setback=strategy_.max_setback,
-        )
-        if plan is not None and not plan.found:  # no way over the cables: plan directly
-            plan, spent = None, plan.planning_time_s
-    if plan is None:
-        plan = plan_pregrasp(
-            target_points,
-            obstacle_points,
-            start,
-            scene.pp,
-            scene.gripper_size,
-            config,
-            final_goal=scene.pf,
-        )
-        plan.planning_time_s += spent  # a failed attempt over the cables costs time too
-    return plan, target
+    return strategy_.plan(scene, target_points, obstacle_points, start), target
 
 
 def path_prefix(path: np.ndarray, length: float) -> tuple[np.ndarray, bool]:
@@ -142,7 +111,8 @@ def run_strategy(
     scene.reset()
     record = {"planner": strategy_.name, "replans": 0, "expansions": 0, "planning_time_s": 0.0}
     if strategy_.kind == "straight":
-        plan, chosen = straight_plan(scene), None  # it never chooses a cable
+        # It never chooses a cable.
+        plan, chosen = plan_straight(scene.p0, scene.pp, scene.pf), None
     else:
         try:
             plan, chosen = plan_once(scene, strategy_, scene.p0, observer)
@@ -195,14 +165,13 @@ def run_strategy(
             if record["final_correction_planned"]:
                 correction = planned.trajectory
             else:
-                correction = sampled_line(scene.gripper_tip, goal)
+                correction = straight_line(scene.gripper_tip, goal)
             scene.move_gripper(correction)
             executed.append(correction[1:])
     for _ in range(strategy_.recoveries):
         # Look again: a cable seen over the gripper is gone over and pushed down once more.
         target_points, obstacle_points, _ = observe(scene, strategy_, observer)
-        config = scene_planner_config(strategy_, scene)
-        again = plan_over_cables(target_points, obstacle_points, scene.gripper_tip, scene, config)
+        again = strategy_.plan_recovery(scene, target_points, obstacle_points, scene.gripper_tip)
         if again is None or not again.found:
             break
         record["recoveries"] = record.get("recoveries", 0) + 1

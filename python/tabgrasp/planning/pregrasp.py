@@ -1,7 +1,9 @@
-"""The pushing planner: target-cable choice and constrained A* to the pre-grasp pose.
+"""The pushing planner: target-cable choice, constrained A* to the pre-grasp pose, the recipe.
 
-See ``include/tabgrasp/planner.hpp`` for the rules; this module validates input, holds the
-configuration as a dataclass and returns plain numpy.
+See ``include/tabgrasp/planner.hpp`` for the rules and ``include/tabgrasp/recipe.hpp`` for the
+goal handling of the shipped planner; the C++ owns the defaults and the checks of every
+setting. This module converts input, holds the configuration as a dataclass and returns plain
+numpy.
 """
 
 from __future__ import annotations
@@ -13,14 +15,25 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .. import _core
-from .._validation import as_array, as_point, as_points, positive
+from .._validation import as_array, as_point, as_points
 
 PLAN_STATUSES = ("found", "no_path", "budget_exhausted", "invalid_input")
+
+_PAPER = _core.PlannerConfig.paper()
+_VECTORS = ("crop_size", "crop_offset", "crop_growth")
+
+
+def _native_value(native: _core.PlannerConfig, name: str):
+    """A setting of a native config as a Python value (a float tuple for the 3-vectors)."""
+    value = getattr(native, name)
+    return tuple(float(v) for v in value) if name in _VECTORS else value
 
 
 @dataclass(frozen=True)
 class PlannerConfig:
-    """Settings of :func:`plan_pregrasp`. The defaults are the paper's planner.
+    """Settings of the planner. The defaults are the paper's planner (every improvement off);
+    :meth:`shipped` is the recipe of the ``tabgrasp`` planner. Both come from the C++ header,
+    which also checks every value (``ValueError`` on construction).
 
     Attributes
     ----------
@@ -59,55 +72,63 @@ class PlannerConfig:
         it breaks one (the paper executes the smoothed path unchecked).
     trajectory_step : float
         Spacing of the executed trajectory's samples, metres.
+    crop_growth : tuple of 3 floats
+        Enlarge the crop by this much (x, y, z), metres, the extra y in front of the goal and
+        the extra z above it, so the gripper can back out and rise over a cable.
+    clear_above : bool
+        Goal handling of :func:`plan_approach`: when obstacle points lie over the gripper's
+        footprint at the goal, first plan to the point above the goal that clears them, then
+        descend to the goal, pushing them down (the direct plan when that fails).
+    rear_margin : float
+        With ``clear_above``: descend this far (m) behind (-y of) the cables over the
+        footprint nearest the gripper's rear face, then advance to the goal, so that they end
+        under the gripper instead of rolling off its rear edge and springing back over it
+        (0: descend straight onto the goal). The setback is a whole number of millimetres,
+        capped by ``max_setback`` and shrunk while the advance would push a cable with the
+        front face or slide under one.
+    max_setback : float
+        Metres; at most the crop's depth.
     """
 
-    resolution: float = 0.002
-    connectivity: int = 26
-    crop_size: tuple[float, float, float] = (0.08, 0.04, 0.04)
-    crop_offset: tuple[float, float, float] = (0.0, -0.015, 0.01)
-    rule2_ahead: float = 0.01
-    rule2_above: float = 0.015
-    rule2_side_margin: float = 0.0
-    max_expansions: int = 500_000
-    index_cell: float = 0.0005
-    point_inflation: float = 0.0
-    contact_weight: float = 0.0
-    refuse_slide_under: bool = False
-    avoid_contact: bool = False
-    validate_smoothing: bool = False
-    trajectory_step: float = 0.001
+    resolution: float = _native_value(_PAPER, "resolution")
+    connectivity: int = _native_value(_PAPER, "connectivity")
+    crop_size: tuple[float, float, float] = _native_value(_PAPER, "crop_size")
+    crop_offset: tuple[float, float, float] = _native_value(_PAPER, "crop_offset")
+    rule2_ahead: float = _native_value(_PAPER, "rule2_ahead")
+    rule2_above: float = _native_value(_PAPER, "rule2_above")
+    rule2_side_margin: float = _native_value(_PAPER, "rule2_side_margin")
+    max_expansions: int = _native_value(_PAPER, "max_expansions")
+    index_cell: float = _native_value(_PAPER, "index_cell")
+    point_inflation: float = _native_value(_PAPER, "point_inflation")
+    contact_weight: float = _native_value(_PAPER, "contact_weight")
+    refuse_slide_under: bool = _native_value(_PAPER, "refuse_slide_under")
+    avoid_contact: bool = _native_value(_PAPER, "avoid_contact")
+    validate_smoothing: bool = _native_value(_PAPER, "validate_smoothing")
+    trajectory_step: float = _native_value(_PAPER, "trajectory_step")
+    crop_growth: tuple[float, float, float] = _native_value(_PAPER, "crop_growth")
+    clear_above: bool = _native_value(_PAPER, "clear_above")
+    rear_margin: float = _native_value(_PAPER, "rear_margin")
+    max_setback: float = _native_value(_PAPER, "max_setback")
 
     def __post_init__(self) -> None:
-        for name in ("resolution", "index_cell", "trajectory_step"):
-            positive(getattr(self, name), name)
-        for name in (
-            "rule2_ahead",
-            "rule2_above",
-            "rule2_side_margin",
-            "point_inflation",
-            "contact_weight",
-        ):
-            value = float(getattr(self, name))
-            if not np.isfinite(value) or value < 0:
-                raise ValueError(f"{name} must be finite and non-negative, got {value!r}")
-        if self.connectivity not in (6, 26):
-            raise ValueError(f"connectivity must be 6 or 26, got {self.connectivity!r}")
-        if int(self.max_expansions) != self.max_expansions or self.max_expansions < 1:
-            raise ValueError("max_expansions must be a positive integer")
-        crop = as_array(self.crop_size, "crop_size", shape=(3,))
-        if np.any(crop <= 0):
-            raise ValueError("crop_size must be positive")
-        as_array(self.crop_offset, "crop_offset", shape=(3,))
+        self.to_native().validate()
+
+    @classmethod
+    def shipped(cls) -> PlannerConfig:
+        """The recipe of the ``tabgrasp`` planner."""
+        native = _core.PlannerConfig.shipped()
+        return cls(**{item.name: _native_value(native, item.name) for item in fields(cls)})
 
     def to_native(self) -> _core.PlannerConfig:
         native = _core.PlannerConfig()
         for item in fields(self):
             value = getattr(self, item.name)
-            setattr(
-                native,
-                item.name,
-                np.asarray(value, dtype=float) if item.name.startswith("crop") else value,
-            )
+            if item.name in _VECTORS:
+                value = as_array(value, item.name, shape=(3,))
+            try:
+                setattr(native, item.name, value)
+            except TypeError:
+                raise ValueError(f"{item.name} has the wrong type: {value!r}") from None
         return native
 
     def to_dict(self) -> dict:
@@ -156,6 +177,35 @@ class Plan:
         return self.status == "found"
 
 
+def _plan_input(target_points, obstacle_points, start, goal, box, final_goal):
+    """The common planner arguments as float64 arrays (shape and NaN checks)."""
+    goal = as_point(goal, "goal")
+    return (
+        as_points(target_points, "target_points", allow_empty=True),
+        as_points(obstacle_points, "obstacle_points", allow_empty=True),
+        as_point(start, "start"),
+        goal,
+        goal if final_goal is None else as_point(final_goal, "final_goal"),
+        as_point(box, "box"),
+    )
+
+
+def _plan(native: _core.Plan) -> Plan:
+    return Plan(
+        status=native.status,
+        message=native.message,
+        waypoints=native.waypoints,
+        trajectory=native.trajectory,
+        final_segment=native.final_segment,
+        expansions=native.expansions,
+        cost=native.cost,
+        planning_time_s=native.planning_time_s,
+        smoothing_kept=native.smoothing_kept,
+        target_points_used=native.target_points_used,
+        obstacle_points_used=native.obstacle_points_used,
+    )
+
+
 def plan_pregrasp(
     target_points: ArrayLike,
     obstacle_points: ArrayLike,
@@ -166,7 +216,9 @@ def plan_pregrasp(
     *,
     final_goal: ArrayLike | None = None,
 ) -> Plan:
-    """Plan the gripper tip from ``start`` to the pre-grasp ``goal`` by pushing cables.
+    """Plan the gripper tip from ``start`` to the pre-grasp ``goal`` by pushing cables: the
+    A* of the paper with the config's rule settings (``clear_above`` is
+    :func:`plan_approach`'s).
 
     Parameters
     ----------
@@ -189,28 +241,88 @@ def plan_pregrasp(
     Plan
     """
     config = config or PlannerConfig()
-    target = as_points(target_points, "target_points", allow_empty=True)
-    obstacles = as_points(obstacle_points, "obstacle_points", allow_empty=True)
-    start = as_point(start, "start")
-    goal = as_point(goal, "goal")
-    final = goal if final_goal is None else as_point(final_goal, "final_goal")
-    box = as_point(box, "box")
-    if np.any(box <= 0):
-        raise ValueError(f"box sizes must be positive, got {box}")
-    native = _core.plan_pregrasp(target, obstacles, start, goal, final, box, config.to_native())
-    return Plan(
-        status=native.status,
-        message=native.message,
-        waypoints=native.waypoints,
-        trajectory=native.trajectory,
-        final_segment=native.final_segment,
-        expansions=native.expansions,
-        cost=native.cost,
-        planning_time_s=native.planning_time_s,
-        smoothing_kept=native.smoothing_kept,
-        target_points_used=native.target_points_used,
-        obstacle_points_used=native.obstacle_points_used,
+    arguments = _plan_input(target_points, obstacle_points, start, goal, box, final_goal)
+    return _plan(_core.plan_pregrasp(*arguments, config.to_native()))
+
+
+def plan_approach(
+    target_points: ArrayLike,
+    obstacle_points: ArrayLike,
+    start: ArrayLike,
+    goal: ArrayLike,
+    box: ArrayLike,
+    config: PlannerConfig,
+    *,
+    cable_radius: float,
+    final_goal: ArrayLike | None = None,
+) -> Plan:
+    """Plan from ``start`` to the pre-grasp ``goal`` with every improvement the config turns
+    on: :meth:`PlannerConfig.shipped` is the ``tabgrasp`` planner, the default config the
+    paper's (then this is :func:`plan_pregrasp`).
+
+    Parameters
+    ----------
+    target_points, obstacle_points, start, goal, box, final_goal
+        As :func:`plan_pregrasp`.
+    config : PlannerConfig
+    cable_radius : float
+        Metres; the pose above the goal (``clear_above``) keeps this much more clearance.
+
+    Returns
+    -------
+    Plan
+        With ``clear_above`` and cables over the goal footprint, the message says so and the
+        trajectory ends with the descent (and the advance after a setback) to the goal.
+    """
+    arguments = _plan_input(target_points, obstacle_points, start, goal, box, final_goal)
+    native = _core.plan_approach(*arguments, config.to_native(), float(cable_radius))
+    return _plan(native)
+
+
+def plan_over_cables(
+    target_points: ArrayLike,
+    obstacle_points: ArrayLike,
+    start: ArrayLike,
+    goal: ArrayLike,
+    box: ArrayLike,
+    config: PlannerConfig,
+    *,
+    cable_radius: float,
+    final_goal: ArrayLike | None = None,
+) -> Plan | None:
+    """The ``clear_above`` goal handling alone: plan to the pose above ``goal`` that clears the
+    obstacle points over the gripper's footprint, descend (after ``config.rear_margin``'s
+    setback) and advance to ``goal``. Arguments as :func:`plan_approach`.
+
+    Returns
+    -------
+    Plan or None
+        None when nothing is over the footprint or the pose above it is above the crop; the
+        failed plan (``found`` False) when no plan reaches that pose.
+    """
+    arguments = _plan_input(target_points, obstacle_points, start, goal, box, final_goal)
+    native = _core.plan_over_cables(*arguments, config.to_native(), float(cable_radius))
+    return None if native is None else _plan(native)
+
+
+def plan_straight(
+    start: ArrayLike, goal: ArrayLike, final_goal: ArrayLike, step: float | None = None
+) -> Plan:
+    """The ``straight`` baseline: the line from ``start`` to ``goal`` (3,) sampled every
+    ``step`` metres (the default config's ``trajectory_step``), then the line to
+    ``final_goal``."""
+    step = PlannerConfig().trajectory_step if step is None else float(step)
+    native = _core.plan_straight(
+        as_point(start, "start"), as_point(goal, "goal"), as_point(final_goal, "final_goal"), step
     )
+    return _plan(native)
+
+
+def straight_line(start: ArrayLike, end: ArrayLike, step: float | None = None) -> np.ndarray:
+    """Points (K, 3) from ``start`` to ``end`` (3,) at most ``step`` metres apart (the default
+    config's ``trajectory_step``), both ends included."""
+    step = PlannerConfig().trajectory_step if step is None else float(step)
+    return _core.straight_line(as_point(start, "start"), as_point(end, "end"), step)
 
 
 def select_target_cable(clouds: Sequence[ArrayLike], k5: ArrayLike) -> int:
@@ -227,15 +339,13 @@ def select_target_cable(clouds: Sequence[ArrayLike], k5: ArrayLike) -> int:
     int
     """
     clouds = [as_points(cloud, f"clouds[{i}]") for i, cloud in enumerate(clouds)]
-    if not clouds:
-        raise ValueError("clouds is empty")
     index, _ = _core.select_target_cable(clouds, as_point(k5, "k5"))
     return int(index)
 
 
 def densify_polyline(points: ArrayLike, spacing: float) -> np.ndarray:
     """Resample an ordered polyline (N, 3) so neighbours are at most ``spacing`` apart: (M, 3)."""
-    return _core.densify_polyline(as_points(points), positive(spacing, "spacing"))
+    return _core.densify_polyline(as_points(points), float(spacing))
 
 
 def move_allowed(
@@ -259,7 +369,7 @@ def move_allowed(
             as_point(start, "start"),
             as_point(end, "end"),
             as_point(box, "box"),
-            config.to_native(),
             as_point(goal, "goal"),
+            config.to_native(),
         )
     )
