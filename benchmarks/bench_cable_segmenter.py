@@ -27,7 +27,7 @@ _FIRST_HELDOUT_INDEX = 500  # beyond the 10 held-out scenes the shipped record r
 
 def heldout_views(n_scenes: int) -> list:
     """The left view of held-out scenes 500, 501, ... seen from the benchmark pose."""
-    from tabgrasp.models.data import heldout_scene_seed
+    from tabgrasp.datasets.cables import heldout_scene_seed
     from tabgrasp.sim import gantry_pose, make_scene, random_appearance
 
     views = []

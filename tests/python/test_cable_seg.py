@@ -14,16 +14,16 @@ import pytest
 torch = pytest.importorskip("torch")
 pytest.importorskip("torchvision")
 
-from tabgrasp.models import CableSegmenter, build_network  # noqa: E402
-from tabgrasp.models.augment import CropSampler  # noqa: E402
-from tabgrasp.models.cable_seg import normalize  # noqa: E402
-from tabgrasp.models.data import (  # noqa: E402
+from tabgrasp.datasets.cables import (  # noqa: E402
     SegmentationData,
     heldout_scene_seed,
     render_scene_samples,
     scene_seeds,
     training_scene_seed,
 )
+from tabgrasp.models import CableSegmenter, build_network  # noqa: E402
+from tabgrasp.models.augment import CropSampler  # noqa: E402
+from tabgrasp.models.cable_seg import normalize  # noqa: E402
 from tabgrasp.models.train import (  # noqa: E402
     DARK_LEVEL,
     THRESHOLDS,

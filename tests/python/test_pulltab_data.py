@@ -1,4 +1,4 @@
-"""The synthetic pull tab data set (tabgrasp.data): what is written, what is read, augmentation."""
+"""The synthetic pull tab data set (tabgrasp.datasets): what is written and read, augmentation."""
 
 from __future__ import annotations
 
@@ -11,17 +11,17 @@ import pytest
 torch = pytest.importorskip("torch")
 
 from tabgrasp.cli import main  # noqa: E402
-from tabgrasp.data import (  # noqa: E402
+from tabgrasp.datasets import (  # noqa: E402
     Augmentation,
     PullTabDataConfig,
     PullTabDataset,
     generate_pulltab_dataset,
     read_manifest,
     read_shard,
-    refined_prompt,
 )
-from tabgrasp.data.dataset import flip_sample, shift_sample  # noqa: E402
-from tabgrasp.data.pulltabs import FIELDS, MANIFEST_NAME  # noqa: E402
+from tabgrasp.datasets.pulltab_dataset import flip_sample, shift_sample  # noqa: E402
+from tabgrasp.datasets.pulltab_format import FIELDS, MANIFEST_NAME  # noqa: E402
+from tabgrasp.perception.prompts import refined_prompt  # noqa: E402
 
 N = 12
 SEED = 3

@@ -16,7 +16,7 @@ import pytest
 torch = pytest.importorskip("torch")
 pytest.importorskip("torchvision")
 
-from tabgrasp.data import PullTabDataConfig, generate_pulltab_dataset  # noqa: E402
+from tabgrasp.datasets import PullTabDataConfig, generate_pulltab_dataset  # noqa: E402
 from tabgrasp.models.keypoints import (  # noqa: E402
     SHIPPED_KEYPOINT_ENSEMBLE,
     SHIPPED_KEYPOINT_WEIGHTS,

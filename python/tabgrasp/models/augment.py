@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 from scipy import ndimage
 
-from .data import BACKGROUND, CABLE, SegmentationData
+from ..datasets.cables import BACKGROUND, CABLE, SegmentationData
 
 __all__ = ["BACKGROUND_KINDS", "CropSampler", "augment_crop", "random_background"]
 

@@ -55,8 +55,8 @@ import torch
 from torch.nn import functional as F
 
 from .._environment import describe_environment
-from ..data.dataset import Augmentation, augment_sample
-from ..data.pulltabs import DATASET_VERSION, read_manifest, read_shard
+from ..datasets.pulltab_dataset import Augmentation, augment_sample
+from ..datasets.pulltab_format import DATASET_VERSION, read_manifest, read_shard
 from ..perception.prompts import refined_prompt
 from ..switch import is_edge_port
 from .keypoints import KeypointDetector, keypoint_inputs
@@ -242,7 +242,7 @@ def ensure_dataset(root: str | Path, n: int, seed: int, progress: bool = True) -
                 f"not {n} of seed {seed}"
             )
         return root
-    from ..data import generate_pulltab_dataset  # renders: imports the simulator
+    from ..datasets import generate_pulltab_dataset  # renders: imports the simulator
 
     generate_pulltab_dataset(n, seed, root, progress=progress)
     return root

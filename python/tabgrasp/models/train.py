@@ -25,9 +25,9 @@ import torch
 from torch.nn import functional as F
 
 from .._environment import describe_environment
+from ..datasets.cables import SegmentationData, render_dataset, scene_seeds
 from .augment import CropSampler
 from .cable_seg import ARCHITECTURES, CableSegmenter, build_network, normalize, parameter_count
-from .data import SegmentationData, render_dataset, scene_seeds
 from .training import DARK_LEVEL, deterministic_torch, mask_iou, warmup_cosine
 
 __all__ = [

@@ -1,6 +1,6 @@
 """torch ``Dataset`` over a pull tab data set directory, with key-point-consistent augmentation.
 
-The only module of :mod:`tabgrasp.data` that imports torch. Samples are read lazily: the
+The only module of :mod:`tabgrasp.datasets` that imports torch. Samples are read lazily: the
 manifest at construction, a shard when one of its samples is first asked for (a few recent
 shards stay cached; shuffled training over many shards reads each shard about
 ``len / cache_shards`` times per epoch - sort indices by shard, or raise ``cache_shards``,
@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from .pulltabs import read_manifest, read_shard
+from .pulltab_format import read_manifest, read_shard
 
 __all__ = ["Augmentation", "PullTabDataset", "augment_sample", "shift_sample", "flip_sample"]
 
@@ -212,7 +212,7 @@ class PullTabDataset(torch.utils.data.Dataset):
     Parameters
     ----------
     root : str or Path
-        Directory written by :func:`tabgrasp.data.generate_pulltab_dataset`.
+        Directory written by :func:`tabgrasp.datasets.generate_pulltab_dataset`.
     augment : bool or Augmentation
         False: the samples exactly as written. True: the default :class:`Augmentation`.
     seed : int

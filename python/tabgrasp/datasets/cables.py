@@ -1,8 +1,8 @@
 """Synthetic cable segmentation data: gantry renders of random scenes, cached on disk.
 
-This is the one piece of :mod:`tabgrasp.models` that imports the simulator (lazily, in
-:func:`render_scene_samples`): the networks and their training loop take a
-:class:`SegmentationData` (arrays), never a scene (DESIGN.md section 1).
+The simulator is imported lazily, in :func:`render_scene_samples`: the networks
+(:mod:`tabgrasp.models`) and their training loop (:mod:`tabgrasp.training`) take a
+:class:`SegmentationData` (arrays), never a scene (``docs/design.md``).
 
 Scene seeds
 -----------
