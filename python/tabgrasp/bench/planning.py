@@ -125,22 +125,14 @@ def _estimate_record(estimate: GoalEstimate, scene) -> dict:
 
 
 def _final_look_hook(source: DetectedGoals, robot: SimulatedRobot, hinge: np.ndarray):
-    """The ``final_goal`` hook of :func:`run_strategy`: the final look once the gripper is
-    there; the planned scene takes the final estimate, the record its errors and timing."""
+    """:meth:`DetectedGoals.final_goal_hook`, its record with the final k5 error (mm,
+    against the simulator's k5)."""
+    hook = source.final_goal_hook(robot.capture, hinge, robot.scene.config.pregrasp_drop)
 
     def final_goal(planned: SceneWithGoals) -> tuple[np.ndarray, dict]:
-        first = planned.estimate
-        drop = planned.truth.config.pregrasp_drop
-        again, merged = source.final_look(robot.capture, hinge, first, drop)
-        planned.use(again)
-        fields = {
-            "final_look_k5_error_mm": float(_keypoint_error_m(again, planned.truth)[4] * 1e3),
-            "final_look_correction_mm": float(np.linalg.norm(again.pp - first.pp) * 1e3),
-            "final_look_merged": merged,
-            "final_look_poses": again.poses - first.poses,
-            "final_look_s": again.seconds - first.seconds,
-        }
-        return again.pp, fields
+        goal, fields = hook(planned)
+        error = _keypoint_error_m(planned.estimate, planned.truth)[4] * 1e3
+        return goal, {"final_look_k5_error_mm": float(error), **fields}
 
     return final_goal
 

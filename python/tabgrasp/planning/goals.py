@@ -207,6 +207,35 @@ class DetectedGoals:
             return dataclasses.replace(first, seconds=seconds, poses=poses), False
         return merged, True
 
+    def final_goal_hook(
+        self, capture: Callable[[np.ndarray], list], hinge, pregrasp_drop: float
+    ) -> Callable:
+        """The ``final_goal`` hook of :func:`tabgrasp.planning.loop.run_strategy`: once the
+        gripper has arrived, :meth:`final_look`; the :class:`SceneWithGoals` the run plans on
+        takes the final estimate.
+
+        Returns
+        -------
+        callable
+            ``hook(planned: SceneWithGoals) -> (p_p (3,), fields)``; ``fields`` for the
+            run's record: ``final_look_correction_mm``, ``final_look_merged``,
+            ``final_look_poses``, ``final_look_s`` (detection time, no capture).
+        """
+
+        def final_goal(planned: SceneWithGoals) -> tuple[np.ndarray, dict]:
+            first = planned.estimate
+            again, merged = self.final_look(capture, hinge, first, pregrasp_drop)
+            planned.use(again)
+            fields = {
+                "final_look_correction_mm": float(np.linalg.norm(again.pp - first.pp) * 1e3),
+                "final_look_merged": merged,
+                "final_look_poses": again.poses - first.poses,
+                "final_look_s": again.seconds - first.seconds,
+            }
+            return again.pp, fields
+
+        return final_goal
+
     def describe(self) -> dict:
         """Each model's class, architecture, training command, payload hash and inference
         runtime (compiled now, so the record names the runtime that serves the calls)."""

@@ -121,10 +121,12 @@ def run_strategy(
             record.update(plan_status="nothing_observed", target_chosen_right=False)
             record["first_plan_time_s"] = 0.0
             return record
-    chosen_cable = None if chosen is None else observer.true_cable(scene, chosen)
+    # Which simulated cable the chosen one is: only an observer that knows the truth says.
+    true_cable = getattr(observer, "true_cable", None)
+    chosen_cable = None if chosen is None or true_cable is None else true_cable(scene, chosen)
     record.update(
         plan_status=plan.status,
-        target_chosen_right=None if chosen is None else chosen_cable == scene.target_cable,
+        target_chosen_right=None if chosen_cable is None else chosen_cable == scene.target_cable,
     )
     record["expansions"] += plan.expansions
     record["planning_time_s"] += plan.planning_time_s

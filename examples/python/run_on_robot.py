@@ -1,0 +1,66 @@
+"""The robot's job through the library: look at the target tab, perceive the cables, plan the
+push, move, look again, move to the final estimate. No import of ``tabgrasp.bench``.
+
+Here the robot is the simulator (:class:`tabgrasp.sim.SimulatedRobot` gives its cameras as a
+``capture(T_world_rig) -> views`` callable); on hardware, pass your own capture and gripper.
+
+    python examples/python/run_on_robot.py --seed 3
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from tabgrasp.perception.cables import PerceptionConfig, PerceptionObserver
+from tabgrasp.planning.goals import PLANNED_CORRECTION_ABOVE, DetectedGoals, SceneWithGoals
+from tabgrasp.planning.loop import run_strategy
+from tabgrasp.planning.strategies import strategy
+from tabgrasp.switch import port_hinge
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seed", type=int, default=3, help="scene seed")
+    parser.add_argument("--planner", default="tabgrasp")
+    args = parser.parse_args()
+
+    # Models before the first render (tabgrasp._runtime, rule 2).
+    from tabgrasp.models import CableSegmenter
+
+    goals = DetectedGoals()
+    segmenter = CableSegmenter.load()
+
+    from tabgrasp.sim import SceneConfig, SimulatedRobot, loop_appearance, make_scene
+
+    scene = make_scene(args.seed, SceneConfig(tab_model="parametric"))
+    robot = SimulatedRobot(scene, appearance=loop_appearance(scene))
+    hinge = port_hinge(scene, scene.target_port)  # the switch model: where the port is
+
+    estimate = goals.first_look(robot.capture, hinge, scene.config.pregrasp_drop)
+    if not estimate.found:
+        print("the target tab was not found")
+        return 1
+    print(f"first look: p_p {estimate.pp.round(4)} m, {estimate.poses} rig poses")
+
+    cables = PerceptionObserver(
+        PerceptionConfig(scan="local", masks="learned"),
+        capture_for=lambda planned: SimulatedRobot(planned, show_gripper=False).capture,
+        segmenter=segmenter,
+    )
+    record = run_strategy(
+        SceneWithGoals(scene, estimate),  # the planner sees the estimates, not the truth
+        strategy(args.planner),
+        observer=cables,
+        final_goal=goals.final_goal_hook(robot.capture, hinge, scene.config.pregrasp_drop),
+        plan_correction_above=PLANNED_CORRECTION_ABOVE,  # a longer correction is planned
+    )
+    print(
+        f"plan {record['plan_status']}, final look moved the goal "
+        f"{record.get('final_look_correction_mm', 0.0):.2f} mm; the simulator's check: "
+        f"{'success' if record['success'] else record['reason']}"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
