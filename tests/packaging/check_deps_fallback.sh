@@ -10,7 +10,7 @@
 # Elsewhere the configure runs get -DTABGRASP_IGNORE_SYSTEM_DEPS=ON instead.
 #
 #   tests/packaging/check_deps_fallback.sh          # ~1-2 min: configure, kd-tree tests, errors
-#   tests/packaging/check_deps_fallback.sh --full   # also `pip wheel .` (isolated) + import
+#   tests/packaging/check_deps_fallback.sh --full   # also `pip wheel .` (isolated) + import, ~10 min
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
 OUT="${TABGRASP_PACKAGING_BUILD:-$ROOT/build/packaging}"
@@ -107,18 +107,24 @@ expect_error no-eigen "Eigen 3.3+ not found" "apt-get install libeigen3-dev" "pi
 expect_error no-nanoflann "nanoflann not found" "apt-get install libnanoflann-dev" \
   -- -DPython_EXECUTABLE="$VPY" -DTABGRASP_VENDORED_NANOFLANN=OFF
 
-# 4. (--full) The real thing: an isolated `pip wheel .`, installed and imported.
+# 4. (--full) The real thing, as a user off Debian runs it: an isolated `pip wheel .` from a
+#    bare venv (the build's own environment gets scikit-build-core, pybind11 and cmeel-eigen
+#    from PyPI), the wheel installed there and imported. Compiles the whole module: minutes.
 if [ "$FULL" = 1 ]; then
-  step "pip wheel . (build isolation: scikit-build-core, pybind11, cmeel-eigen from PyPI)"
-  rm -rf "$OUT/wheel" "$OUT/wheel-build"
-  "$VPY" -m pip wheel -q --no-deps "$ROOT" -w "$OUT/wheel" -Cbuild-dir="$OUT/wheel-build" \
-    -Cbuild.verbose=false || fail "pip wheel . failed without the system headers"
-  "$VPY" -m pip install -q --force-reinstall "$OUT"/wheel/tabgrasp-*.whl
-  (cd "$OUT" && "$VPY" -c "
+  step "pip wheel . from a bare venv (build isolation)"
+  rm -rf "$OUT/bare" "$OUT/wheel" "$OUT/wheel-build"
+  "$PYTHON" -m venv "$OUT/bare"
+  "$OUT/bare/bin/pip" wheel -v --no-deps "$ROOT" -w "$OUT/wheel" -Cbuild-dir="$OUT/wheel-build" \
+    >"$OUT/wheel.log" 2>&1 || { tail -50 "$OUT/wheel.log"; fail "pip wheel . failed without the system headers"; }
+  grep -E "tabgrasp: Eigen [0-9.]+ \(cmeel-eigen\), nanoflann \(vendored\)" "$OUT/wheel.log" \
+    || { tail -50 "$OUT/wheel.log"; fail "the isolated build did not use cmeel-eigen and the vendored nanoflann"; }
+  "$OUT/bare/bin/pip" install -q "$OUT"/wheel/tabgrasp-*.whl
+  (cd "$OUT" && "$OUT/bare/bin/python" -c "
 import numpy as np
 from tabgrasp import _core
 tree = _core.KDTree(np.random.default_rng(0).random((100, 3)))
-print('tabgrasp._core imported from', _core.__file__)
+offsets, indices, _ = tree.radius(np.zeros((1, 3)), 0.5)
+print('tabgrasp._core from', _core.__file__, '- radius query:', len(indices), 'neighbours')
 ") || fail "the wheel built without the system headers does not import"
 fi
 echo "deps-fallback: all checks passed"
