@@ -1,5 +1,7 @@
 // Minimal consumer of the installed headers: triangulate a pull-tab tip from two cameras,
-// then plan the gripper under it past one cable. Prints the numbers and exits 0 on success.
+// then plan the gripper under it with the shipped planner, past one cable across the approach
+// and over one lying on the goal footprint (which the shipped recipe pushes down from above).
+// Prints the numbers and exits 0 on success.
 #include <iostream>
 #include <tabgrasp/tabgrasp.hpp>
 
@@ -26,14 +28,26 @@ int main() {
   const Vector3<double> k5 = triangulated.points.row(0).transpose();
   std::cout << "k5 error: " << (k5 - tip.row(0).transpose()).norm() << " m\n";
 
-  Points3<double> cable(61, 3);
-  for (int i = 0; i < 61; ++i) cable.row(i) << -0.03 + 0.001 * i, -0.065, -0.003;
+  // One cable across the approach, below the gripper's top face at the goal, and one over the
+  // rear of the goal footprint, 5 mm above the top face.
+  Points3<double> cables(122, 3);
+  for (int i = 0; i < 61; ++i) {
+    cables.row(i) << -0.03 + 0.001 * i, -0.09, -0.003;
+    cables.row(61 + i) << -0.03 + 0.001 * i, -0.07, 0.008;
+  }
   const Vector3<double> goal = k5 - Vector3<double>(0, 0, 0.012);
-  const Vector3<double> start = goal + Vector3<double>(0, -0.03, 0.015);
+  const Vector3<double> final_goal = goal + Vector3<double>(0, 0.03, 0);
+  const Vector3<double> start = goal + Vector3<double>(0, -0.06, 0.015);
+  const Vector3<double> gripper(0.01, 0.03, 0.006);
   const Points3<double> target(0, 3);
-  const auto plan =
-      planPregrasp<double>(target, cable, start, goal, goal, Vector3<double>(0.01, 0.03, 0.006));
-  std::cout << "plan: " << planStatusName(plan.status) << ", " << plan.waypoints.rows()
-            << " waypoints, " << plan.expansions << " expansions\n";
-  return plan.status == PlanStatus::kFound && (k5 - tip.row(0).transpose()).norm() < 1e-9 ? 0 : 1;
+  const double cable_radius = 0.001;
+  const auto plan = planApproach<double>(target, cables, start, goal, final_goal, gripper,
+                                         PlannerConfig<double>::shipped(), cable_radius);
+  std::cout << "plan: " << planStatusName(plan.status) << ", " << plan.message << ", "
+            << plan.trajectory.rows() << " trajectory points, " << plan.expansions
+            << " expansions\n";
+  const bool arrived = plan.status == PlanStatus::kFound &&
+                       (plan.trajectory.bottomRows<1>().transpose() - goal).norm() < 1e-12;
+  const bool over_the_cable = plan.message.rfind("via the pose above the goal", 0) == 0;
+  return arrived && over_the_cable && (k5 - tip.row(0).transpose()).norm() < 1e-9 ? 0 : 1;
 }

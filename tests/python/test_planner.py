@@ -152,11 +152,48 @@ def test_invalid_inputs_raise(kwargs, message):
 
 @pytest.mark.parametrize(
     "field, value",
-    [("resolution", 0.0), ("connectivity", 8), ("max_expansions", 0), ("contact_weight", -1.0)],
+    [
+        ("resolution", 0.0),
+        ("connectivity", 8),
+        ("max_expansions", 0),
+        ("max_expansions", 2.5),
+        ("contact_weight", -1.0),
+        ("crop_size", (0.08, 0.04)),
+        ("crop_growth", (0.0, -0.01, 0.0)),
+        ("rear_margin", np.nan),
+        ("max_setback", 1.0),
+    ],
 )
 def test_invalid_config_raises(field, value):
     with pytest.raises(ValueError, match=field):
         tabgrasp.PlannerConfig(**{field: value})
+
+
+def test_config_defaults_and_the_shipped_recipe_come_from_the_header():
+    from tabgrasp import _core
+
+    native = _core.PlannerConfig.paper()
+    paper = tabgrasp.PlannerConfig.paper()
+    assert paper == tabgrasp.PlannerConfig()
+    assert paper.resolution == native.resolution and paper.max_setback == native.max_setback
+    np.testing.assert_array_equal(paper.crop_offset, native.crop_offset)
+    shipped = tabgrasp.PlannerConfig.shipped()
+    assert shipped.clear_above and shipped.refuse_slide_under and not paper.clear_above
+    np.testing.assert_array_equal(shipped.crop_growth, _core.PlannerConfig.shipped().crop_growth)
+    assert shipped.to_native().rear_margin == shipped.rear_margin > 0
+
+
+def test_plan_approach_with_the_paper_config_is_plan_pregrasp():
+    from tabgrasp.planning.pregrasp import plan_approach
+
+    cable = cable_along_x(GOAL[1] - 0.015, GOAL[2] + 0.005)
+    direct = tabgrasp.plan_pregrasp(NONE, cable, START, GOAL, BOX)
+    approach = plan_approach(
+        NONE, cable, START, GOAL, BOX, tabgrasp.PlannerConfig(), cable_radius=0.001
+    )
+    np.testing.assert_array_equal(approach.trajectory, direct.trajectory)
+    with pytest.raises(ValueError, match="cable_radius"):
+        plan_approach(NONE, cable, START, GOAL, BOX, tabgrasp.PlannerConfig(), cable_radius=-1.0)
 
 
 def test_sliding_sideways_under_an_obstacle_is_refused_on_request():

@@ -114,6 +114,11 @@ class PlannerConfig:
         self.to_native().validate()
 
     @classmethod
+    def paper(cls) -> PlannerConfig:
+        """The paper's planner: every improvement off (the defaults)."""
+        return cls()
+
+    @classmethod
     def shipped(cls) -> PlannerConfig:
         """The recipe of the ``tabgrasp`` planner."""
         native = _core.PlannerConfig.shipped()
