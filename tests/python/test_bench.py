@@ -3,6 +3,7 @@
 import json
 import re
 from dataclasses import replace
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -142,6 +143,19 @@ def test_clear_above_goes_over_a_cable_and_pushes_it_down():
     # The pose above the goal clears the cable: the gripper's bottom passes above it.
     assert plan.trajectory[:, 2].max() - 0.003 > cable[0, 2] + 0.001
     assert _over_cables(cable + [0, 0, -0.02], start, config) is None
+    # The recovery after arrival: the shipped planner's goal handling without a setback.
+    scene = SimpleNamespace(
+        pp=PP,
+        pf=PP + [0, 0.03, 0],
+        gripper_size=BOX,
+        crop_center=PP + [0.0, -0.015, 0.01],
+        crop_size=np.array([0.08, 0.04, 0.04]),
+        config=SimpleNamespace(cable_radius=0.001),
+    )
+    ours = strategy("tabgrasp+recover")
+    recovery = ours.plan_recovery(scene, NOTHING, cable, start)
+    assert recovery.found and recovery.message.endswith(" 0 mm behind it")
+    assert ours.plan_recovery(scene, NOTHING, cable + [0, 0, -0.02], start) is None
 
 
 def test_push_under_descends_behind_a_cable_on_the_rear_edge_then_advances():
