@@ -20,9 +20,7 @@ machine's speed drifts (since 2026-12-20; before, each variant was timed in its 
 
 With ``--extra-height`` the same tabs are also timed seen from a second rig pose, as
 ``tabgrasp bench pulltabs`` looks: each pose's pair detected on its own, then merged
-(:func:`tabgrasp.perception.merge_detections`). With ``--sideways X [X ...]`` they are timed
-with the first look from those sideways pairs (``tabgrasp bench pulltabs --sideways``), the
-extra heights too if given.
+(:func:`tabgrasp.perception.merge_detections`).
 """
 
 from __future__ import annotations
@@ -46,18 +44,12 @@ _TABS_PER_SCENE = 4
 _WARMUP = 3  # the first calls trace and freeze the networks
 
 
-def render_tabs(
-    n_scenes: int,
-    seed: int,
-    extra_heights: tuple[float, ...] = (),
-    sideways: tuple[float, ...] = (0.0,),
-) -> list[tuple]:
+def render_tabs(n_scenes: int, seed: int, extra_heights: tuple[float, ...] = ()) -> list[tuple]:
     """(images, cameras, hinge) of the first tabs of benchmark scenes, as the bench looks
-    (with ``extra_heights``: from those rig poses too, 2 more views each; ``sideways``: the
-    first look's pairs, m to the side)."""
+    (with ``extra_heights``: from those rig poses too, 2 more views each)."""
     from tabgrasp.bench.pulltabs import PullTabBenchConfig, benchmark_views
 
-    config = PullTabBenchConfig(extra_heights=extra_heights, sideways=sideways)
+    config = PullTabBenchConfig(extra_heights=extra_heights)
     return [
         (np.stack([v.rgb for v in views]), [v.camera for v in views], hinge)
         for index in range(n_scenes)
@@ -173,12 +165,6 @@ def main() -> None:
         action="append",
         help="also time detections with a second rig pose at this height (m); repeatable",
     )
-    parser.add_argument(
-        "--sideways",
-        type=float,
-        nargs="+",
-        help="also time the first look from these sideways pairs (m), as bench pulltabs does",
-    )
     parser.add_argument("--out", type=Path, default=Path("results/pulltab-detection-timing.json"))
     args = parser.parse_args()
     if not 1 <= args.scenes <= 100 or not 1 <= args.repeats <= 100:
@@ -188,7 +174,8 @@ def main() -> None:
     from tabgrasp.models import KeypointEnsemble, PullTabSegmenter
 
     torch.set_num_threads(1)  # before the first call: ONNX Runtime takes torch's thread count
-    first_alone = load_pulltab_models()[1].members[0]  # before the first render (see there)
+    # before the first render (tabgrasp._runtime, rule 2)
+    first_alone = load_pulltab_models()[1].members[0]
     # the ensemble as shipped before 2026-12-20: the second network not mirror-averaged
     three_evaluations = KeypointEnsemble.load(mirrored=[True, False])
     # the shipped models on TorchScript, the runtime before 2026-12-18's ninth session
@@ -216,11 +203,6 @@ def main() -> None:
         shots = render_tabs(args.scenes, args.seed, extra)
         prefix = f"extra_heights={list(extra)},"
         results.update(time_detections(shots, args.repeats, {prefix: {}}))
-    if args.sideways:
-        extra, sideways = tuple(args.extra_height or ()), tuple(args.sideways)
-        shots = render_tabs(args.scenes, args.seed, extra, sideways)
-        prefix = f"sideways={list(sideways)},extra_heights={list(extra)},"
-        results.update(time_detections(shots, args.repeats, {prefix: {}}))
     shipped = load_pulltab_models()
     networks = {"segmenter": shipped[0].network}
     networks.update({f"keypoints_{i}": m.network for i, m in enumerate(shipped[1].members)})
@@ -234,7 +216,6 @@ def main() -> None:
         "scenes": args.scenes,
         "seed": args.seed,
         "torch_threads": 1,
-        "sideways_m": args.sideways,
         "environment": describe_environment(1),  # the CPU decides these times
         "runtimes": {
             "shipped": _runtimes(*shipped),

@@ -250,10 +250,12 @@ def test_the_environment_names_the_onnxruntime_the_networks_ran_on():
 
 
 def test_the_cli_offers_exactly_the_benchmarks_goal_sources(capsys):
-    # The CLI lists the modes itself (importing the benchmark would load MuJoCo for --help);
-    # this keeps the two lists the same.
-    from tabgrasp.bench.planning import GOAL_SOURCES
+    # The CLI takes the modes from the library's registry, the one the benchmark checks.
+    from tabgrasp.bench import planning
     from tabgrasp.cli import main
+    from tabgrasp.planning.goals import GOAL_SOURCES
+
+    assert GOAL_SOURCES == ("truth", "detected") and planning.GOAL_SOURCES is GOAL_SOURCES
 
     with pytest.raises(SystemExit):
         main(["bench", "planning", "--help"])

@@ -35,17 +35,17 @@ def test_every_variant_times_every_shot_and_the_models_keep_their_setting():
         assert row["n"] == 2 * len(shots) and 0 < row["median_ms"] <= row["p95_ms"]
 
 
-def test_sideways_shots_hold_one_pair_per_sideways_pose():
+def test_extra_height_shots_hold_one_pair_per_rig_pose():
     plain = bench_pulltab_detection.render_tabs(1, 0)
-    sideways = bench_pulltab_detection.render_tabs(1, 0, sideways=(-0.01, 0.01))
-    assert len(plain) == len(sideways) >= 1
-    for (images, cameras, hinge), (side_images, side_cameras, side_hinge) in zip(plain, sideways):
+    higher = bench_pulltab_detection.render_tabs(1, 0, extra_heights=(0.05,))
+    assert len(plain) == len(higher) >= 1
+    for (images, cameras, hinge), (both_images, both_cameras, both_hinge) in zip(plain, higher):
         assert images.shape[0] == len(cameras) == 2
-        assert side_images.shape[0] == len(side_cameras) == 4
-        np.testing.assert_allclose(hinge, side_hinge)
-        # each sideways pair is the plain pair moved along x by its offset
-        for pair, offset in ((side_cameras[:2], -0.01), (side_cameras[2:], 0.01)):
-            for camera, plain_camera in zip(pair, cameras):
-                np.testing.assert_allclose(
-                    camera.center - plain_camera.center, [offset, 0.0, 0.0], atol=1e-9
-                )
+        assert both_images.shape[0] == len(both_cameras) == 4
+        np.testing.assert_allclose(hinge, both_hinge)
+        np.testing.assert_array_equal(both_images[:2], images)  # the first pose's pair first
+        # the second pair is the first moved up from 3 to 5 cm above the nominal tip
+        for camera, plain_camera in zip(both_cameras[2:], cameras):
+            np.testing.assert_allclose(
+                camera.center - plain_camera.center, [0.0, 0.0, 0.02], atol=1e-9
+            )

@@ -1,4 +1,4 @@
-"""Planning on detected pull tab goals (tabgrasp.bench.goals, ``--goals detected``).
+"""Planning on detected pull tab goals (tabgrasp.planning.goals, ``--goals detected``).
 
 Truths: the scene's own goal rule (Scene.pp / Scene.pf from the simulator's key points) and
 the success check on the simulated state, which must keep measuring against the true p_p.
@@ -11,11 +11,18 @@ import dataclasses
 import numpy as np
 import pytest
 
-from tabgrasp.bench.goals import GoalEstimate, SceneWithGoals, goals_from_keypoints
-from tabgrasp.bench.planning import FINAL_LOOK_POSES, run_planning, run_scene, scene_seed
+from tabgrasp.bench.planning import _keypoint_error_m, run_planning, run_scene, scene_seed
+from tabgrasp.perception.pulltab.look import LookConfig
+from tabgrasp.planning.goals import (
+    FINAL_LOOK_POSES,
+    GoalEstimate,
+    SceneWithGoals,
+    goals_from_keypoints,
+)
 from tabgrasp.planning.loop import run_strategy
 from tabgrasp.planning.strategies import strategy
-from tabgrasp.sim import SceneConfig, make_scene
+from tabgrasp.sim import SceneConfig, SimulatedRobot, loop_appearance, make_scene
+from tabgrasp.switch import port_hinge
 
 try:  # before any render (see load_pulltab_models); the model tests skip without torch
     import torchvision  # noqa: F401
@@ -43,7 +50,7 @@ def test_scene_with_goals_plans_on_the_estimate_and_is_judged_on_the_truth(scene
     shift = np.array([0.0, 0.0, 0.002])  # a detection 2 mm too high
     keypoints = scene.keypoints[scene.target_cable] + shift
     pp, pf = goals_from_keypoints(keypoints, scene.config.pregrasp_drop)
-    estimate = GoalEstimate(True, keypoints, pp, pf, np.full(5, 0.002), 0.0)
+    estimate = GoalEstimate(True, keypoints, pp, pf, 0.0)
     seen = SceneWithGoals(scene, estimate)
     np.testing.assert_allclose(seen.pp, scene.pp + shift)
     np.testing.assert_allclose(seen.crop_center, scene.crop_center + shift)
@@ -57,16 +64,15 @@ def test_scene_with_goals_plans_on_the_estimate_and_is_judged_on_the_truth(scene
     assert outcome.tip_error == pytest.approx(0.002, abs=2e-4)
     assert not outcome.success  # (teleported into the cables, it is also flagged unstable)
     with pytest.raises(ValueError, match="found"):
-        SceneWithGoals(scene, GoalEstimate(False, *([np.nan] * 5)))
+        SceneWithGoals(scene, GoalEstimate(False, *([np.nan] * 4)))
 
 
 def test_detected_goals_need_parametric_tabs():
     with pytest.raises(ValueError, match="parametric"):
         run_planning(1, 0, ["paper"], goals="detected", progress=False)
-    with pytest.raises(ValueError, match="parametric"):
-        run_planning(1, 0, ["paper"], goals="detected-two-poses", progress=False)
-    with pytest.raises(ValueError, match="goals"):
-        run_planning(1, 0, ["paper"], config=PARAMETRIC, goals="seen", progress=False)
+    for gone in ("seen", "detected-two-poses", "detected-second-look", "detected-final-look"):
+        with pytest.raises(ValueError, match="goals"):
+            run_planning(1, 0, ["paper"], config=PARAMETRIC, goals=gone, progress=False)
 
 
 def test_planning_refuses_pull_tab_weights_it_cannot_use(tmp_path):
@@ -120,57 +126,43 @@ def test_detected_goals_come_from_the_given_segmenter(tmp_path):
 
 
 @pytest.mark.skipif(torchvision is None, reason="needs torch + torchvision")
-def test_two_pose_goals_look_from_the_second_height_too():
-    from tabgrasp.bench.planning import (
-        PLANNED_CORRECTION_ABOVE,
-        SECOND_LOOK_BELOW,
-        SECOND_LOOK_HEIGHT,
-        _goal_looks_record,
-        _goal_source,
-    )
-
-    assert _goal_source("detected").config.extra_heights == ()
-    assert _goal_source("detected-two-poses").config.extra_heights == (SECOND_LOOK_HEIGHT,)
-    assert _goal_source("detected-two-poses").config.second_look_below is None
-    unsure_only = _goal_source("detected-second-look").config
-    assert unsure_only.extra_heights == (SECOND_LOOK_HEIGHT,)
-    assert unsure_only.second_look_below == SECOND_LOOK_BELOW
-    assert _goal_source("truth") is None
-    # The planning summary says which looks a detected-goal run took.
-    assert _goal_looks_record("detected-second-look") == {
-        "extra_heights_m": [SECOND_LOOK_HEIGHT],
-        "second_look_below": SECOND_LOOK_BELOW,
-        "final_look": False,
-        "planned_correction_above_m": None,
-        "final_look_poses_m": None,
-        "final_look_second_look": False,
-        "detection": dataclasses.asdict(_goal_source("detected-second-look").config.detection),
-    }
-    final = _goal_looks_record("detected-final-look")
-    # the record states the default settings: every detected mode must detect with them
-    from tabgrasp.bench.planning import GOAL_SOURCES
+def test_detected_goals_look_twice_and_record_their_looks():
+    from tabgrasp.bench.planning import _goal_source
     from tabgrasp.perception import DetectionConfig
+    from tabgrasp.planning.goals import FIRST_LOOK, GOAL_SOURCES, PLANNED_CORRECTION_ABOVE
 
-    for mode in GOAL_SOURCES:
-        if mode != "truth":
-            assert _goal_source(mode).config.detection == DetectionConfig()
-            assert _goal_looks_record(mode)["detection"] == dataclasses.asdict(DetectionConfig())
-    assert final["final_look"] and final["second_look_below"] == SECOND_LOOK_BELOW
-    assert final["planned_correction_above_m"] == PLANNED_CORRECTION_ABOVE
-    # The record says what the source does: the two sideways poses, no higher second look.
-    source = _goal_source("detected-final-look")
-    assert final["final_look_poses_m"] == [list(p) for p in source.final_poses]
+    assert GOAL_SOURCES == ("truth", "detected")
+    assert _goal_source("truth") is None
+    source = _goal_source("detected")
+    # The first look: a second pair 5 cm above the nominal tip when k1, k2 or k5 is under 0.2.
+    assert source.first == FIRST_LOOK
+    assert FIRST_LOOK.extra_heights == (0.05,) and FIRST_LOOK.second_look_below == 0.2
+    # Every look detects with the default settings.
+    assert FIRST_LOOK.detection == DetectionConfig()
+    # The final look: the first pose shifted 1 cm to either side, both always taken.
     assert source.final_poses == FINAL_LOOK_POSES == ((-0.01, 0.03), (0.01, 0.03))
-    assert not final["final_look_second_look"]
-    assert _goal_looks_record("truth") is None
+    # The planning summary says which looks a detected-goal run took.
+    assert source.record() == {
+        "first_look": dataclasses.asdict(FIRST_LOOK),
+        "final_look_poses_m": [list(p) for p in FINAL_LOOK_POSES],
+        "planned_correction_above_m": PLANNED_CORRECTION_ABOVE,
+    }
+    assert source.record()["first_look"]["detection"] == dataclasses.asdict(DetectionConfig())
+
+
+@pytest.fixture(scope="module")
+def detected_records():
+    """One scene planned on detected goals by the paper's planner and ours."""
+    seed = scene_seed(BENCH_SEED, 1)
+    records = run_scene(seed, ["paper", "tabgrasp"], PARAMETRIC, goals="detected")
+    return {record["planner"]: record for record in records}
 
 
 @pytest.mark.skipif(torchvision is None, reason="needs torch + torchvision")
-def test_a_scene_planned_on_detected_goals_records_the_detection():
-    seed = scene_seed(BENCH_SEED, 1)
-    (record,) = run_scene(seed, ["paper"], PARAMETRIC, goals="detected")
+def test_a_scene_planned_on_detected_goals_records_the_detection(detected_records):
+    record = detected_records["paper"]
     assert record["goals_found"] in (True, False)
-    assert record["goal_poses"] == 1  # one rig pose in this mode
+    assert record["goal_poses"] in (1, 2)  # the higher pair only when the first is unsure
     if record["goals_found"]:
         # The shipped detector's p95 is under 3 mm on held-out scenes (RESULTS.md section 4).
         errors = np.array(record["keypoint_error_mm"])
@@ -213,8 +205,8 @@ def test_a_long_final_correction_is_planned_and_ends_on_the_corrected_goal(scene
     drop = scene.config.pregrasp_drop
     truth = scene.keypoints[scene.target_cable]
     off = truth + np.array([0.003, 0.0, 0.0])
-    first = GoalEstimate(True, off, *goals_from_keypoints(off, drop), np.full(5, 0.003), 0.0)
-    corrected = GoalEstimate(True, truth, *goals_from_keypoints(truth, drop), np.zeros(5), 0.0)
+    first = GoalEstimate(True, off, *goals_from_keypoints(off, drop), 0.0)
+    corrected = GoalEstimate(True, truth, *goals_from_keypoints(truth, drop), 0.0)
 
     def correct(now):
         now.use(corrected)
@@ -246,80 +238,66 @@ def test_a_long_final_correction_is_planned_and_ends_on_the_corrected_goal(scene
 def test_scene_with_goals_takes_a_later_estimate(scene):
     drop = scene.config.pregrasp_drop
     truth = scene.keypoints[scene.target_cable]
-    first = GoalEstimate(True, truth, *goals_from_keypoints(truth, drop), np.zeros(5), 0.0)
+    first = GoalEstimate(True, truth, *goals_from_keypoints(truth, drop), 0.0)
     seen = SceneWithGoals(scene, first)
     later_points = truth + np.array([0.0, 0.001, 0.0])
-    later = GoalEstimate(
-        True, later_points, *goals_from_keypoints(later_points, drop), np.full(5, 0.001), 0.0, 2
-    )
+    later = GoalEstimate(True, later_points, *goals_from_keypoints(later_points, drop), 0.0, 2)
     seen.use(later)
     assert seen.estimate is later and seen.truth is scene
     np.testing.assert_allclose(seen.pp, scene.pp + [0.0, 0.001, 0.0], atol=1e-12)
     np.testing.assert_allclose(seen.keypoints[scene.target_cable], later_points)
     with pytest.raises(ValueError, match="found"):
-        seen.use(GoalEstimate(False, *([np.nan] * 5)))
+        seen.use(GoalEstimate(False, *([np.nan] * 4)))
     np.testing.assert_allclose(seen.pp, later.pp)  # a refused estimate changes nothing
     import copy
 
     assert copy.copy(seen).pp is seen.pp  # no endless __getattr__ before __init__
 
 
+def _robot_at_the_target(scene):
+    """The loop's cameras over ``scene``, the gripper rendered in every look (so a first look
+    at p0 sees what a final look sees), and the target's hinge."""
+    robot = SimulatedRobot(scene, appearance=loop_appearance(scene), show_gripper=True)
+    return robot.capture, port_hinge(scene, scene.target_port)
+
+
 @pytest.mark.skipif(torchvision is None, reason="needs torch + torchvision")
 def test_looking_again_at_an_unchanged_scene_changes_nothing(scene):
     # Truth: the same views twice triangulate to the same points (least squares over
     # duplicated rows has the same solution), so the merge must give the first look back.
-    from tabgrasp.bench.goals import detect_goals, look_again
-    from tabgrasp.bench.pulltabs import PullTabBenchConfig
-    from tabgrasp.perception import load_pulltab_models
+    from tabgrasp.planning.goals import DetectedGoals
 
-    models = load_pulltab_models()
+    one_pose = LookConfig()  # the first look from one pose, the final look from that pose
+    goals = DetectedGoals(first=one_pose, final_poses=[(0.0, one_pose.height)])
     scene.reset()  # the gripper back at p0 (other tests of the module move it)
-    # The final look renders the gripper; the first look here does too, so both see the
-    # same images.
-    first = detect_goals(scene, models, PullTabBenchConfig(show_gripper=True))
+    capture, hinge = _robot_at_the_target(scene)
+    drop = scene.config.pregrasp_drop
+    first = goals.first_look(capture, hinge, drop)
     assert first.found, "the test scene's target should be found from one pose"
-    again, merged = look_again(scene, models, first)
+    again, merged = goals.final_look(capture, hinge, first, drop)
     assert merged and again.found and again.poses == first.poses + 1
     assert len(again.look.views) == len(first.look.views) + 2
     np.testing.assert_allclose(again.keypoints, first.keypoints, atol=1e-6)
-    np.testing.assert_allclose(again.keypoint_error_m, first.keypoint_error_m, atol=1e-6)
+    np.testing.assert_allclose(
+        _keypoint_error_m(again, scene), _keypoint_error_m(first, scene), atol=1e-6
+    )
     assert again.seconds > first.seconds
     with pytest.raises(ValueError, match="found"):
-        look_again(scene, models, GoalEstimate(False, *([np.nan] * 5)))
-
-
-@pytest.mark.skipif(torchvision is None, reason="needs torch + torchvision")
-def test_the_final_look_takes_the_higher_pose_as_the_first_look_does(scene):
-    from tabgrasp.bench.goals import detect_goals, look_again
-    from tabgrasp.bench.pulltabs import PullTabBenchConfig
-    from tabgrasp.perception import load_pulltab_models
-
-    models = load_pulltab_models()
-    scene.reset()
-    always = PullTabBenchConfig(extra_heights=(0.02,), show_gripper=True)  # the higher pair too
-    first = detect_goals(scene, models, always)
-    assert first.found and first.poses == 2
-    again, merged = look_again(scene, models, first, always)
-    assert merged and again.poses == first.poses + 2
-    assert len(again.look.views) == len(first.look.views) + 4
-    # Truth as in the unchanged-scene test: the same views twice give the first look back.
-    np.testing.assert_allclose(again.keypoints, first.keypoints, atol=1e-6)
-    alone, _ = look_again(scene, models, first, always, second_look=False)
-    assert alone.poses == first.poses + 1
-    assert len(alone.look.views) == len(first.look.views) + 2
+        goals.final_look(capture, hinge, GoalEstimate(False, *([np.nan] * 4)), drop)
 
 
 @pytest.mark.skipif(torchvision is None, reason="needs torch + torchvision")
 def test_the_final_look_takes_every_pose_it_is_given(scene):
-    from tabgrasp.bench.goals import detect_goals, look_again
-    from tabgrasp.bench.pulltabs import PullTabBenchConfig
-    from tabgrasp.perception import load_pulltab_models
+    from tabgrasp.perception.pulltab.look import look_and_detect
+    from tabgrasp.planning.goals import DetectedGoals
 
-    models = load_pulltab_models()
+    config = LookConfig()
+    goals = DetectedGoals(first=config)  # the final look from FINAL_LOOK_POSES
     scene.reset()
-    config = PullTabBenchConfig(show_gripper=True)
-    first = detect_goals(scene, models, config)
-    again, merged = look_again(scene, models, first, config, poses=FINAL_LOOK_POSES)
+    capture, hinge = _robot_at_the_target(scene)
+    drop = scene.config.pregrasp_drop
+    first = goals.first_look(capture, hinge, drop)
+    again, merged = goals.final_look(capture, hinge, first, drop)
     assert merged and again.poses == first.poses + 2
     views = again.look.views
     assert len(views) == len(first.look.views) + 4
@@ -331,16 +309,21 @@ def test_the_final_look_takes_every_pose_it_is_given(scene):
         centres = np.array([v.camera.T_world_camera[:3, 3] for v in pair])
         shift = [sideways, 0.0, height - config.height]
         np.testing.assert_allclose(centres - first_centres, [shift, shift], atol=1e-9)
+
     # Bad poses are refused before anything is rendered.
+    def no_capture(pose):
+        raise AssertionError("rendered before the poses were checked")
+
     for bad in [(), [(0.0,)], [(0.0, 0.5)], [(np.nan, 0.03)], [(0.0, 0.03)] * 17, "ab"]:
         with pytest.raises(ValueError, match="offsets"):
-            look_again(scene, models, first, config, poses=bad)
+            DetectedGoals(final_poses=bad)
+        with pytest.raises(ValueError, match="offsets"):
+            look_and_detect(no_capture, hinge, config, goals.models, offsets=bad)
 
 
 @pytest.mark.skipif(torchvision is None, reason="needs torch + torchvision")
-def test_a_final_look_run_records_what_the_look_changed():
-    seed = scene_seed(BENCH_SEED, 1)
-    (record,) = run_scene(seed, ["tabgrasp"], PARAMETRIC, goals="detected-final-look")
+def test_a_final_look_run_records_what_the_look_changed(detected_records):
+    record = detected_records["tabgrasp"]
     assert record["goals_found"], "the test scene's target should be found"
     assert record["plan_status"] == "found"
     final_k5 = record["final_look_k5_error_mm"]

@@ -5,14 +5,13 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from tabgrasp.bench.perception import (
+from tabgrasp.bench.observers import make_observer
+from tabgrasp.bench.perception import mask_iou, reconstruction_metrics, tracing_metrics
+from tabgrasp.perception.cables import (
     PerceptionConfig,
     global_view_groups,
-    make_observer,
-    mask_iou,
     perception_config,
-    reconstruction_metrics,
-    tracing_metrics,
+    thin_mask,
     voxel_reduce,
 )
 
@@ -103,8 +102,6 @@ def test_a_perception_mode_is_checked_without_loading_a_network(monkeypatch):
 
 
 def test_thin_mask_keeps_every_second_pixel_of_the_mask(rng):
-    from tabgrasp.bench.perception import thin_mask
-
     mask = rng.random((7, 9)) > 0.3
     thinned = thin_mask(mask, 2)
     rows, cols = np.nonzero(thinned)

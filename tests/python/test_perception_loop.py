@@ -3,7 +3,9 @@
 import numpy as np
 import pytest
 
-from tabgrasp.bench.perception import PerceptionConfig, PerceptionObserver, evaluate_scene
+from tabgrasp.bench.observers import BenchPerceptionObserver, scan_camera
+from tabgrasp.bench.perception import evaluate_scene
+from tabgrasp.perception.cables import PerceptionConfig
 from tabgrasp.planning.loop import run_strategy
 from tabgrasp.planning.strategies import strategy
 from tabgrasp.sim import make_scene
@@ -25,7 +27,8 @@ def test_local_perception_meets_its_accuracy_targets_on_one_scene():
 
 
 def test_the_planner_fed_by_perception_chooses_the_true_target_and_succeeds(scene):
-    observer = PerceptionObserver(PerceptionConfig(scan="local"))
+    config = PerceptionConfig(scan="local")
+    observer = BenchPerceptionObserver(config, scan_camera(config))
     truth = run_strategy(scene, strategy("tabgrasp"))
     perceived = run_strategy(scene, strategy("tabgrasp"), observer=observer)
     assert perceived["target_chosen_right"]
@@ -40,9 +43,9 @@ def test_the_planner_fed_by_perception_chooses_the_true_target_and_succeeds(scen
 
 
 RENDER_THEN_PLAN = """
-from tabgrasp.bench.planning import run_planning, worker_context
+from tabgrasp._runtime import has_rendered, worker_context
+from tabgrasp.bench.planning import run_planning
 from tabgrasp.sim import gantry_pose, make_scene
-from tabgrasp.sim.render import has_rendered
 
 scene = make_scene({seed})
 assert not has_rendered() and worker_context().get_start_method() == "fork"

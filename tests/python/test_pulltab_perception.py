@@ -15,7 +15,7 @@ import pytest
 
 from tabgrasp import triangulate
 from tabgrasp.perception import DetectionConfig, detect_pulltab, load_pulltab_models
-from tabgrasp.sim import SceneConfig, StereoRig, gantry_pose, make_scene
+from tabgrasp.sim import SceneConfig, SimulatedRobot, StereoRig, gantry_pose, make_scene
 from tabgrasp.switch import port_hinge
 
 try:  # before any render (see load_pulltab_models); the model tests skip without torch
@@ -122,7 +122,7 @@ def two_pose_views(scene, tab_index: int) -> tuple[np.ndarray, list]:
 def two_pose_truth(scene) -> tuple[np.ndarray, list, np.ndarray, np.ndarray]:
     """The target's hinge, its four views (:func:`two_pose_views`), its true key points (5, 3)
     and their crop pixels in each view (4, 5, 2)."""
-    from tabgrasp.data.prompts import first_prompt
+    from tabgrasp.perception.prompts import first_prompt
     from tabgrasp.switch import crop_origin
 
     tab_index = scene.target_cable
@@ -225,7 +225,7 @@ def _pair_and_pixels(miss_px: float):
 
 
 def test_spread_weighting_leaves_unrefinable_points_and_keeps_inliers_inliers():
-    from tabgrasp.perception.pulltab import _spread_weighted
+    from tabgrasp.perception.pulltab.triangulate import _spread_weighted
 
     cameras, truth, pixels, points, errors = _pair_and_pixels(5.0)
     inliers, ok = np.ones((5, 2), dtype=bool), np.ones(5, dtype=bool)
@@ -277,13 +277,13 @@ class PoseOrderKeypoints:
 
 @pytest.mark.parametrize("first_view_wrong", [False, True])
 def test_second_look_only_when_the_first_is_unsure(scene, first_view_wrong):
-    from tabgrasp.bench.pulltabs import PullTabBenchConfig, look_and_detect
-    from tabgrasp.data.prompts import first_prompt
+    from tabgrasp.perception.prompts import first_prompt
+    from tabgrasp.perception.pulltab.look import LookConfig, look_and_detect
     from tabgrasp.switch import crop_origin
 
     tab_index = scene.target_cable
     hinge = port_hinge(scene, scene.occupied_ports[tab_index])
-    config = PullTabBenchConfig(extra_heights=(0.05,), second_look_below=0.1)
+    config = LookConfig(extra_heights=(0.05,), second_look_below=0.1)
     cameras = [
         camera
         for height in (config.height, 0.05)
@@ -294,8 +294,9 @@ def test_second_look_only_when_the_first_is_unsure(scene, first_view_wrong):
     crop_pixels = np.stack([c.project(truth) - o for c, o in zip(cameras, origins)])
     if first_view_wrong:
         crop_pixels[1] += (0.0, 10.0)  # the right view 10 px low: the pair disagrees
+    capture = SimulatedRobot(scene).capture
     look = look_and_detect(
-        scene, hinge, config, None, (RecordingSegmenter(), PoseOrderKeypoints(crop_pixels))
+        capture, hinge, config, (RecordingSegmenter(), PoseOrderKeypoints(crop_pixels))
     )
     assert look.poses == (2 if first_view_wrong else 1)
     assert len(look.views) == 2 * look.poses
@@ -303,70 +304,37 @@ def test_second_look_only_when_the_first_is_unsure(scene, first_view_wrong):
     assert np.linalg.norm(look.detection.keypoints - truth, axis=1).max() < 1e-4
     assert look.detection.inliers[:, 1].all() != first_view_wrong
     models = (RecordingSegmenter(), PoseOrderKeypoints(crop_pixels))
-    always = look_and_detect(scene, hinge, PullTabBenchConfig(extra_heights=(0.05,)), None, models)
+    always = look_and_detect(capture, hinge, LookConfig(extra_heights=(0.05,)), models)
     assert always.poses == 2 and len(always.views) == 4
 
 
-def test_a_sideways_first_look_takes_every_pose_and_triangulates_the_truth(scene):
-    from tabgrasp.bench.pulltabs import PullTabBenchConfig, look_and_detect
-    from tabgrasp.data.prompts import first_prompt
+def test_a_look_at_given_offsets_takes_every_pose_and_triangulates_the_truth(scene):
+    from tabgrasp.perception.prompts import first_prompt
+    from tabgrasp.perception.pulltab.look import LookConfig, check_offsets, look_and_detect
     from tabgrasp.switch import crop_origin
 
     tab_index = scene.target_cable
     hinge = port_hinge(scene, scene.occupied_ports[tab_index])
-    config = PullTabBenchConfig(sideways=(-0.01, 0.01))
-    poses = [gantry_pose(hinge + NOMINAL_TIP, 0.2, (x, config.height)) for x in config.sideways]
+    # extra_heights and second_look_below have no say once the poses are given
+    config = LookConfig(extra_heights=(0.05,), second_look_below=1.0)
+    offsets = [(-0.01, config.height), (0.01, config.height)]
+    poses = [gantry_pose(hinge + NOMINAL_TIP, 0.2, offset) for offset in offsets]
     cameras = [camera for pose in poses for camera in StereoRig().cameras(pose)]
     truth = scene.keypoints[tab_index]
     origins = [crop_origin(first_prompt(c, hinge).box, 160, c.width, c.height) for c in cameras]
     crop_pixels = np.stack([c.project(truth) - o for c, o in zip(cameras, origins)])
     models = (RecordingSegmenter(), PoseOrderKeypoints(crop_pixels))
-    look = look_and_detect(scene, hinge, config, None, models)
+    look = look_and_detect(SimulatedRobot(scene).capture, hinge, config, models, offsets=offsets)
     assert look.poses == 2 and len(look.views) == 4
     # Truth: the rendered cameras are the rig's at the two sideways poses, and exact key
     # points in all four views triangulate to the simulator's.
     for view, camera in zip(look.views, cameras):
         np.testing.assert_allclose(view.camera.T_world_camera, camera.T_world_camera, atol=1e-12)
     assert np.linalg.norm(look.detection.keypoints - truth, axis=1).max() < 1e-4
-    for bad in [(), (0.2,), (np.nan,)]:
+    for bad in [(), [(0.2, 0.03)], [(np.nan, 0.03)], [("left", 0.03)], [(0.01,)]]:
         with pytest.raises(ValueError, match="offsets"):
-            PullTabBenchConfig(sideways=bad)
-    with pytest.raises(ValueError, match="sideways"):
-        PullTabBenchConfig(sideways=("left",))
-    assert PullTabBenchConfig(sideways=[0.01]).sideways == (0.01,)  # a list becomes a tuple
-
-
-@pytest.mark.parametrize("right_views_wrong", [False, True])
-def test_a_sideways_first_look_takes_the_second_look_when_its_merge_is_unsure(
-    scene, right_views_wrong
-):
-    from tabgrasp.bench.pulltabs import PullTabBenchConfig, look_and_detect
-    from tabgrasp.data.prompts import first_prompt
-    from tabgrasp.switch import crop_origin
-
-    tab_index = scene.target_cable
-    hinge = port_hinge(scene, scene.occupied_ports[tab_index])
-    config = PullTabBenchConfig(
-        sideways=(-0.01, 0.01), extra_heights=(0.05,), second_look_below=0.1
-    )
-    offsets = [(x, config.height) for x in config.sideways] + [(0.0, 0.05)]
-    cameras = [
-        camera
-        for offset in offsets
-        for camera in StereoRig().cameras(gantry_pose(hinge + NOMINAL_TIP, 0.2, offset))
-    ]
-    truth = scene.keypoints[tab_index]
-    origins = [crop_origin(first_prompt(c, hinge).box, 160, c.width, c.height) for c in cameras]
-    crop_pixels = np.stack([c.project(truth) - o for c, o in zip(cameras, origins)])
-    if right_views_wrong:
-        crop_pixels[[1, 3]] += (0.0, 10.0)  # both sideways pairs disagree the same way
-    models = (RecordingSegmenter(), PoseOrderKeypoints(crop_pixels))
-    look = look_and_detect(scene, hinge, config, None, models)
-    # Truth: the unsure rule reads the two sideways pairs merged; the 5 cm pair (exact here)
-    # joins only when they disagree, and then outvotes the wrong views.
-    assert look.poses == (3 if right_views_wrong else 2)
-    assert len(look.views) == 2 * look.poses
-    assert np.linalg.norm(look.detection.keypoints - truth, axis=1).max() < 1e-4
+            check_offsets(bad)
+    assert check_offsets([[0.01, 0.03]]) == ((0.01, 0.03),)  # lists become tuples
 
 
 def test_merged_looks_equal_one_detection_of_all_views(scene):
@@ -441,11 +409,17 @@ def test_target_ports_are_the_targets_seen_as_among_all_ports():
 
 
 def test_second_look_settings_and_confidence_inputs_are_checked():
-    from tabgrasp.bench.pulltabs import PullTabBenchConfig, is_unsure
+    from tabgrasp.bench.pulltabs import PullTabBenchConfig
     from tabgrasp.perception.pulltab import PullTab, keypoint_confidence
+    from tabgrasp.perception.pulltab.look import LookConfig, is_unsure
 
     with pytest.raises(ValueError, match="needs extra_heights"):
         PullTabBenchConfig(second_look_below=0.1)
+    with pytest.raises(ValueError, match="needs extra_heights"):
+        LookConfig(second_look_below=0.1)
+    # the benchmark's look is the robot's: a list of heights becomes a tuple
+    bench = PullTabBenchConfig(extra_heights=[0.05], second_look_below=0.2)
+    assert bench.look == LookConfig(extra_heights=(0.05,), second_look_below=0.2)
     with pytest.raises(ValueError, match="second_look_below"):
         PullTabBenchConfig(extra_heights=(0.05,), second_look_below=1.5)
     for tabs in (0, True, 2.5):
@@ -504,12 +478,12 @@ def test_the_loaded_shipped_models_are_given_again_after_a_render():
     # Bug fixed: a repeat call with no files re-ran the after-a-render refusal though nothing
     # new is loaded. The check is forced on (as on an install without Triton) after the render.
     code = (
-        "import tabgrasp.perception as p, tabgrasp.perception.pulltab as pt, tabgrasp.sim as s\n"
+        "import tabgrasp._runtime as rt, tabgrasp.perception as p, tabgrasp.sim as s\n"
         "from tabgrasp.models import SHIPPED_KEYPOINT_WEIGHTS\n"
         "first = p.load_pulltab_models()\n"
         "scene = s.make_scene(1)\n"
         "scene.render(s.gantry_pose(scene.keypoints[0, 4], 0.2, (0.0, 0.03)))\n"
-        "pt._mesa_llvm_without_triton = lambda: True\n"
+        "rt._mesa_llvm_without_triton = lambda: True\n"
         "print(p.load_pulltab_models() == first)\n"
         "try:\n    p.load_pulltab_models(keypoint_weights=SHIPPED_KEYPOINT_WEIGHTS)\n"
         "except RuntimeError:\n    print('file refused')\n"
