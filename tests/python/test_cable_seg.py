@@ -315,11 +315,9 @@ def test_the_rgb_skip_network_keeps_the_input_size():
 def test_a_learned_mask_run_names_its_segmenter_runtime_and_threads():
     """The summary says which weights made the masks (their payload hash), on which runtime
     and how many torch threads; a run on the simulator's masks names no segmenter."""
-    from tabgrasp.bench.perception import (
-        PerceptionConfig,
-        describe_cable_segmenter,
-        run_perception,
-    )
+    from tabgrasp.bench.observers import describe_cable_segmenter
+    from tabgrasp.bench.perception import run_perception
+    from tabgrasp.perception.cables import PerceptionConfig
 
     run = run_perception(1, 0, [PerceptionConfig(masks="learned")], progress=False)["run"]
     shipped = CableSegmenter.load()
