@@ -72,7 +72,7 @@ def main() -> None:
 
     torch.set_num_threads(1)  # before the first call: ONNX Runtime takes torch's thread count
     segmenters = {runtime: CableSegmenter.load(runtime=runtime) for runtime in RUNTIMES}
-    views = heldout_views(args.scenes)  # after torchvision's import (see load_pulltab_models)
+    views = heldout_views(args.scenes)  # after the models load (tabgrasp._runtime, rule 2)
     results, eager_masks = {}, None
     for runtime in reversed(RUNTIMES):  # eager first: the others are compared with it
         seconds, masks = time_runtime(segmenters[runtime], views, args.repeats)
