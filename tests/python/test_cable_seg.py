@@ -22,20 +22,18 @@ from tabgrasp.datasets.cables import (  # noqa: E402
     training_scene_seed,
 )
 from tabgrasp.models import CableSegmenter, build_network  # noqa: E402
-from tabgrasp.models.augment import CropSampler  # noqa: E402
 from tabgrasp.models.cable_seg import normalize  # noqa: E402
-from tabgrasp.models.train import (  # noqa: E402
-    DARK_LEVEL,
+from tabgrasp.models.weights import save_weights  # noqa: E402
+from tabgrasp.sim import gantry_pose, make_scene, random_appearance  # noqa: E402
+from tabgrasp.training import DARK_LEVEL, TrainConfig, mask_iou  # noqa: E402
+from tabgrasp.training.cable_crops import CropSampler  # noqa: E402
+from tabgrasp.training.cable_segmenter import (  # noqa: E402
     THRESHOLDS,
-    TrainConfig,
     bce_dice_loss,
     choose_threshold,
     fit,
-    mask_iou,
     pixel_weights,
 )
-from tabgrasp.models.weights import save_weights  # noqa: E402
-from tabgrasp.sim import gantry_pose, make_scene, random_appearance  # noqa: E402
 
 # Unweighted BCE: fixed_batch_loss below measures the plain loss, which 20 steps on the
 # dark-pixel-weighted one need not lower by the same margin.

@@ -29,22 +29,6 @@ from tabgrasp.models.pulltab_nets import (  # noqa: E402
     soft_argmax,
 )
 from tabgrasp.models.pulltab_seg import PullTabSegmenter, prompt_channels  # noqa: E402
-from tabgrasp.models.pulltab_train import (  # noqa: E402
-    DARK_EDGE_RADIUS_PX,
-    PullTabArrays,
-    PullTabTrainConfig,
-    dark_edge_weights,
-    default_data_dirs,
-    draw_batch,
-    ensure_dataset,
-    evaluate_keypoints,
-    fit_keypoints,
-    fit_segmenter,
-    jitter_masks,
-    mask_iou,
-    segmenter_masks,
-    train_keypoint_model,
-)
 from tabgrasp.models.roi import (  # noqa: E402
     crop_to_roi,
     roi_from_boxes,
@@ -53,6 +37,19 @@ from tabgrasp.models.roi import (  # noqa: E402
     sample_to_roi,
 )
 from tabgrasp.perception.prompts import refined_prompt  # noqa: E402
+from tabgrasp.training import (  # noqa: E402
+    PullTabArrays,
+    PullTabTrainConfig,
+    ensure_dataset,
+    evaluate_keypoints,
+    fit_keypoints,
+    fit_segmenter,
+    mask_iou,
+    train_keypoint_model,
+)
+from tabgrasp.training.pulltab_data import draw_batch, jitter_masks, segmenter_masks  # noqa: E402
+from tabgrasp.training.pulltab_fit import DARK_EDGE_RADIUS_PX, dark_edge_weights  # noqa: E402
+from tabgrasp.training.pulltab_runs import default_data_dirs  # noqa: E402
 
 HELDOUT_SEED = 987654  # a data set seed no shipped model was trained or validated on
 

@@ -37,8 +37,7 @@ def train_cable_seg(args: argparse.Namespace) -> int:
     # Before torch starts its OpenMP pool: idle threads sleep instead of spinning, which on
     # a machine shared with other jobs keeps two threads from being slower than one.
     os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
-    from ..models.train import TrainConfig, train_cable_segmenter
-    from ..models.training import with_overrides
+    from ..training import TrainConfig, train_cable_segmenter, with_overrides
 
     config = with_overrides(
         TrainConfig(),
@@ -98,8 +97,7 @@ def _run_pulltab_training(train_function, args: argparse.Namespace, config) -> d
 def train_keypoints(args: argparse.Namespace) -> int:
     """Generate the pull tab data (if missing) and train the key point network."""
     os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # see train_cable_seg
-    from ..models.pulltab_train import PullTabTrainConfig, train_keypoint_model
-    from ..models.training import with_overrides
+    from ..training import PullTabTrainConfig, train_keypoint_model, with_overrides
 
     config = with_overrides(
         PullTabTrainConfig(),
@@ -131,12 +129,12 @@ def train_keypoints(args: argparse.Namespace) -> int:
 def train_pulltab_seg(args: argparse.Namespace) -> int:
     """Generate the pull tab data (if missing) and train the promptable tab segmenter."""
     os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
-    from ..models.pulltab_train import (
+    from ..training import (
         SEGMENTER_DEFAULTS,
         PullTabTrainConfig,
         train_pulltab_segmenter,
+        with_overrides,
     )
-    from ..models.training import with_overrides
 
     config = with_overrides(
         PullTabTrainConfig(**SEGMENTER_DEFAULTS),

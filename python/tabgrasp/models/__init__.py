@@ -1,8 +1,8 @@
 """Learned models of tabgrasp (PyTorch): the cable segmenter and the pull tab models.
 
 Needs the optional ``ml`` dependencies (``pip install 'tabgrasp[ml]'``: torch, torchvision);
-the rest of tabgrasp imports without them. Training data come from :mod:`.data` (the only
-module here that touches the simulator); networks and training loops take arrays.
+the rest of tabgrasp imports without them. Networks, inference runtimes and weights only:
+the training loops are :mod:`tabgrasp.training`, their data :mod:`tabgrasp.datasets`.
 
 Example::
 
@@ -14,9 +14,9 @@ A process forked after this package is imported starts with one torch thread
 (``torch.set_num_threads(1)``): with more, a child forked after the parent ran torch on
 several threads hangs at its first network call. Set more threads in the child if needed.
 
-Pull tabs (:mod:`.pulltab_seg`, :mod:`.keypoints`, trained by :mod:`.pulltab_train` on
-:mod:`tabgrasp.data`'s synthetic tabs; :func:`tabgrasp.perception.detect_pulltab` joins
-them)::
+Pull tabs (:mod:`.pulltab_seg`, :mod:`.keypoints`, trained by
+:mod:`tabgrasp.training.pulltab_runs` on :mod:`tabgrasp.datasets`' synthetic tabs;
+:func:`tabgrasp.perception.detect_pulltab` joins them)::
 
     from tabgrasp.models import KeypointEnsemble, PullTabSegmenter
     mask = PullTabSegmenter.load().segment(crop, box, points, labels)   # SAM's interface

@@ -15,7 +15,7 @@ Candidates of the same size class (DESIGN.md section 6, issue 4):
 
 Measured comparison (``tabgrasp train cable-seg --seed 0 --scenes 40 --steps 800
 --architecture A``: the same 320 training images, 800 AdamW steps of 8 crops of 192 px;
-IoU on the 80 held-out images of 10 held-out scenes, see :mod:`tabgrasp.models.data`):
+IoU on the 80 held-out images of 10 held-out scenes, see :mod:`tabgrasp.datasets.cables`):
 
 =================================  ========  ==========  ===================================
 network                            mean IoU  median IoU  training compute per step
@@ -39,7 +39,7 @@ python/tabgrasp/models/weights/cable_seg.pt`` (100 scenes x 4 poses x 2 cameras 
 training images, 8000 steps of 8 crops, dark cable pixels weighted 5 times in the BCE, one
 torch thread: 45 min beside other jobs on this 2-core machine). The probability threshold,
 0.7, was chosen on 160 images of 20 validation scenes (``choose_threshold`` in
-:mod:`tabgrasp.models.train`) and is stored with the weights. Held-out IoU at 640 x 480
+:mod:`tabgrasp.training.cable_segmenter`) and is stored with the weights. Held-out IoU at 640 x 480
 with random appearance, 80 images of 10 scenes never used in training nor for any choice:
 mean 0.863, median 0.874 (0.854 / 0.863 at threshold 0.5; target 0.85: met). Dark cable
 pixels (max RGB < 50) are now 54 % of the missed ones (69 % before); with the first
@@ -300,7 +300,7 @@ class CableSegmenter(CompiledModel):
 
         ``threshold`` and ``flip`` are passed to the constructor; a None threshold is the
         one stored with the weights (chosen on validation scenes by the training, see
-        :func:`tabgrasp.models.train.choose_threshold`), or 0.5 for files without one.
+        :func:`tabgrasp.training.cable_segmenter.choose_threshold`), or 0.5 for files without one.
         ``runtime`` is one of :data:`tabgrasp.models.inference.RUNTIMES` (default ``"auto"``:
         ONNX Runtime where installed); each image size is compiled on its first call.
 

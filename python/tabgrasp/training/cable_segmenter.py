@@ -1,8 +1,8 @@
 """Training of the cable segmenter on our own synthetic renders (``tabgrasp train cable-seg``).
 
 :func:`train_cable_segmenter` renders (or loads from the cache) the training and held-out
-scenes (:mod:`tabgrasp.models.data`), trains with :func:`fit` and scores the validation and
-held-out renders at full resolution (:func:`evaluate_iou`). Recipes are compared on the
+scenes (:mod:`tabgrasp.datasets.cables`), trains with :func:`fit` and scores the validation
+and held-out renders at full resolution (:func:`evaluate_iou`). Recipes are compared on the
 validation scenes (and the curve during training is theirs); the held-out scenes are only
 scored once, at the end. :func:`fit` and :func:`evaluate_iou` take data sets, not scenes.
 
@@ -17,7 +17,7 @@ from __future__ import annotations
 import json
 import os
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -26,99 +26,21 @@ from torch.nn import functional as F
 
 from .._environment import describe_environment
 from ..datasets.cables import SegmentationData, render_dataset, scene_seeds
-from .augment import CropSampler
-from .cable_seg import ARCHITECTURES, CableSegmenter, build_network, normalize, parameter_count
-from .training import DARK_LEVEL, deterministic_torch, mask_iou, warmup_cosine
+from ..models.cable_seg import CableSegmenter, build_network, normalize, parameter_count
+from .cable_crops import CropSampler
+from .common import DARK_LEVEL, deterministic_torch, mask_iou, warmup_cosine
+from .config import TrainConfig
 
 __all__ = [
-    "DARK_LEVEL",
     "THRESHOLDS",
-    "TrainConfig",
     "bce_dice_loss",
     "choose_threshold",
     "default_cache_dir",
     "evaluate_iou",
     "fit",
-    "mask_iou",
     "pixel_weights",
     "train_cable_segmenter",
 ]
-
-
-@dataclass(frozen=True)
-class TrainConfig:
-    """Settings of one training run; the defaults produced the shipped weights.
-
-    Attributes
-    ----------
-    architecture : str
-        A name in :data:`tabgrasp.models.cable_seg.ARCHITECTURES`.
-    n_scenes, poses_per_scene : int
-        Training scenes and random rig poses per scene (2 images per pose).
-    n_heldout_scenes, heldout_random_poses : int
-        Held-out scenes; each is seen from the perception benchmark's 3 poses plus this many
-        random ones.
-    n_validation_scenes : int
-        Validation scenes, rendered like the held-out ones (the same poses); the curve during
-        training and any choice between runs use these, never the held-out scenes.
-    steps, batch_size, crop_size : int
-        Optimiser steps, crops per step, square crop side (pixels, a multiple of 32).
-    learning_rate, weight_decay : float
-        AdamW; the rate warms up linearly for ``warmup_steps`` and then follows a cosine to
-        1 % of its peak.
-    dark_cable_weight : float
-        Extra binary cross-entropy weight of dark cable pixels (:data:`DARK_LEVEL`): each
-        counts ``1 + dark_cable_weight`` times, so that the rare black-on-black cable
-        pixels, most of the misses, are not drowned by the easy bright ones. 0 disables it.
-    boundary_weight : float
-        Extra binary cross-entropy weight of the pixels on either side of a cable edge
-        (4-neighbourhood and diagonals): about half of the first shipped model's wrong
-        pixels, missed or extra, were within one pixel of an edge. 0 disables it.
-    log_every : int
-        Steps per point of the training curve (the mean loss over those steps).
-    eval_every : int
-        Steps between validation IoU checks on the first ``eval_images`` validation images.
-    threads : int
-        torch CPU threads. One: on the 2-core machine this was made for, two threads made a
-        training step only 10 % faster (0.24 vs 0.27 s of forward + backward for 8 crops of
-        192 px) while taking the core other jobs run on; two
-        threads only help at all with ``OMP_WAIT_POLICY=PASSIVE`` (the CLI sets it),
-        otherwise OpenMP's spinning makes them slower than one.
-    """
-
-    architecture: str = "unet_mnv3s"
-    n_scenes: int = 100
-    poses_per_scene: int = 4
-    n_heldout_scenes: int = 10
-    heldout_random_poses: int = 1
-    n_validation_scenes: int = 20
-    steps: int = 8000
-    batch_size: int = 8
-    crop_size: int = 192
-    learning_rate: float = 2e-3
-    weight_decay: float = 1e-4
-    dark_cable_weight: float = 4.0
-    boundary_weight: float = 0.0
-    warmup_steps: int = 100
-    log_every: int = 50
-    eval_every: int = 1000
-    eval_images: int = 16
-    threads: int = 1
-
-    def __post_init__(self) -> None:
-        if self.architecture not in ARCHITECTURES:
-            raise ValueError(f"architecture must be one of {sorted(ARCHITECTURES)}")
-        for name in ("n_scenes", "poses_per_scene", "steps", "batch_size", "log_every"):
-            if int(getattr(self, name)) < 1:
-                raise ValueError(f"TrainConfig.{name} must be >= 1")
-        if self.crop_size < 32 or self.crop_size % 32:
-            raise ValueError("TrainConfig.crop_size must be a positive multiple of 32")
-        if not (self.learning_rate > 0 and self.weight_decay >= 0 and self.threads >= 1):
-            raise ValueError("TrainConfig: learning_rate > 0, weight_decay >= 0, threads >= 1")
-        if not (self.dark_cable_weight >= 0 and self.boundary_weight >= 0):
-            raise ValueError("TrainConfig: dark_cable_weight and boundary_weight must be >= 0")
-        if self.n_validation_scenes < 0:
-            raise ValueError("TrainConfig.n_validation_scenes must be >= 0")
 
 
 def default_cache_dir() -> Path:

@@ -1,8 +1,8 @@
 """What the cable segmenter's and the pull tab models' trainings share.
 
 One deterministic torch context, one learning-rate schedule, one mask IoU and one way to
-apply command-line overrides, so that :mod:`tabgrasp.models.train` and
-:mod:`tabgrasp.models.pulltab_train` cannot drift apart where they mean the same thing.
+apply command-line overrides, so that :mod:`.cable_segmenter` and the pull tab trainings
+(:mod:`.pulltab_fit`, :mod:`.pulltab_runs`) cannot drift apart where they mean the same thing.
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 
 Renders show the switch floating in black (nothing else was modelled); a real rack has rails,
 other switches and lit rooms behind it. Where nothing was rendered (label
-:data:`~tabgrasp.models.data.BACKGROUND`) a procedural background is pasted:
+:data:`~tabgrasp.datasets.cables.BACKGROUND`) a procedural background is pasted:
 
 * ``"dark"``: the renderer's black with a little noise (what the simulator benchmark sees);
 * ``"stripes"``: rails and posts, bands of random grey / tinted colours along x or y, some
