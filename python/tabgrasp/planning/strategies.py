@@ -2,7 +2,7 @@
 
 A planner name is a base (``paper``, ``straight``, ``avoid``) optionally followed by
 improvements joined with ``+``, e.g. ``paper+densify+closed_loop``; ``tabgrasp`` is the
-combination that measured best (see benchmarks/RESULTS.md), the C++ recipe
+combination that measured best (docs/decisions/0001), the C++ recipe
 :meth:`PlannerConfig.shipped`. Every strategy sees only what a robot would see: the cable
 point clouds, the pull tab's key points, ``p_0`` and the gripper; the success check alone
 reads the simulator's truth.
@@ -123,7 +123,7 @@ IMPROVEMENTS = {
     "clear_above": lambda s: _configure(s, clear_above=True),
     # Descend behind the cables that lie over the rear edge of the goal footprint, then
     # advance: pushed down there they stay under the gripper instead of rolling off its rear
-    # edge and springing back over it (every remaining failure of clear_above, see RESULTS).
+    # edge and springing back over it (docs/decisions/0002).
     "push_under": lambda s: _configure(s, clear_above=True, rear_margin=_SHIPPED.rear_margin),
     # After arriving, look again and re-push a cable seen over the gripper (up to twice).
     "recover": lambda s: replace(s, recoveries=2),

@@ -31,9 +31,8 @@ class DetectionConfig:
         With ``refine``: the first key points from the key point model's ``predict_quick``
         where it has one (:class:`~tabgrasp.models.keypoints.KeypointEnsemble`: its first
         network once; these key points only place the refined prompt), the refined ones
-        from its ``predict``. With both networks mirror-averaged on the refined pass, the
-        benchmark's 270 tabs (seed 0) came out the same with a quick first pass as with the
-        full ensemble on both passes (k5 median 0.36 mm, paired Wilcoxon p 0.44). A model
+        from its ``predict``. The refined pass alone decides the
+        key points (docs/decisions/0008). A model
         without ``predict_quick`` (one :class:`~tabgrasp.models.KeypointDetector`) runs its
         ``predict`` on both passes.
     min_pair_angle_deg : float
@@ -46,10 +45,8 @@ class DetectionConfig:
         reprojection errors weighted by ``1 / spread`` (the key point network's heatmap
         spread in that view, at least 0.5 px): a view whose heatmap is flat counts less. A
         point whose refinement would leave one of its inlier views more than
-        ``max_reprojection_px`` off keeps the robust value. On by default since 2026-12-18:
-        over the 1,350 tabs of the pull tab benchmark's seeds 3-7 every key point is better
-        or the same (all points p 7e-16, k3 / k4 p 2e-13 / 7e-10), and the loop's final k5
-        is better in 566 of 1,000 scenes, worse in 431 (benchmarks/RESULTS.md). False: the
+        ``max_reprojection_px`` off keeps the robust value. On by default
+        (docs/decisions/0014). False: the
         robust merge's own least squares, as before.
     """
 
