@@ -358,7 +358,9 @@ class TracingOptions:
 def densify_polyline(points: typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 3]", "flags.c_contiguous"], spacing: typing.SupportsFloat | typing.SupportsIndex) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 3]"]:
     ...
 def plan_approach(target_points: typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 3]", "flags.c_contiguous"], obstacle_points: typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 3]", "flags.c_contiguous"], start: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"], goal: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"], final_goal: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"], gripper_size: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"], config: PlannerConfig, cable_radius: typing.SupportsFloat | typing.SupportsIndex) -> Plan:
-    ...
+    """
+    The plan with every improvement the config turns on.
+    """
 def plan_over_cables(target_points: typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 3]", "flags.c_contiguous"], obstacle_points: typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 3]", "flags.c_contiguous"], start: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"], goal: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"], final_goal: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"], gripper_size: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"], config: PlannerConfig, cable_radius: typing.SupportsFloat | typing.SupportsIndex) -> Plan | None:
     """
     The plan over the cables above the goal, or None when none is over the footprint.
