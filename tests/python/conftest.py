@@ -2,7 +2,10 @@ import numpy as np
 import pytest
 
 import tabgrasp
+from tabgrasp._runtime import configure_gl
 from tabgrasp.rig import look_at  # noqa: F401 (tests import it from here)
+
+configure_gl()  # before any test module imports MuJoCo (as tabgrasp.sim does)
 
 
 @pytest.fixture

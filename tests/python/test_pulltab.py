@@ -15,6 +15,7 @@ from scipy.spatial import cKDTree
 
 from tabgrasp.perception.prompts import expected_tab_region
 from tabgrasp.sim import SceneConfig, gantry_pose, make_scene
+from tabgrasp.sim.layout import sample_layout
 from tabgrasp.sim.pulltab import (
     PullTabParams,
     deform_sheet_points,
@@ -25,7 +26,6 @@ from tabgrasp.sim.pulltab import (
     sample_pulltab_params,
     transform_points,
 )
-from tabgrasp.sim.scene import _sample_layout
 
 LOOP = PullTabParams(
     style="loop",
@@ -311,7 +311,7 @@ def test_tabs_clear_their_own_cable():
     config = PARAMETRIC
     cable_top = config.top_row_z + config.cable_radius
     for seed in range(20):
-        layout = _sample_layout(seed, config)
+        layout = sample_layout(seed, config)
         for column, droop, tab in zip(layout.occupied_ports, layout.tab_droop, layout.tab_params):
             hinge = [config.column_x(column), -config.module_standout, 0.0]
             hinge[2] = config.top_row_z + 0.5 * config.module_height

@@ -10,7 +10,7 @@ import pytest
 
 from tabgrasp.rig import gantry_pose
 from tabgrasp.sim import SimulatedRobot, make_scene
-from tabgrasp.sim.scene import _GRIPPER_GROUP
+from tabgrasp.sim.render import GRIPPER_GROUP as _GRIPPER_GROUP
 
 
 @pytest.fixture(scope="module")

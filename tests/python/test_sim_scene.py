@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from tabgrasp.sim import Scene, SceneConfig, make_scene
-from tabgrasp.sim.scene import _sample_layout
+from tabgrasp.sim.layout import sample_layout
 
 CONFIG = SceneConfig()
 SEEDS = (0, 3, 11)
@@ -118,7 +118,7 @@ def test_switch_has_36_ports_and_9_consecutive_occupied_in_top_row(scenes):
 def test_target_and_run_are_uniform_over_valid_choices():
     targets, starts_for_middle = [], []
     for seed in range(600):
-        layout = _sample_layout(seed, CONFIG)
+        layout = sample_layout(seed, CONFIG)
         targets.append(layout.target_port)
         assert layout.target_port in layout.occupied_ports
         if layout.target_port == 9:

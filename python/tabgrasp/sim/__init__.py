@@ -19,6 +19,8 @@ configure_gl()
 
 from ..rig import StereoRig, gantry_pose, look_at  # noqa: E402
 from .config import SceneConfig  # noqa: E402
+from .layout import tab_keypoints  # noqa: E402
+from .outcome import Outcome  # noqa: E402
 from .pulltab import (  # noqa: E402
     PullTabParams,
     pulltab_keypoints,
@@ -27,7 +29,7 @@ from .pulltab import (  # noqa: E402
 )
 from .render import Appearance, View, random_appearance  # noqa: E402
 from .robot import SimulatedRobot, loop_appearance  # noqa: E402
-from .scene import Outcome, Scene, make_scene, tab_keypoints  # noqa: E402
+from .scene import Scene, make_scene  # noqa: E402
 
 __all__ = [
     "Appearance",

@@ -9,6 +9,8 @@ import numpy as np
 from scipy.optimize import brentq
 
 __all__ = [
+    "check_path",
+    "check_point",
     "hermite_curve",
     "chord_walk",
     "fit_chain_to_length",
@@ -272,3 +274,24 @@ def resample_polyline(points: np.ndarray, step: float) -> np.ndarray:
     n_steps = int(np.ceil(total / step))
     samples = np.minimum(np.arange(n_steps + 1) * step, total)
     return np.column_stack([np.interp(samples, arc, points[:, axis]) for axis in range(3)])
+
+
+def check_point(point: object, name: str) -> np.ndarray:
+    array = np.asarray(point, dtype=float)
+    if array.shape != (3,):
+        raise ValueError(f"{name} must have shape (3,), got {array.shape}")
+    if not np.isfinite(array).all():
+        raise ValueError(f"{name} must be finite")
+    return array.copy()
+
+
+def check_path(path: object) -> np.ndarray:
+    try:
+        array = np.asarray(path, dtype=float)
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"path must be a (T, 3) float array: {error}") from None
+    if array.ndim != 2 or array.shape[1] != 3 or array.shape[0] < 1:
+        raise ValueError(f"path must have shape (T, 3) with T >= 1, got {array.shape}")
+    if not np.isfinite(array).all():
+        raise ValueError("path must be finite (no NaN or inf)")
+    return np.ascontiguousarray(array)

@@ -39,7 +39,7 @@ Key points (tab frame, on the mid-surface ``z = t/2`` before deformation)
 -------------------------------------------------------------------------
 * k1, k2: the hinge corners, sheet ``(+w/2, 0)`` and ``(-w/2, 0)``: where the tab leaves the
   module (k1 on the local +x side, the image-left side, as in
-  :func:`tabgrasp.sim.scene.tab_keypoints`).
+  :func:`tabgrasp.sim.layout.tab_keypoints`).
 * k3, k4: the far corners of the opening, ``(+ow/2, s_far)`` and ``(-ow/2, s_far)`` with
   ``s_far = length - tip_bar_length``. A solid tab has no opening; its k3, k4 are where an
   average loop of the same outline has them: ``(+-(w/2 - SOLID_SIDE_INSET),

@@ -17,9 +17,14 @@ import mujoco
 import numpy as np
 
 from .._runtime import note_renderer_made
+from ..rig import StereoRig
 
 __all__ = [
     "Appearance",
+    "GRIPPER_GROUP",
+    "OFFSCREEN_SIZE",
+    "RIG_CAMERA_NAMES",
+    "SceneRendering",
     "TAB_COLORS",
     "View",
     "mujoco_camera_quat",
@@ -46,6 +51,10 @@ TAB_COLORS = {
     "beige": (0.85, 0.78, 0.60),
     "purple": (0.50, 0.20, 0.65),
 }
+
+RIG_CAMERA_NAMES = ("rig_left", "rig_right")
+GRIPPER_GROUP = 3  # geom group of the gripper, hidden in perception renders
+OFFSCREEN_SIZE = (1280, 960)  # largest render (width, height) the model allows
 
 
 @dataclass(frozen=True)
@@ -152,3 +161,125 @@ def new_renderer(model: mujoco.MjModel, height: int, width: int) -> mujoco.Rende
     renderer = mujoco.Renderer(model, height, width)
     note_renderer_made()
     return renderer
+
+
+class SceneRendering:
+    """Rendering of :class:`tabgrasp.sim.Scene` (mixed into it: it reads the scene's model,
+    data and geom tables)."""
+
+    # ------------------------------------------------------------------ rendering
+    def render(
+        self,
+        pose: np.ndarray,
+        rig: StereoRig | None = None,
+        appearance: Appearance | None = None,
+        show_gripper: bool = False,
+    ) -> list[View]:
+        """Render both gantry cameras at a rig pose, offscreen on the CPU.
+
+        Parameters
+        ----------
+        pose : (4, 4) array
+            T_world_rig (see :func:`tabgrasp.rig.gantry_pose`).
+        rig : StereoRig, optional
+            Camera geometry and image size; defaults to ``StereoRig()``.
+        appearance : Appearance, optional
+            Colours and light for this render; None renders the protocol's colours.
+        show_gripper : bool
+            The gripper is hidden by default: the robot looks before it reaches in.
+
+        Returns
+        -------
+        list of View
+            Left and right camera: RGB, depth, geom / cable / tab ids and the Camera.
+        """
+        rig = StereoRig() if rig is None else rig
+        if not isinstance(rig, StereoRig):
+            raise ValueError("rig must be a StereoRig")
+        width, height = OFFSCREEN_SIZE
+        if rig.width > width or rig.height > height:
+            raise ValueError(f"rig images must be at most {width} x {height} pixels")
+        cameras = rig.cameras(pose)  # validates the pose
+        self._apply_appearance(Appearance() if appearance is None else appearance)
+        renderer = self._renderer(rig.width, rig.height)
+        option = mujoco.MjvOption()
+        option.geomgroup[GRIPPER_GROUP] = 1 if show_gripper else 0
+        views = []
+        for name, camera in zip(RIG_CAMERA_NAMES, cameras):
+            camera_id = self.model.camera(name).id
+            self.model.cam_pos[camera_id] = camera.center
+            self.model.cam_quat[camera_id] = mujoco_camera_quat(camera.T_world_camera[:3, :3])
+            self.model.cam_fovy[camera_id] = rig.fovy_deg
+            mujoco.mj_camlight(self.model, self.data)
+            views.append(self._render_view(renderer, camera_id, option, camera))
+        return views
+
+    def _renderer(self, width: int, height: int) -> mujoco.Renderer:
+        cached = getattr(self, "_cached_renderer", None)
+        if cached is not None and (cached.width, cached.height) == (width, height):
+            return cached
+        if cached is not None:
+            cached.close()
+        self._cached_renderer = new_renderer(self.model, height, width)
+        return self._cached_renderer
+
+    def _render_view(self, renderer, camera_id: int, option, camera) -> View:
+        renderer.update_scene(self.data, camera=camera_id, scene_option=option)
+        rgb = renderer.render().copy()
+        renderer.enable_depth_rendering()
+        depth = renderer.render().astype(np.float32)
+        renderer.disable_depth_rendering()
+        renderer.enable_segmentation_rendering()
+        segmentation = renderer.render()
+        renderer.disable_segmentation_rendering()
+        is_geom = segmentation[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM)
+        geom_ids = np.where(is_geom, segmentation[..., 0], -1).astype(np.int32)
+        depth[geom_ids < 0] = 0.0
+        lookup = np.append(self._geom_cable, -1).astype(np.int16)  # index -1 -> -1
+        tab_lookup = np.append(self._geom_tab, -1).astype(np.int16)
+        return View(
+            camera=camera,
+            rgb=rgb,
+            depth=depth,
+            geom_ids=geom_ids,
+            cable_ids=lookup[geom_ids],
+            tab_ids=tab_lookup[geom_ids],
+        )
+
+    def _apply_appearance(self, appearance: Appearance) -> None:
+        model = self.model
+        if not hasattr(self, "_default_rgba"):
+            self._default_rgba = model.geom_rgba.copy()
+            self._default_light = (
+                model.light_dir.copy(),
+                model.light_diffuse.copy(),
+                model.vis.headlight.ambient.copy(),
+            )
+        model.geom_rgba[:] = self._default_rgba
+        model.light_dir[:], model.light_diffuse[:], model.vis.headlight.ambient[:] = (
+            a.copy() for a in self._default_light
+        )
+        n = self.n_cables
+        for name, colours, ids in (
+            ("cable_rgb", appearance.cable_rgb, self._geom_cable),
+            ("tab_rgb", appearance.tab_rgb, self._geom_tab),
+        ):
+            if colours is None:
+                continue
+            colours = np.asarray(colours, dtype=float)
+            if colours.shape != (n, 3):
+                raise ValueError(f"appearance.{name} must have shape ({n}, 3)")
+            for geom_id in np.flatnonzero(ids >= 0):
+                if (
+                    name == "tab_rgb"
+                    and appearance.keep_target_red
+                    and (ids[geom_id] == self.target_cable)
+                ):
+                    continue
+                model.geom_rgba[geom_id, :3] = colours[ids[geom_id]]
+        if appearance.panel_rgb is not None:
+            model.geom_rgba[model.geom("panel").id, :3] = appearance.panel_rgb
+        if appearance.light_dir is not None:
+            model.light_dir[0] = appearance.light_dir
+            model.light_diffuse[0] = appearance.light_diffuse
+            model.vis.headlight.ambient[:] = appearance.ambient
