@@ -218,7 +218,7 @@ def _paired_k5(scenes: list[int], before: dict[int, dict], after: dict[int, dict
 def load_tab_errors(spec: str | Path) -> dict[tuple[int, int], list[float]]:
     """(scene seed, tab index) -> the five 3D errors (mm) of each tab found in the run(s) of
     ``spec`` (comma-joined folders pooled; a tab met twice is refused)."""
-    from .pulltabs import read_tab_rows
+    from .pulltab_summary import read_tab_rows
 
     pooled: dict[tuple[int, int], list[float]] = {}
     for part in _parts(spec):

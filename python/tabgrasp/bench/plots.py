@@ -148,3 +148,49 @@ def plot_reconstruction(lines, perceived, title: str, path: Path) -> None:
     figure.tight_layout()
     figure.savefig(path, dpi=110)
     plt.close(figure)
+
+
+def plot_detections(panels: list, path: Path) -> None:
+    """Left-view crops with the true (green), first (yellow) and refined (red) key points."""
+    if not panels:
+        return
+    columns = 4
+    rows = int(np.ceil(len(panels) / columns))
+    figure, axes = plt.subplots(rows, columns, figsize=(4 * columns, 4 * rows), squeeze=False)
+    for axis in axes.ravel():
+        axis.axis("off")
+    for axis, (rgb, detection, truth, camera, record) in zip(axes.ravel(), panels):
+        _draw_panel(axis, rgb, detection, camera.project(truth), record)
+    figure.tight_layout()
+    figure.savefig(path, dpi=80)
+    plt.close(figure)
+
+
+def _draw_panel(axis, rgb, detection, truth_pixels, record) -> None:
+    if detection.crop_origins.size:
+        u0, v0 = (int(x) for x in detection.crop_origins[0])
+    else:
+        u0, v0 = (int(x) for x in np.nanmean(truth_pixels, axis=0) - 80)
+    u0, v0 = max(u0, 0), max(v0, 0)
+    size = 160
+    axis.imshow(rgb[v0 : v0 + size, u0 : u0 + size])
+    if detection.masks:
+        axis.contour(detection.masks[0][v0 : v0 + size, u0 : u0 + size], [0.5], colors="cyan")
+    offset = np.array([u0, v0])
+    layers = (
+        (truth_pixels, "o", "lime", "truth"),
+        (detection.first_keypoints_2d[0], "+", "yellow", "first"),
+        (detection.keypoints_2d[0], "x", "red", "refined"),
+    )
+    for pixels, marker, colour, label in layers:
+        local = np.asarray(pixels) - offset
+        axis.scatter(local[:, 0], local[:, 1], s=30, marker=marker, c=colour, label=label, lw=1.2)
+    errors = record.get("error_3d_mm")
+    text = "not found" if errors is None else f"k5 {errors[4]:.2f} mm, max {max(errors):.2f}"
+    axis.set_title(
+        f"scene {record['scene_index']} tab {record['tab_index']} {record['style']} "
+        f"{'black ' if record['black'] else ''}bend {record['bend_deg']:.0f}\n{text}",
+        fontsize=8,
+    )
+    axis.legend(fontsize=6, loc="lower right")
+    axis.axis("off")
