@@ -64,38 +64,27 @@ class PerceptionConfig:
         Views cast as references in the local scan (each confirmed by all the others): both
         cameras of the middle pose and the left camera above and below.
     local_min_references : int
-        A voxel is kept when this many references found it. Phantom points move with the
-        viewpoint; measured on 8 scenes (ground-truth masks): one reference 1.57 mm median
-        Chamfer, four references with >= 2 agreeing 1.44 mm, completeness near the target
-        99.1 -> 99.2 %.
+        A voxel is kept when this many references found it (phantom points move with the
+        viewpoint; default 2).
     reference_stride : int
-        Cast every n-th pixel of a reference mask in both directions: at 0.2 m a pixel is
-        0.35 mm, so every third pixel still puts about one ray through each 1 mm voxel. Ten
-        scenes (first 10 of the benchmark's seed 0, ground-truth masks, one run on the shared
-        2-core machine): stride 2 -> 1.32 mm median Chamfer, 99.6 % completeness near the
-        target, 74 ms casting; stride 3 -> 1.28 mm, 98.4 %, 39 ms.
+        Cast every n-th pixel of a reference mask in both directions (default 3: at 0.2 m a
+        pixel is 0.35 mm, so about one ray still passes through each 1 mm voxel).
     global_min_references : int
-        Global scan: a voxel is kept when this many reference poses found it. A point of the
-        switch is seen by about 25 of the 50 references; phantom points move with the
-        viewpoint. Measured on one scene (seed 11): 1 -> 2.3 mm Chamfer, 2 -> 1.9, 4 -> 1.5,
-        6 -> 1.25 with completeness still 99.4 %.
+        Global scan: a voxel is kept when this many reference poses found it (a point of the
+        switch is seen by about 25 of the 50; default 6).
     learned_mask_misses : int
-        With learned masks, this many of the other views may miss a sample (their mask has
-        holes: IoU about 0.83), so one missed pixel no longer carves the cable away. Six
-        scenes, local scan: all views must agree -> 2.64 mm median Chamfer, 91.0 % near
-        completeness; one may miss -> 2.06 mm, 94.0 %. Ground-truth masks: all must agree.
+        With learned masks, this many of the other views may miss a sample (their masks have
+        holes), so one missed pixel does not carve the cable away; truth masks: none may.
     voxel : float
         Grid (m) the reconstruction is reduced on (the points the metrics and the planner see).
     trace_voxel : float
-        Coarser grid for the tracing input: a 2 mm cable is then about one point per mm of
-        length, plenty for a 15 mm PCA ball, and the neighbour lists shrink about 8-fold.
+        Coarser grid for the tracing input, m: a 2 mm cable is then about one point per mm of
+        length, plenty for a 15 mm PCA ball.
     trace_radius, trace_ratio : float
-        Local PCA radius and the tube threshold lambda1 / lambda2 (paper: 15 mm, 2.5). We use
-        4.0: ray-cast clouds carry fringes of phantom points where cables come close, and a
-        stricter tube test leaves those to the obstacles instead of letting a traced cable
-        jump across. Tracing purity, local scans of the benchmark scenes 12-29 (seed 0,
-        ground-truth masks; 0-11 were used to pick the candidates): 2.5 -> 0.890 mean,
-        4.0 -> 0.975 (more pieces: |count error| 1.9 -> 2.6).
+        Local PCA radius (m) and the tube threshold lambda1 / lambda2 (paper: 15 mm, 2.5; ours
+        4.0: ray-cast clouds carry fringes of phantom points where cables come close, and the
+        stricter test leaves them to the obstacles instead of letting a traced cable jump).
+    Each default's measurement: docs/decisions/0018-cable-perception-settings.md.
     randomize_appearance : bool
         Cable, tab and panel colours and the light drawn from the scene seed.
     """
