@@ -10,8 +10,8 @@ a fixed random input of that shape, and keeps it:
 
 * ``"onnxruntime"``: the network exported to ONNX in memory (``torch.onnx.export``, needs
   the ``onnx`` package) and run by ONNX Runtime's CPU provider. About twice as fast as
-  TorchScript for one detection on a 2-core AMD EPYC, one thread
-  (``benchmarks/bench_pulltab_detection.py``; ``benchmarks/RESULTS.md``, section 4).
+  TorchScript for one detection on one CPU thread (``benchmarks/bench_pulltab_detection.py``;
+  docs/decisions/0015).
 * ``"torchscript"``: traced, frozen (batch norms folded into the convolutions) and
   ``torch.jit.optimize_for_inference`` (oneDNN kernels); about half eager mode's time.
 * ``"eager"``: the network itself.

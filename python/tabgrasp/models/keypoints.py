@@ -1,4 +1,4 @@
-"""Pull tab key points k1..k5 on a segmented crop (paper III-A-1, DESIGN.md section 6).
+"""Pull tab key points k1..k5 on a segmented crop (paper III-A-1, docs/design.md section 6).
 
 :class:`KeypointDetector` takes the crop around a port's expected tab region, the tab mask
 from a promptable segmenter and the prompt box; it resamples the box's ROI
@@ -263,13 +263,8 @@ class KeypointEnsemble:
     Two networks trained alike on masks of different segmenters err partly independently;
     averaging them cancels part of that, as the mirror averaging of one does for its own
     noise. A member may be mirror-averaged or not (``mirrored``); its answer then counts as
-    its two evaluations in the mean. The shipped pair: both networks and their mirror images
-    (four evaluations; since 2026-12-20, when ONNX Runtime had made the fourth cost about
-    2 ms). Over the pull tab benchmark's seeds 3-7 (1,350 tabs) that lowered the all-points
-    error against the three evaluations shipped before (the second network once; paired p
-    2e-11; k2 p 4e-16, k5 p95 1.78 -> 1.70 mm); in the planning loop the success stayed
-    884 of 1,000 and the gripper's final k5 p95 fell 1.41 -> 1.31 mm
-    (``benchmarks/RESULTS.md``, section 4). Same interface as :class:`KeypointDetector`, so
+    its two evaluations in the mean. The shipped pair: both networks and their mirror images,
+    four evaluations (docs/decisions/0008). Same interface as :class:`KeypointDetector`, so
     :func:`tabgrasp.perception.detect_pulltab` takes either.
 
     Parameters

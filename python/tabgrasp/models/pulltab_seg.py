@@ -19,10 +19,8 @@ threads, dark pixels at the tab's outline weighted 5 times in the BCE (108 min o
 cores; held-out IoU, 2,000 samples, first / refined prompt: 0.892 / 0.901 mean). Then
 ``tabgrasp train pulltab-seg --seed 2 --init-weights <base> --learning-rate 5e-4 --steps 1000``
 on a data set whose rig heights reach 8 cm (``tabgrasp data pulltabs --heights -0.01 0.08``;
-17 min; record: ``weights/pulltab_seg.json``, which names the base by hash). On the held-out
-set of those heights the first-prompt IoU goes 0.911 -> 0.914 mean, most above 5 cm, and in the
-planning loop with a final look from the first pose 331 -> 340 of 400 scenes
-(benchmarks/RESULTS.md).
+17 min; record: ``weights/pulltab_seg.json``, which names the base by hash); the fine-tune's
+measurements are in docs/decisions/0013.
 """
 
 from __future__ import annotations

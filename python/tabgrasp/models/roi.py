@@ -6,7 +6,7 @@ layer already halves the resolution and its last stage is at stride 32, so on th
 the tab would fall into one or two feature cells. Magnifying the box to ``R`` pixels
 (about 2.7x at 0.2 m) also normalises the scale over working distances 0.15-0.3 m.
 
-Geometry (pixel centres at integer coordinates, DESIGN.md section 3). The ROI of a box
+Geometry (pixel centres at integer coordinates, docs/design.md section 3). The ROI of a box
 ``(u0, v0, u1, v1)`` is the square of side ``ROI_MARGIN * max(u1 - u0, v1 - v0)`` (crop
 pixels) centred on the box centre ``c``. With ``scale = R / side`` (ROI pixels per crop
 pixel) and ``origin = c - (R - 1) / 2 / scale``, ROI pixel ``j`` (column or row) lies at
