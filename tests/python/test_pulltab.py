@@ -20,12 +20,11 @@ from tabgrasp.sim.pulltab import (
     PullTabParams,
     deform_sheet_points,
     hinge_pose,
-    pulltab_collision_boxes,
     pulltab_keypoints,
-    pulltab_mesh,
     sample_pulltab_params,
     transform_points,
 )
+from tabgrasp.sim.pulltab_meshing import pulltab_collision_boxes, pulltab_mesh
 
 LOOP = PullTabParams(
     style="loop",

@@ -1,6 +1,6 @@
 """Learned cable segmentation: a small network that turns an RGB render into a cable mask.
 
-Candidates of the same size class (DESIGN.md section 6, issue 4):
+Candidates of the same size class (``docs/design.md``):
 
 * ``"unet_mnv3s"`` (:class:`CableUNet`, shipped): torchvision's MobileNetV3-small feature
   extractor (randomly initialised: no pretrained weights can be downloaded here) as the

@@ -21,12 +21,8 @@ from ..rig import StereoRig, gantry_pose, look_at  # noqa: E402
 from .config import SceneConfig  # noqa: E402
 from .layout import tab_keypoints  # noqa: E402
 from .outcome import Outcome  # noqa: E402
-from .pulltab import (  # noqa: E402
-    PullTabParams,
-    pulltab_keypoints,
-    pulltab_mesh,
-    sample_pulltab_params,
-)
+from .pulltab import PullTabParams, pulltab_keypoints, sample_pulltab_params  # noqa: E402
+from .pulltab_meshing import pulltab_mesh  # noqa: E402
 from .render import Appearance, View, random_appearance  # noqa: E402
 from .robot import SimulatedRobot, loop_appearance  # noqa: E402
 from .scene import Scene, make_scene  # noqa: E402

@@ -63,7 +63,8 @@ from scipy.spatial.transform import Rotation
 from .config import SceneConfig
 from .geometry import fit_chain_to_length
 from .layout import Layout, parametric_tab_pose, tab_frame
-from .pulltab import PullTabParams, pulltab_collision_boxes, pulltab_mesh, transform_points
+from .pulltab import PullTabParams, transform_points
+from .pulltab_meshing import pulltab_collision_boxes, pulltab_mesh
 from .render import GRIPPER_GROUP, OFFSCREEN_SIZE, RIG_CAMERA_NAMES
 
 __all__ = ["CableBuild", "PARK_POSITION", "build_spec"]

@@ -1,13 +1,13 @@
 """Scene configuration: every number of the paper's simulation protocol in one place.
 
 All values are SI (metres, seconds, kilograms, newtons). The world frame is the one of
-DESIGN.md section 3: x to the right along the port rows, y into the switch, z up; the
+``docs/design.md``: x to the right along the port rows, y into the switch, z up; the
 switch front panel is the plane y = 0 and its centre is the origin.
 
 Sources quoted in the field docs:
 
 * "paper"  - paper.txt section IV-B ("We first evaluate the method in 1000 random scenes").
-* "table"  - DESIGN.md section 9 (vendor pages and estimates).
+* "table"  - the table of ``docs/design.md`` (vendor pages and estimates).
 * "choice" - our own choice, with the reason given next to the field.
 """
 
@@ -80,9 +80,9 @@ class SceneConfig:
         speeds anyway).
     cable_joint_period_steps : float
         Every ball-joint dof gets the armature (added rotational inertia) that makes its
-        spring period 2 pi sqrt(armature / k) this many time steps, 14 (choice, measured in
-        scene.py: a 4e-5 kg capsule has a rotational inertia of about 1e-9 kg m^2, which
-        with k = 0.01 N m/rad oscillates with a 2 ms period and is unstable at any usable
+        spring period 2 pi sqrt(armature / k) this many time steps, 14 (choice: a 4e-5 kg
+        capsule has a rotational inertia of about 1e-9 kg m^2, which with k = 0.01 N m/rad
+        oscillates with a 2 ms period and is unstable at any usable
         step; armature slows the oscillation without changing any equilibrium shape, and
         the cable stays quasi-static anyway because its joints are overdamped). At the
         defaults this is 2e-7 kg m^2; below about 7 steps per period the chains explode.
@@ -132,18 +132,16 @@ class SceneConfig:
         Cables closer than gripper_width / 2 + 3 mm in x count when placing p_0 (choice).
     timestep : float
         1 ms. 2 ms is stable too and 1.6x cheaper, but its stiffest safe gripper contact
-        (4 ms) let a pressed capsule sink 1.01-1.04 mm (over a radius) into the gripper in
-        about 4 % of benchmark scenes; at 1 ms with a 2 ms contact the same scenes stay
-        within 0.1-0.6 mm (measured on 13 such scenes, see benchmarks/RESULTS.md).
+        (4 ms) lets a pressed capsule sink more than a radius into the gripper in some
+        scenes; 1 ms with a 2 ms contact keeps it well within (``docs/design.md``).
     bundle_hold_timeconst : float
         solref time constant of the equality that holds each cable's end at its bundle
         point, 20 ms: MuJoCo's default, which the paper's MuJoCo scenes presumably used (it
         does not say). On a chain this light that hold is soft: the ends settle within 1 mm,
         but a push drags them a median 6 mm and up to 2-3 cm (``Outcome.max_end_drift``),
-        like a cable sliding through a loose tie. Measured on 30 scenes (benchmarks/
-        RESULTS.md): at 5 ms the drift is 1.2 mm median (p90 9.5 mm) and success falls from
-        93 / 100 % to 83 / 87 % (paper / tabgrasp; taut cables then stop the gripper short
-        of p_p). Whether real ties hold firmer is open; the figures are for 20 ms.
+        like a cable sliding through a loose tie. Stiffer holds (e.g. 5 ms) drag the ends
+        less but lower the success rate (taut cables then stop the gripper short of p_p);
+        whether real ties hold firmer is open (``docs/design.md``).
     contact_timeconst : float
         solref time constant of the gripper's contacts, 2 ms = 2 steps (MuJoCo's stiffest
         recommended; its 20 ms default let pressed capsules sink > 1 radius).
@@ -152,15 +150,15 @@ class SceneConfig:
         earlier once every cable joint moves slower than ``settle_velocity_tol``).
     settle_velocity_tol : float
         0.01 rad/s (choice: a 1 cm segment then moves < 0.1 mm/s; settling never stops
-        before 0.2 s, after which the cables creep by a median 0.06 mm, at most 0.4 mm,
-        in the next 0.5 s - measured over 8 seeds).
+        before 0.2 s, after which the cables creep by well under a millimetre).
     solver : str
-        Constraint solver, 'newton' (default), 'cg' or 'pgs' (measured in scene.py).
+        Constraint solver, 'newton' (default), 'cg' or 'pgs' (CG was unstable in our
+        pushing runs).
     solver_iterations, solver_ls_iterations : int
-        Solver iteration caps (measured in scene.py).
+        Solver iteration caps, 20 and 10.
     cable_cable_contacts, cable_static_contacts : bool
         Whether cables collide with each other and with panel, modules and tabs (both on:
-        measured affordable, see scene.py). Gripper-cable contacts are always on.
+        affordable, ``docs/design.md``). Gripper-cable contacts are always on.
     max_path_length : float
         Longest path ``move_gripper`` accepts in one call, 0.5 m (bound on the loop).
     """
@@ -213,7 +211,7 @@ class SceneConfig:
     crop_center_offset: tuple[float, float, float] = (0.0, -0.015, 0.01)
     start_height: float = 0.015
     start_clearance_x: float = 0.003
-    # physics (measured, see scene.py)
+    # physics (see sim/build.py)
     timestep: float = 0.001
     contact_timeconst: float = 0.002
     bundle_hold_timeconst: float = 0.02
