@@ -13,62 +13,21 @@ Candidates of the same size class (``docs/design.md``):
   IoU at about 0.71 at 0.2 m and 0.62 at 0.3 m working distance (by 2: 0.99 / 0.97).
   3.2 M parameters, 12.9 MB.
 
-Measured comparison (``tabgrasp train cable-seg --seed 0 --scenes 40 --steps 800
---architecture A``: the same 320 training images, 800 AdamW steps of 8 crops of 192 px;
-IoU on the 80 held-out images of 10 held-out scenes, see :mod:`tabgrasp.datasets.cables`):
-
-=================================  ========  ==========  ===================================
-network                            mean IoU  median IoU  training compute per step
-=================================  ========  ==========  ===================================
-``unet_mnv3s`` (sub-pixel head)    0.720     0.729       0.21 CPU s (1 thread, fwd + bwd)
-U-Net, full-resolution stem+head   0.743     0.747       0.56 CPU s
-``lraspp_mnv3l``                   0.627     0.629       about 0.4 CPU s
-=================================  ========  ==========  ===================================
-
-The U-Net beats LR-ASPP by 0.09 (sub-pixel head) to 0.12 (full-resolution head) IoU at the
-same steps. The full-resolution head is 0.02 better per step but 2.7 times dearer; for the
-same compute the sub-pixel head gets 2.7 times the steps, which pay more (not a controlled
-comparison: the first shipped run, on 100 scenes, was at 0.80 on the first 16 held-out
-images after 2000 steps, where the full-resolution head's 800-step run scored 0.74; that
-run's curve there is 0.76 / 0.80 / 0.82 / 0.84 / 0.85 at steps 1000 ... 5000), so the
-sub-pixel head is shipped.
+The U-Net with the sub-pixel head is shipped: it beats LR-ASPP clearly at the same steps,
+and a full-resolution head costs 2.7 times the compute per step for a small gain.
 
 Shipped weights (``weights/cable_seg.pt``; record with curve and per-image IoU in
 ``weights/cable_seg.json``): ``tabgrasp train cable-seg --seed 0 --out
 python/tabgrasp/models/weights/cable_seg.pt`` (100 scenes x 4 poses x 2 cameras = 800
 training images, 8000 steps of 8 crops, dark cable pixels weighted 5 times in the BCE, one
-torch thread: 45 min beside other jobs on this 2-core machine). The probability threshold,
-0.7, was chosen on 160 images of 20 validation scenes (``choose_threshold`` in
-:mod:`tabgrasp.training.cable_segmenter`) and is stored with the weights. Held-out IoU at 640 x 480
-with random appearance, 80 images of 10 scenes never used in training nor for any choice:
-mean 0.863, median 0.874 (0.854 / 0.863 at threshold 0.5; target 0.85: met). Dark cable
-pixels (max RGB < 50) are now 54 % of the missed ones (69 % before); with the first
-weights about half of all wrong pixels, missed or extra, lay within one pixel of a cable
-edge.
-
-How it got there (mean / median IoU on the 160 validation images; held-out, only ever
-read for reporting, in brackets):
-
-=============================================================  =============  ===============
-run                                                            validation     (held-out)
-=============================================================  =============  ===============
-first weights: 5000 steps, unweighted BCE + Dice, thr. 0.5     0.820 / 0.830  (0.826 / 0.830)
-  the same with ``flip=True``                                  0.825 / 0.837  (0.832 / 0.840)
-8000 steps, dark cable pixels x5, threshold 0.5                0.850 / 0.855  (0.854 / 0.863)
-  the same, threshold 0.7 (chosen on validation): shipped      0.855 / 0.863  (0.863 / 0.874)
-  the same with ``flip=True``                                  0.860 / 0.872  (0.864 / 0.876)
-  + ``unet_mnv3s_rgb``, edge pixels x3, threshold 0.7          0.853 / 0.869  (0.858 / 0.872)
-=============================================================  =============  ===============
-
-The longer schedule and the dark-pixel weight were changed together (no time for the
-ablation), so their shares of the +0.03 are not known. ``unet_mnv3s_rgb`` (input pixels as
-an extra stride-2 skip, :class:`CableUNet` ``rgb_skip``) with edge weighting did not beat
-the plain network on validation. Mirror-image averaging (``flip=True`` in
-:meth:`CableSegmenter.predict`) adds 0.004-0.005 on validation but doubles the inference
-time, so it is off by default.
-Inference of one 640 x 480 image on this 2-core machine: about 0.06-0.1 s with one torch
-thread; with two threads on a busy machine only with ``OMP_WAIT_POLICY=PASSIVE``
-(otherwise OpenMP's spinning threads make it 1-2 s).
+torch thread; :mod:`tabgrasp.training.cable_segmenter`). The probability threshold, 0.7, was
+chosen on the validation scenes (``choose_threshold``) and is stored with the weights.
+Held-out IoU at 640 x 480 with random appearance (80 images of 10 scenes never used in
+training nor for any choice): mean 0.86 (target 0.85). Mirror-image averaging (``flip=True``
+in :meth:`CableSegmenter.predict`) adds about 0.005 but doubles the inference time, so it is
+off by default. With two torch threads inference needs ``OMP_WAIT_POLICY=PASSIVE``
+(otherwise OpenMP's spinning threads make it many times slower). How the recipe was chosen:
+``docs/design.md``.
 """
 
 from __future__ import annotations

@@ -58,10 +58,9 @@ from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from .config import SceneConfig
-from .geometry import fit_chain_to_length
+from .geometry import fit_chain_to_length, frames_along, quat_wxyz, rotation_x_to
 from .layout import Layout, parametric_tab_pose, tab_frame
 from .pulltab import PullTabParams, transform_points
 from .pulltab_meshing import pulltab_collision_boxes, pulltab_mesh
@@ -105,54 +104,6 @@ _TAB_COLLISION_BOXES = 6  # chord sag under 0.06 mm for a 30 degree bend
 
 
 _TAB_COLLISION_GROUP = 4  # MjvOption draws groups 0-2 only: contact boxes stay unseen
-
-
-def _frames_along(points: np.ndarray, first_direction: np.ndarray) -> list[np.ndarray]:
-    """Rotation matrices whose x axis follows each segment, parallel-transported (no twist).
-
-    Parameters
-    ----------
-    points : (n + 1, 3) array
-    first_direction : (3,) unit vector the frame before the first segment points along
-
-    Returns
-    -------
-    list of n (3, 3) arrays
-    """
-    frame = _rotation_x_to(first_direction)
-    previous = first_direction
-    frames = []
-    for direction in np.diff(points, axis=0):
-        direction = direction / np.linalg.norm(direction)
-        frame = _minimal_rotation(previous, direction) @ frame
-        frames.append(frame)
-        previous = direction
-    return frames
-
-
-def _rotation_x_to(direction: np.ndarray) -> np.ndarray:
-    return _minimal_rotation(np.array([1.0, 0.0, 0.0]), direction)
-
-
-def _minimal_rotation(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Smallest rotation taking unit vector a to unit vector b."""
-    axis = np.cross(a, b)
-    sine, cosine = np.linalg.norm(axis), float(a @ b)
-    if sine < 1e-12:
-        if cosine > 0.0:
-            return np.eye(3)
-        # opposite: turn half a turn about any axis normal to a
-        normal = np.cross(a, [0.0, 0.0, 1.0])
-        if np.linalg.norm(normal) < 1e-6:
-            normal = np.cross(a, [0.0, 1.0, 0.0])
-        return Rotation.from_rotvec(np.pi * normal / np.linalg.norm(normal)).as_matrix()
-    return Rotation.from_rotvec(axis / sine * np.arctan2(sine, cosine)).as_matrix()
-
-
-def _quat(matrix: np.ndarray) -> np.ndarray:
-    """MuJoCo quaternion (w, x, y, z) of a rotation matrix."""
-    x, y, z, w = Rotation.from_matrix(matrix).as_quat()
-    return np.array([w, x, y, z])
 
 
 @dataclass
@@ -285,7 +236,7 @@ def _add_parametric_tab(
     geom.type = mujoco.mjtGeom.mjGEOM_MESH
     geom.meshname = mesh.name
     geom.pos = pose[:3, 3]
-    geom.quat = _quat(pose[:3, :3])
+    geom.quat = quat_wxyz(pose[:3, :3])
     geom.rgba = rgba
     geom.contype = 0  # visual only: MuJoCo would collide with the convex hull
     geom.conaffinity = 0
@@ -297,7 +248,7 @@ def _add_parametric_tab(
             transform_points(pose, centre[None])[0],
             half,
             rgba,
-            quat=_quat(pose[:3, :3] @ rotation),
+            quat=quat_wxyz(pose[:3, :3] @ rotation),
             contype=_BIT_STATIC,
             name=f"tab{index}_contact{k}",
         )
@@ -341,8 +292,8 @@ def _add_cable(
     boot = spec.worldbody.add_body()
     boot.name = f"cable{index}_boot"
     boot.pos = boot_end
-    boot_frame = _rotation_x_to(boot_dir)
-    boot.quat = _quat(boot_frame)
+    boot_frame = rotation_x_to(boot_dir)
+    boot.quat = quat_wxyz(boot_frame)
     n_boot = max(1, int(round(config.cable_boot_length / seg)))
     boot_step = config.cable_boot_length / n_boot
     for k in range(n_boot):
@@ -359,11 +310,11 @@ def _add_cable(
     build = CableBuild(boot_points=boot_points)
     parent, parent_frame, parent_pos = boot, boot_frame, boot_end
     damping = config.cable_joint_stiffness * config.cable_damping_time
-    for k, frame in enumerate(_frames_along(points, boot_dir)):
+    for k, frame in enumerate(frames_along(points, boot_dir)):
         body = parent.add_body()
         body.name = f"cable{index}_seg{k}"
         body.pos = parent_frame.T @ (points[k] - parent_pos)
-        body.quat = _quat(parent_frame.T @ frame)
+        body.quat = quat_wxyz(parent_frame.T @ frame)
         joint = body.add_joint()
         joint.type = mujoco.mjtJoint.mjJNT_BALL
         joint.name = f"cable{index}_joint{k}"

@@ -7,8 +7,13 @@ from __future__ import annotations
 
 import numpy as np
 from scipy.optimize import brentq
+from scipy.spatial.transform import Rotation
 
 __all__ = [
+    "frames_along",
+    "minimal_rotation",
+    "quat_wxyz",
+    "rotation_x_to",
     "check_path",
     "check_point",
     "hermite_curve",
@@ -295,3 +300,51 @@ def check_path(path: object) -> np.ndarray:
     if not np.isfinite(array).all():
         raise ValueError("path must be finite (no NaN or inf)")
     return np.ascontiguousarray(array)
+
+
+def frames_along(points: np.ndarray, first_direction: np.ndarray) -> list[np.ndarray]:
+    """Rotation matrices whose x axis follows each segment, parallel-transported (no twist).
+
+    Parameters
+    ----------
+    points : (n + 1, 3) array
+    first_direction : (3,) unit vector the frame before the first segment points along
+
+    Returns
+    -------
+    list of n (3, 3) arrays
+    """
+    frame = rotation_x_to(first_direction)
+    previous = first_direction
+    frames = []
+    for direction in np.diff(points, axis=0):
+        direction = direction / np.linalg.norm(direction)
+        frame = minimal_rotation(previous, direction) @ frame
+        frames.append(frame)
+        previous = direction
+    return frames
+
+
+def rotation_x_to(direction: np.ndarray) -> np.ndarray:
+    return minimal_rotation(np.array([1.0, 0.0, 0.0]), direction)
+
+
+def minimal_rotation(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Smallest rotation taking unit vector a to unit vector b."""
+    axis = np.cross(a, b)
+    sine, cosine = np.linalg.norm(axis), float(a @ b)
+    if sine < 1e-12:
+        if cosine > 0.0:
+            return np.eye(3)
+        # opposite: turn half a turn about any axis normal to a
+        normal = np.cross(a, [0.0, 0.0, 1.0])
+        if np.linalg.norm(normal) < 1e-6:
+            normal = np.cross(a, [0.0, 1.0, 0.0])
+        return Rotation.from_rotvec(np.pi * normal / np.linalg.norm(normal)).as_matrix()
+    return Rotation.from_rotvec(axis / sine * np.arctan2(sine, cosine)).as_matrix()
+
+
+def quat_wxyz(matrix: np.ndarray) -> np.ndarray:
+    """MuJoCo quaternion (w, x, y, z) of a rotation matrix."""
+    x, y, z, w = Rotation.from_matrix(matrix).as_quat()
+    return np.array([w, x, y, z])

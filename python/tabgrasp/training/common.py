@@ -21,8 +21,8 @@ __all__ = ["DARK_LEVEL", "deterministic_torch", "mask_iou", "warmup_cosine", "wi
 Config = TypeVar("Config")
 
 # A pixel is "dark" when its brightest channel (uint8 RGB, as the network sees the crop) is
-# below this: black cables or tabs on the dark panel or the black background. For the cables
-# 17 % of the cable pixels of the renders but 69 % of those the first shipped model missed.
+# below this: black cables or tabs on the dark panel or the black background, where most of
+# a segmenter's misses lie.
 DARK_LEVEL = 50
 
 

@@ -44,18 +44,16 @@ class TrainConfig:
         pixels, most of the misses, are not drowned by the easy bright ones. 0 disables it.
     boundary_weight : float
         Extra binary cross-entropy weight of the pixels on either side of a cable edge
-        (4-neighbourhood and diagonals): about half of the first shipped model's wrong
-        pixels, missed or extra, were within one pixel of an edge. 0 disables it.
+        (4-neighbourhood and diagonals), where many wrong pixels, missed or extra, lie.
+        0 disables it.
     log_every : int
         Steps per point of the training curve (the mean loss over those steps).
     eval_every : int
         Steps between validation IoU checks on the first ``eval_images`` validation images.
     threads : int
-        torch CPU threads. One: on the 2-core machine this was made for, two threads made a
-        training step only 10 % faster (0.24 vs 0.27 s of forward + backward for 8 crops of
-        192 px) while taking the core other jobs run on; two
-        threads only help at all with ``OMP_WAIT_POLICY=PASSIVE`` (the CLI sets it),
-        otherwise OpenMP's spinning makes them slower than one.
+        torch CPU threads, 1: a second thread speeds a step up only a little on a small
+        machine, and helps at all only with ``OMP_WAIT_POLICY=PASSIVE`` (the CLI sets it);
+        otherwise OpenMP's spinning makes two slower than one.
     """
 
     architecture: str = "unet_mnv3s"

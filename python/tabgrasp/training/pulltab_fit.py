@@ -47,8 +47,8 @@ __all__ = [
     "keypoint_loss",
 ]
 
-# Crop pixels either side of the tab's outline that dark_edge_weight reaches (the misses of
-# the first shipped segmenter on black tabs lay within a few pixels of the outline).
+# Crop pixels either side of the tab's outline that dark_edge_weight reaches (a segmenter's
+# misses on black tabs lie within a few pixels of the outline).
 DARK_EDGE_RADIUS_PX = 3
 
 
