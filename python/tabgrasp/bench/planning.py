@@ -10,16 +10,15 @@ from __future__ import annotations
 
 import functools
 import json
+import os
 import time
 from collections import Counter
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
 from .._environment import describe_environment, torch_threads
-from .._runtime import one_torch_thread, worker_context
 from ..perception.cables import perception_config
 from ..planning.goals import (
     GOAL_SOURCES,
@@ -33,6 +32,7 @@ from ..planning.strategies import strategy
 from ..sim import SceneConfig, SimulatedRobot, loop_appearance, make_scene
 from ..switch import port_hinge
 from .observers import describe_cable_segmenter, make_observer
+from .runner import run_jobs
 from .stats import wilson_interval
 
 
@@ -197,6 +197,28 @@ def _describe_models(goals: str, weights: tuple, perception: str | None) -> tupl
     )
 
 
+def _describe_models_rows(goals: str, weights: tuple, perception: str | None) -> list[dict]:
+    models, cable_model, threads, looks = _describe_models(goals, weights, perception)
+    return [{"models": models, "cable_model": cable_model, "threads": threads, "looks": looks}]
+
+
+def _not_described(index: int, reason: str) -> list[dict]:
+    raise RuntimeError(f"the worker describing the models {reason}: see its output above")
+
+
+def _failed_record(name: str, reason: str, seed: int) -> dict:
+    """The record of a scene whose worker crashed or timed out (its port unknown)."""
+    return {
+        **_not_found_record(name),
+        "plan_status": reason,
+        "reason": reason,
+        "seed": seed,
+        "target_port": None,
+        "build_time_s": 0.0,
+        "wall_time_s": 0.0,
+    }
+
+
 def _not_found_record(name: str) -> dict:
     """The record of a run that never started: the target tab was not detected."""
     return {
@@ -213,10 +235,6 @@ def _not_found_record(name: str) -> dict:
     }
 
 
-def _run_scene_job(job):
-    return run_scene(*job)
-
-
 def run_planning(
     n_scenes: int = 100,
     seed: int = 0,
@@ -229,6 +247,8 @@ def run_planning(
     goals: str = "truth",
     segmenter_weights: str | Path | None = None,
     keypoint_weights: Sequence[str | Path] | str | Path | None = None,
+    resume: bool = False,
+    scene_timeout_s: float | None = None,
 ) -> dict:
     """Run the benchmark and return its summary.
 
@@ -262,6 +282,12 @@ def run_planning(
     keypoint_weights : path or sequence of paths, optional
         Detected goals: trained key point networks instead of the shipped pair (several:
         their ensemble, see :func:`tabgrasp.perception.load_pulltab_models`).
+    resume : bool
+        Continue the run in ``out``: keep its ``scenes.jsonl`` rows and run the scenes they
+        lack (:func:`tabgrasp.bench.runner.run_jobs`).
+    scene_timeout_s : float, optional
+        With workers: a scene running longer than this (s) is recorded as ``timeout``; a
+        worker that dies is recorded as ``crashed``; the run goes on.
 
     Returns
     -------
@@ -291,22 +317,28 @@ def run_planning(
         for i in range(int(n_scenes))
     ]
     started = time.perf_counter()
-    records: list[dict] = []
+    # Described where the scenes run: with workers, this process stays free of torch.
+    description = run_jobs(
+        [(goals, weights, perception)], _describe_models_rows, _not_described, min(workers, 2)
+    )[0]
+    models, cable_model, threads, looks = (
+        description[key] for key in ("models", "cable_model", "threads", "looks")
+    )
     bar = _progress_bar(len(jobs), progress)
-    if workers == 1:
-        models, cable_model, threads, looks = _describe_models(goals, weights, perception)
-        for job in jobs:
-            records.extend(_run_scene_job(job))
-            bar.update(1)
-    else:
-        with _worker_pool(int(workers)) as pool:
-            # in a worker: this process stays free of torch (see load_pulltab_models)
-            models, cable_model, threads, looks = pool.submit(
-                _describe_models, goals, weights, perception
-            ).result()
-            for scene_records in pool.map(_run_scene_job, jobs, chunksize=4):
-                records.extend(scene_records)
-                bar.update(1)
+
+    def on_failure(index: int, reason: str) -> list[dict]:
+        return [_failed_record(name, reason, jobs[index][0]) for name in planners]
+
+    records = run_jobs(
+        jobs,
+        run_scene,
+        on_failure,
+        workers=int(workers),
+        rows_path=None if out is None else Path(out) / "scenes.jsonl",
+        resume=resume,
+        timeout_s=scene_timeout_s,
+        progress=bar.update,
+    )
     bar.close()
     wall = time.perf_counter() - started
     summary = summarize(
@@ -329,13 +361,6 @@ def run_planning(
     return summary
 
 
-def _worker_pool(workers: int) -> ProcessPoolExecutor:
-    # tabgrasp._runtime: fork or spawn (rule 3), one torch thread per worker (rule 4)
-    return ProcessPoolExecutor(
-        max_workers=workers, mp_context=worker_context(), initializer=one_torch_thread
-    )
-
-
 def summarize(records: list[dict], planners: Sequence[str], **run: object) -> dict:
     """Per-planner success rate with its Wilson 95 % interval, failures, ports, timings."""
     result = {"run": run, "planners": {}}
@@ -345,7 +370,8 @@ def summarize(records: list[dict], planners: Sequence[str], **run: object) -> di
         low, high = wilson_interval(successes, len(rows))
         per_port: dict[int, list[int]] = {}
         for r in rows:
-            per_port.setdefault(int(r["target_port"]), []).append(bool(r["success"]))
+            if r["target_port"] is not None:  # None: a crashed or timed-out scene
+                per_port.setdefault(int(r["target_port"]), []).append(bool(r["success"]))
         result["planners"][name] = {
             "scenes": len(rows),
             "successes": successes,
@@ -374,10 +400,14 @@ def _mean_or_none(values: list) -> float | None:
 
 
 def write_results(out: Path, records: list[dict], summary: dict) -> None:
+    """``scenes.jsonl`` in scene order (written whole, then swapped in, so a kill leaves
+    either file complete), ``summary.json`` and ``summary.png``."""
     out.mkdir(parents=True, exist_ok=True)
-    with (out / "scenes.jsonl").open("w") as stream:
+    partial = out / "scenes.jsonl.partial"
+    with partial.open("w") as stream:
         for record in records:
             stream.write(json.dumps(record, default=_jsonable) + "\n")
+    os.replace(partial, out / "scenes.jsonl")
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=_jsonable))
     from .plots import plot_summary
 

@@ -27,6 +27,8 @@ def bench_planning(args: argparse.Namespace) -> int:
         goals=args.goals,
         segmenter_weights=args.segmenter_weights,
         keypoint_weights=args.keypoint_weights,
+        resume=args.resume,
+        scene_timeout_s=args.scene_timeout,
     )
     for name, row in summary["planners"].items():
         low, high = row["wilson_95"]
@@ -127,6 +129,16 @@ def add_commands(commands) -> None:
     planning.add_argument("--workers", type=int, default=2)
     planning.add_argument("--out", type=Path, default=Path("results/planning"))
     planning.add_argument("--quiet", action="store_true", help="no progress bar")
+    planning.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the run in --out: keep its scenes.jsonl, run the scenes it lacks",
+    )
+    planning.add_argument(
+        "--scene-timeout",
+        type=float,
+        help="with --workers > 1: record a scene running longer than this (s) as 'timeout'",
+    )
     planning.add_argument(
         "--perception",
         choices=PERCEPTION_MODES,
