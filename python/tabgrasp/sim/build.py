@@ -70,17 +70,9 @@ __all__ = ["CableBuild", "PARK_POSITION", "build_spec"]
 
 # Collision bits: a pair collides when (contype1 & conaffinity2) or (contype2 & conaffinity1).
 _BIT_STATIC = 1
-
-
 _BIT_GRIPPER = 2
-
-
 _BIT_CABLE = 4
-
-
 PARK_POSITION = np.array([0.0, -0.35, 0.15])  # gripper far from everything while settling
-
-
 _CABLE_COLORS = (
     (0.95, 0.75, 0.10, 1.0),
     (0.10, 0.55, 0.95, 1.0),
@@ -95,14 +87,8 @@ _CABLE_COLORS = (
 
 
 _TARGET_TAB_COLOR = (0.9, 0.05, 0.05, 1.0)
-
-
 _TAB_COLOR = (0.10, 0.25, 0.80, 1.0)
-
-
 _TAB_COLLISION_BOXES = 6  # chord sag under 0.06 mm for a 30 degree bend
-
-
 _TAB_COLLISION_GROUP = 4  # MjvOption draws groups 0-2 only: contact boxes stay unseen
 
 

@@ -62,7 +62,7 @@ class SceneConfig:
         droops and cables stay those of the same seed with boxes) by
         :func:`tabgrasp.sim.pulltab.sample_pulltab_params` - loop or solid, 30-45 mm long,
         bent and twisted, in the tab palette - and drawn as a visual mesh with a chain of
-        boxes for contacts (see scene.py); tab_length ... tab_tip_width are then unused.
+        boxes for contacts (see sim/build.py); tab_length ... tab_tip_width are then unused.
     cable_segment_length, cable_radius : float
         Capsule length 1 cm (joint to joint) and radius 1 mm (paper).
     cable_boot_length : float
@@ -104,7 +104,7 @@ class SceneConfig:
         Each bundle centre is at top-row height + uniform[-1, 1] cm, independently per side
         (paper). The bundle centres are at x = -/+ n_columns * port_pitch_x / 2 (paper: "left
         and right edge of the switch"); their axis is along x, the direction in which the
-        cables run through a tie at the switch edge (choice, see scene.py).
+        cables run through a tie at the switch edge (choice, see sim/build.py).
     gripper_width, gripper_length, gripper_height : float
         Gripper bounding box, 10 x 30 x 6 mm (choice, brief).
     gripper_mass : float

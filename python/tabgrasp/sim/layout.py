@@ -32,11 +32,7 @@ _BUNDLE_MIN_END_GAP = 0.0025  # 2 r + 0.5 mm between cable ends in one bundle
 
 # Parametric tabs (tab_model="parametric"):
 _TAB_STREAM = 0x70746162  # "ptab": keys the tabs' own random stream, apart from the layout's
-
-
 _TAB_CABLE_CLEARANCE = 0.00025  # lower surface at least this far above the boot's top
-
-
 _TAB_BEND_STEP_DEG = 2.0
 
 

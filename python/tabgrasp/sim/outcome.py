@@ -16,8 +16,6 @@ from .geometry import check_point, segments_above_box_top, segments_inside_box
 __all__ = ["Outcome", "SceneEvaluation"]
 
 _SUCCESS_TOLERANCE = 1e-3  # paper: ||p_t - p_p|| < 1 mm
-
-
 _UNSTABLE_SPEED = 50.0  # m/s or rad/s: no cable dof moves this fast in a sane pushing run
 
 

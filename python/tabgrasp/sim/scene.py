@@ -24,11 +24,7 @@ from .render import RIG_CAMERA_NAMES, SceneRendering
 __all__ = ["Outcome", "RIG_CAMERA_NAMES", "Scene", "make_scene", "tab_keypoints"]
 
 _MIN_SETTLE_TIME = 0.2  # s; settling never stops earlier (slow chain modes)
-
-
 _SETTLE_CHECK_EVERY = 10  # steps between settle-velocity checks
-
-
 _P0_SEARCH_STEP = 0.0005
 
 

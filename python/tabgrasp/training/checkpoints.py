@@ -24,8 +24,6 @@ __all__ = [
 ]
 
 CHECKPOINT_FORMAT = "tabgrasp-pulltab-train-checkpoint-1"
-
-
 CHECKPOINT_EVERY = 250  # steps between checkpoints (a few minutes of a 2-core run)
 
 

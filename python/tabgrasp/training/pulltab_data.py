@@ -65,8 +65,6 @@ _FIELDS = (
 
 
 BATCH_TAG = 0x6B707473  # "kpts": keys the batch draws
-
-
 _REFINED_NOISE_PX = 3.0
 
 
