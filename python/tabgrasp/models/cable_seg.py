@@ -26,8 +26,8 @@ Held-out IoU at 640 x 480 with random appearance (80 images of 10 scenes never u
 training nor for any choice): mean 0.86 (target 0.85). Mirror-image averaging (``flip=True``
 in :meth:`CableSegmenter.predict`) adds about 0.005 but doubles the inference time, so it is
 off by default. With two torch threads inference needs ``OMP_WAIT_POLICY=PASSIVE``
-(otherwise OpenMP's spinning threads make it many times slower). How the recipe was chosen:
-``docs/design.md``.
+(otherwise OpenMP's spinning threads make it many times slower). The runs behind these
+choices are in this file's git history.
 """
 
 from __future__ import annotations

@@ -141,7 +141,7 @@ class SceneConfig:
         but a push drags them a median 6 mm and up to 2-3 cm (``Outcome.max_end_drift``),
         like a cable sliding through a loose tie. Stiffer holds (e.g. 5 ms) drag the ends
         less but lower the success rate (taut cables then stop the gripper short of p_p);
-        whether real ties hold firmer is open (``docs/design.md``).
+        whether real ties hold firmer is open (``docs/decisions/0004``).
     contact_timeconst : float
         solref time constant of the gripper's contacts, 2 ms = 2 steps (MuJoCo's stiffest
         recommended; its 20 ms default let pressed capsules sink > 1 radius).
