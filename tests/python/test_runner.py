@@ -122,3 +122,18 @@ def test_a_killed_planning_run_resumes_to_the_outcomes_of_a_whole_one(tmp_path):
         summaries[0]["planners"]["paper"]["failures"]
         == summaries[1]["planners"]["paper"]["failures"]
     )
+
+
+def test_a_resumed_pulltab_run_gives_the_rows_of_a_whole_one(tmp_path):
+    """Cut the rows of a finished run back to its first scene and resume: the same rows."""
+    from tabgrasp.bench.pulltabs import PullTabBenchConfig, run_pulltabs
+
+    config = PullTabBenchConfig(max_tabs_per_scene=1)
+    whole = run_pulltabs(2, 4, tmp_path, config, progress=False)
+    rows_file = tmp_path / "tabs.jsonl"
+    all_rows = rows_file.read_text().splitlines(keepends=True)
+    first = [line for line in all_rows if json.loads(line)["index"] == 0]
+    rows_file.write_text("".join(first) + '{"torn')
+    resumed = run_pulltabs(2, 4, tmp_path, config, progress=False, resume=True)
+    assert resumed["error_3d_mm"] == whole["error_3d_mm"]
+    assert sorted(r["index"] for r in read_rows(rows_file)) == [0, 1]

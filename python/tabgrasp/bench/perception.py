@@ -22,6 +22,7 @@ from ..perception.cables import PerceptionConfig, perceive
 from ..sim import make_scene
 from ..sim.geometry import resample_polyline
 from .observers import describe_cable_segmenter, scan_camera
+from .runner import run_jobs
 
 
 # ---------------------------------------------------------------------------- metrics
@@ -121,11 +122,14 @@ def run_perception(
     configs: Sequence[PerceptionConfig] = (PerceptionConfig(),),
     out: str | Path | None = None,
     progress: bool = True,
+    resume: bool = False,
 ) -> dict:
     """Run the perception benchmark and return its summary (medians per pipeline).
 
     Scene i is :func:`scene_seed` (seed + 1000, i): never a planning-benchmark scene of the
-    same seed, nor a training scene of the segmenter (its seeds are drawn separately).
+    same seed, nor a training scene of the segmenter (its seeds are drawn separately). The
+    rows go to ``out / "scenes.jsonl"`` as each scene finishes; ``resume`` keeps those of a
+    killed run and runs the scenes they lack (:func:`tabgrasp.bench.runner.run_jobs`).
     """
     if isinstance(n_scenes, bool) or int(n_scenes) != n_scenes or n_scenes < 1:
         raise ValueError(f"n_scenes must be a positive integer, got {n_scenes!r}")
@@ -138,13 +142,24 @@ def run_perception(
         from ..models import CableSegmenter
 
         segmenter = CableSegmenter.load()
-    records = []
     if out is not None:
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
-    for index in tqdm(range(int(n_scenes)), unit="scene", disable=not progress):
+
+    def scene_rows(index: int) -> list[dict]:
         pictures = out if (out is not None and index == 0) else None
-        records.extend(evaluate_scene(scene_seed(seed + 1000, index), configs, segmenter, pictures))
+        return evaluate_scene(scene_seed(seed + 1000, index), configs, segmenter, pictures)
+
+    bar = tqdm(total=int(n_scenes), unit="scene", disable=not progress)
+    records = run_jobs(
+        [(i,) for i in range(int(n_scenes))],
+        scene_rows,
+        None,
+        rows_path=None if out is None else out / "scenes.jsonl",
+        resume=resume,
+        progress=bar.update,
+    )
+    bar.close()
     summary = summarize_perception(
         records,
         configs,
@@ -154,9 +169,6 @@ def run_perception(
         environment=describe_environment(torch_threads()),
     )
     if out is not None:
-        with (out / "scenes.jsonl").open("w") as stream:
-            for record in records:
-                stream.write(json.dumps(record, default=float) + "\n")
         (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
     return summary
 

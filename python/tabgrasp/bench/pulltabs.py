@@ -50,6 +50,7 @@ from ..switch import port_hinge
 from .planning import scene_seed
 from .plots import plot_detections
 from .pulltab_summary import read_tab_rows, summarize_pulltabs
+from .runner import run_jobs
 
 __all__ = [
     "PullTabBenchConfig",
@@ -341,6 +342,7 @@ def run_pulltabs(
     segmenter=None,
     keypoint_model=None,
     progress: bool = True,
+    resume: bool = False,
 ) -> dict:
     """Run the benchmark on ``n_scenes`` scenes (every tab of each).
 
@@ -355,6 +357,9 @@ def run_pulltabs(
     segmenter, keypoint_model : optional
         Default: the shipped models.
     progress : bool
+    resume : bool
+        Keep the rows of a killed run in ``out / "tabs.jsonl"`` (written as each scene
+        finishes) and run the scenes they lack; the picture shows the new scenes' tabs.
 
     Returns
     -------
@@ -377,10 +382,20 @@ def run_pulltabs(
     from tqdm import tqdm
 
     started = time.perf_counter()
-    rows: list[dict] = []
     panels: list = []
-    for index in tqdm(range(n_scenes), desc="scenes", disable=not progress):
-        rows.extend(_scene_tabs(index, seed, config, models, panels))
+    if out is not None:
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+    bar = tqdm(total=n_scenes, desc="scenes", disable=not progress)
+    rows = run_jobs(
+        [(i,) for i in range(n_scenes)],
+        lambda index: _scene_tabs(index, seed, config, models, panels),
+        None,
+        rows_path=None if out is None else out / "tabs.jsonl",
+        resume=resume,
+        progress=bar.update,
+    )
+    bar.close()
     summary = summarize_pulltabs(rows)
     # the tabs that took the extra heights' pairs too (the second look)
     summary["tabs_with_extra_height_poses"] = sum(r.get("poses", 1) > 1 for r in rows)
@@ -405,8 +420,6 @@ def run_pulltabs(
         "wall_time_s": time.perf_counter() - started,
     }
     if out is not None:
-        out = Path(out)
-        out.mkdir(parents=True, exist_ok=True)
         (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
         (out / "tabs.json").write_text(json.dumps(rows, indent=1) + "\n")
         plot_detections(panels, out / "detections.png")

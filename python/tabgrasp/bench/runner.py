@@ -161,7 +161,7 @@ def _in_workers(
 def run_jobs(
     jobs: Sequence[tuple],
     function: Callable[..., list[dict]],
-    on_failure: Callable[[int, str], list[dict]],
+    on_failure: Callable[[int, str], list[dict]] | None,
     workers: int = 1,
     rows_path: str | Path | None = None,
     resume: bool = False,
@@ -176,8 +176,9 @@ def run_jobs(
         The arguments of each job; job ``i`` is ``jobs[i]``.
     function : callable
         A module-level function (it runs in worker processes) returning a list of dict rows.
-    on_failure : callable
-        ``on_failure(index, reason) -> rows`` for a job whose worker crashed or timed out.
+    on_failure : callable or None
+        ``on_failure(index, reason) -> rows`` for a job whose worker crashed or timed out
+        (None: only with ``workers == 1``, where no job runs apart from this process).
     workers : int
         Worker processes; 1 runs the jobs in this process (no crash or timeout guard).
     rows_path : path, optional
@@ -205,6 +206,8 @@ def run_jobs(
         raise ValueError(f"workers must be a positive integer, got {workers!r}")
     if timeout_s is not None and not (np.isfinite(timeout_s) and timeout_s > 0):
         raise ValueError(f"timeout_s must be positive, got {timeout_s!r}")
+    if on_failure is None and workers != 1:
+        raise ValueError("on_failure is needed with workers: a worker may crash or hang")
     if resume and rows_path is None:
         raise ValueError("resume needs the rows file of the run to resume")
     rows: list[dict] = []

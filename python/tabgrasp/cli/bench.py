@@ -49,7 +49,9 @@ def bench_perception(args: argparse.Namespace) -> int:
         for scan in args.scan or ["local"]
         for masks in args.masks or ["truth"]
     ]
-    summary = run_perception(args.scenes, args.seed, configs, out=args.out, progress=not args.quiet)
+    summary = run_perception(
+        args.scenes, args.seed, configs, out=args.out, progress=not args.quiet, resume=args.resume
+    )
     for name, row in summary["pipelines"].items():
         timings = row["median_timings_s"]
         print(
@@ -91,6 +93,7 @@ def bench_pulltabs(args: argparse.Namespace) -> int:
         segmenter=segmenter,
         keypoint_model=keypoint_model,
         progress=not args.quiet,
+        resume=args.resume,
     )
     error = summary["error_3d_mm"]
     print(
@@ -167,6 +170,9 @@ def add_commands(commands) -> None:
     perception.add_argument("--masks", action="append", choices=MASK_SOURCES)
     perception.add_argument("--out", type=Path, default=Path("results/perception"))
     perception.add_argument("--quiet", action="store_true", help="no progress bar")
+    perception.add_argument(
+        "--resume", action="store_true", help="continue the run in --out where it stopped"
+    )
     perception.set_defaults(run=bench_perception)
 
     pulltabs_bench = bench.add_parser("pulltabs", help="pull tab detection against the truth")
@@ -205,6 +211,9 @@ def add_commands(commands) -> None:
     pulltabs_bench.add_argument("--threads", type=int, default=1, help="torch threads (1)")
     pulltabs_bench.add_argument("--out", type=Path, default=Path("results/pulltabs_bench"))
     pulltabs_bench.add_argument("--quiet", action="store_true", help="no progress bar")
+    pulltabs_bench.add_argument(
+        "--resume", action="store_true", help="continue the run in --out where it stopped"
+    )
     pulltabs_bench.set_defaults(run=bench_pulltabs)
 
     compare = bench.add_parser(
