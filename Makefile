@@ -24,7 +24,8 @@ TORCH ?= torch==2.14.1 torchvision==0.29.1
 SCENES ?= 50
 WORKERS ?= 2
 
-.PHONY: deps venv test test-cpp test-packaging test-python demo bench stubs lint clean
+.PHONY: deps venv test test-cpp test-packaging test-python demo bench stubs lint clean \
+  test-sanitize fuzz fuzz-smoke fuzz-build
 
 deps:
 	@missing=""; for p in $(DEBIAN_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
@@ -81,6 +82,74 @@ lint: venv
 	$(VENV)/bin/ruff check python tests benchmarks examples
 	$(VENV)/bin/lint-imports --no-cache
 	clang-format --dry-run --Werror include/tabgrasp/*.hpp bindings/*.cpp bindings/*.hpp tests/cpp/*.cpp
+
+# ---- Reliability (docs/reliability.md): sanitizers and fuzzing ------------------------------
+# ASan + UBSan over the GoogleTest suite (build/sanitize) and over the Python kernel tests with
+# an ASan-built tabgrasp._core (build/sanitize-py). float-cast-overflow: GCC's `undefined` group
+# leaves it out (clang's includes it), and float -> int casts of coordinates are a real risk here.
+SANITIZE_FLAGS := -fsanitize=address,undefined,float-cast-overflow -fno-omit-frame-pointer \
+  -fno-sanitize-recover=all
+SAN_CXX ?= g++
+SANITIZE_PY_TESTS := $(addprefix tests/python/test_,camera.py triangulation.py kdtree.py spline.py \
+  raycast.py tracing.py planner.py)
+SAN_SITE := $(BUILD)/sanitize-py/site
+SAN_ENV := ASAN_OPTIONS=detect_leaks=0:abort_on_error=1:strict_string_checks=1 \
+  UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
+
+test-sanitize: venv
+	cmake -S . -B $(BUILD)/sanitize -G Ninja -DTABGRASP_BUILD_TESTS=ON -DCMAKE_BUILD_TYPE=Debug \
+	  -DCMAKE_CXX_COMPILER=$(SAN_CXX) -DCMAKE_CXX_FLAGS="-O1 $(SANITIZE_FLAGS)" \
+	  -DCMAKE_EXE_LINKER_FLAGS="$(SANITIZE_FLAGS)"
+	cmake --build $(BUILD)/sanitize
+	ASAN_OPTIONS=detect_leaks=1:strict_string_checks=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
+	  ctest --test-dir $(BUILD)/sanitize --output-on-failure -j 2
+	cmake -S . -B $(BUILD)/sanitize-py -G Ninja -DTABGRASP_BUILD_PYTHON=ON -DCMAKE_BUILD_TYPE=Debug \
+	  -DCMAKE_CXX_COMPILER=$(SAN_CXX) -DCMAKE_CXX_FLAGS="-O1 $(SANITIZE_FLAGS)" \
+	  -DCMAKE_MODULE_LINKER_FLAGS="$(SANITIZE_FLAGS)" -DPython_EXECUTABLE=$(CURDIR)/$(PY) \
+	  -Dpybind11_DIR=$$($(PY) -m pybind11 --cmakedir)
+	cmake --build $(BUILD)/sanitize-py
+	# The package as symlinks to python/tabgrasp plus the ASan _core (the editable install's
+	# finder would hand out the normal one, hence also python -S, which skips the .pth files).
+	rm -rf $(SAN_SITE) && mkdir -p $(SAN_SITE) && cp -rs $(CURDIR)/python/tabgrasp $(SAN_SITE)/
+	cp $(BUILD)/sanitize-py/bindings/_core*.so $(SAN_SITE)/tabgrasp/
+	# detect_leaks=0: CPython (and numpy) keep interned objects and arenas alive until exit by
+	# design, which LeakSanitizer reports by the thousand; the C++ suite above runs with leaks on.
+	$(SAN_ENV) LD_PRELOAD=$$($(SAN_CXX) -print-file-name=libasan.so) \
+	  PYTHONPATH=$(CURDIR)/$(SAN_SITE):$$($(PY) -c "import sysconfig; print(sysconfig.get_paths()['purelib'])") \
+	  $(PY) -S -c "import tabgrasp._core as c, sys; print('ASan core:', c.__file__); \
+	    sys.exit('$(SAN_SITE)' not in c.__file__)"
+	$(SAN_ENV) LD_PRELOAD=$$($(SAN_CXX) -print-file-name=libasan.so) \
+	  PYTHONPATH=$(CURDIR)/$(SAN_SITE):$$($(PY) -c "import sysconfig; print(sysconfig.get_paths()['purelib'])") \
+	  $(PY) -S -m pytest -q -p no:cacheprovider $(SANITIZE_PY_TESTS)
+
+# libFuzzer harnesses (tests/fuzz): clang from Debian, ASan + UBSan + the fuzzer.
+FUZZ_SECONDS ?= 60
+FUZZ_CXX ?= clang++-14
+FUZZERS := triangulation kdtree spline raycast tracing planner
+FUZZ_BUILD := $(BUILD)/fuzz
+
+fuzz-build: deps
+	@command -v $(FUZZ_CXX) >/dev/null || { echo "installing clang for the fuzzers"; \
+	  $(SUDO) apt-get update -q && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -q clang-14 libclang-rt-14-dev; }
+	cmake -S tests/fuzz -B $(FUZZ_BUILD) -G Ninja -DCMAKE_CXX_COMPILER=$(FUZZ_CXX)
+	cmake --build $(FUZZ_BUILD)
+
+# Each harness for FUZZ_SECONDS on a scratch corpus seeded from the committed one.
+fuzz: fuzz-build
+	@for f in $(FUZZERS); do mkdir -p $(FUZZ_BUILD)/corpus/$$f; \
+	  echo "fuzz_$$f: $(FUZZ_SECONDS) s"; \
+	  $(FUZZ_BUILD)/fuzz_$$f -max_total_time=$(FUZZ_SECONDS) -print_final_stats=1 \
+	    -artifact_prefix=$(FUZZ_BUILD)/crash-$$f- $(FUZZ_BUILD)/corpus/$$f tests/fuzz/corpus/$$f \
+	    2>&1 | tail -n 12 || exit 1; done
+
+# 30 s each over the committed corpus (read-only: new inputs go to a scratch directory).
+fuzz-smoke: fuzz-build
+	@for f in $(FUZZERS); do rm -rf $(FUZZ_BUILD)/smoke/$$f; mkdir -p $(FUZZ_BUILD)/smoke/$$f; \
+	  echo "fuzz_$$f: 30 s"; \
+	  $(FUZZ_BUILD)/fuzz_$$f -max_total_time=30 -print_final_stats=1 \
+	    -artifact_prefix=$(FUZZ_BUILD)/crash-$$f- $(FUZZ_BUILD)/smoke/$$f tests/fuzz/corpus/$$f \
+	    > $(FUZZ_BUILD)/smoke-$$f.log 2>&1 || { tail -n 60 $(FUZZ_BUILD)/smoke-$$f.log; exit 1; }; \
+	  grep -E "stat::number_of_executed_units|Done" $(FUZZ_BUILD)/smoke-$$f.log | tr '\n' ' '; echo; done
 
 clean:
 	rm -rf $(BUILD) $(VENV) results
