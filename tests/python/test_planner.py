@@ -21,6 +21,87 @@ def box_contains(tip, points):
     return np.all((points >= low) & (points <= high), axis=1)
 
 
+CELL = 0.0005  # PlannerConfig.index_cell: the rules resolve points to this voxel size
+
+
+def _in_box(points, low, high):
+    """Three-valued: +1 certainly inside the closed box, -1 certainly outside it (by more
+    than one voxel of the planner's point index), 0 too close to a face to tell."""
+    points, low, high = np.atleast_2d(points), np.asarray(low, float), np.asarray(high, float)
+    inside = np.all((points >= low + 1e-9) & (points <= high - 1e-9), axis=1)
+    outside = np.any((points < low - CELL - 1e-9) | (points > high + CELL + 1e-9), axis=1)
+    return np.where(inside, 1, np.where(outside, -1, 0))
+
+
+def independent_verdict(targets, obstacles, a, b, config=None, box=BOX):
+    """The three rules of docs/design.md section 5 as plain numpy boxes, written from the
+    design text, not from planner.hpp: True refused, False allowed, None undecidable (a
+    point within one index voxel of a region's face). No crop: callers keep points in it."""
+    config = config or tabgrasp.PlannerConfig()
+    e = config.point_inflation
+    half = np.array([box[0] / 2, 0.0, box[2] / 2])
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    every = np.vstack([np.reshape(targets, (-1, 3)), np.reshape(obstacles, (-1, 3))])
+    obstacles = np.reshape(obstacles, (-1, 3))
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    regions = []  # (points, low, high): a point in any refuses the move
+    swept_low = lo - [half[0] + e, box[1] + e, half[2] + e]
+    swept_high = hi + [half[0] + e, e, half[2] + e]
+    if config.avoid_contact:
+        regions.append((every, swept_low, swept_high))
+    else:
+        if b[1] > a[1]:  # rule 1: the front face sweeps from a.y to b.y
+            regions.append(
+                (
+                    every,
+                    [swept_low[0], a[1] - e, swept_low[2]],
+                    [swept_high[0], b[1] + e, swept_high[2]],
+                )
+            )
+            side = half[0] + config.rule2_side_margin + e  # rule 2: ahead of and above a
+            top = a[2] + half[2]
+            regions.append(
+                (
+                    obstacles,
+                    [a[0] - side, a[1] - e, top - e],
+                    [a[0] + side, a[1] + config.rule2_ahead + e, top + config.rule2_above + e],
+                )
+            )
+        if b[2] > a[2]:  # rule 3: the top face rises from a.z + h/2 to b.z + h/2
+            regions.append(
+                (
+                    obstacles,
+                    [swept_low[0], swept_low[1], a[2] + half[2] - e],
+                    [swept_high[0], swept_high[1], b[2] + half[2] + e],
+                )
+            )
+    verdicts = [_in_box(points, low, high) for points, low, high in regions if len(points)]
+    if config.refuse_slide_under and not config.avoid_contact and (a[0], a[1]) != (b[0], b[1]):
+        top, sky = max(a[2], b[2]) + half[2], 1.0
+        over_b = _in_box(
+            obstacles,
+            [b[0] - half[0] - e, b[1] - box[1] - e, top],
+            [b[0] + half[0] + e, b[1] + e, sky],
+        )
+        over_a = _in_box(
+            obstacles,
+            [a[0] - half[0] - e, a[1] - box[1] - e, top],
+            [a[0] + half[0] + e, a[1] + e, sky],
+        )
+        verdicts.append(np.minimum(over_b, -over_a))  # over b and not over a
+    if not verdicts:
+        return False
+    worst = np.concatenate(verdicts)
+    if (worst == 1).any():
+        return True
+    return None if (worst == 0).any() else False
+
+
+def assert_path_obeys_the_rules(plan, targets, obstacles, config=None):
+    for a, b in zip(plan.waypoints[:-1], plan.waypoints[1:]):
+        assert independent_verdict(targets, obstacles, a, b, config) is not True, (a, b)
+
+
 def test_free_space_gives_a_straight_shortest_path():
     plan = tabgrasp.plan_pregrasp(NONE, NONE, START, GOAL, BOX)
     assert plan.found
@@ -47,8 +128,7 @@ def test_cable_across_the_approach_is_pushed_down():
         for a, b in zip(plan.waypoints[:-1], plan.waypoints[1:])
     ]
     assert any(pushes)
-    for a, b in zip(plan.waypoints[:-1], plan.waypoints[1:]):
-        assert tabgrasp.move_allowed(NONE, cable, a, b, BOX, GOAL)
+    assert_path_obeys_the_rules(plan, NONE, cable)
 
 
 def test_cable_over_the_goal_blocks_the_upward_move():
@@ -237,3 +317,258 @@ def test_the_step_onto_the_lattice_obeys_the_rules():
     assert plan.found
     assert plan.waypoints[1][1] <= start[1]  # it entered the lattice backwards, not through
     assert tabgrasp.move_allowed(NONE, blocker, plan.waypoints[0], plan.waypoints[1], BOX, GOAL)
+
+
+# Diagonal moves: the region of each rule is swept over both ends of the move. The points sit
+# in the middle of an index voxel (GOAL is on voxel corners), 0.75 mm or more from any face,
+# and inside the planner's crop. Role 'any': rule 1 refuses it as target and as obstacle.
+TIP = GOAL + [0.0, 0.0, 0.004]  # the crop keeps y in [GOAL - 35 mm, GOAL + 5 mm]
+STEP = 0.002
+HX, HZ = BOX[0] / 2, BOX[2] / 2
+INFLATE = tabgrasp.PlannerConfig(point_inflation=0.001)
+CROP_LOW = GOAL + [
+    -0.04,
+    -0.035,
+    -0.01,
+]  # the paper's crop: 8 x 4 x 4 cm, centre GOAL + (0, -15, 10) mm
+CROP_HIGH = GOAL + [0.04, 0.005, 0.03]
+DIAGONAL_CASES = [
+    # (name, move, point relative to TIP, role, config, refused)
+    # rule 1, forward + up: in front of the face, above its top at the start, below at the end
+    ("rule1 forward-up sweeps z", [0, STEP, STEP], [0, 0.00075, HZ + 0.00125], "any", None, True),
+    (
+        "rule1 forward-up above the end",
+        [0, STEP, STEP],
+        [0, 0.00075, HZ + 0.00325],
+        "any",
+        None,
+        False,
+    ),
+    # rule 1, forward + sideways: beside the start's face, in front of the end's
+    ("rule1 forward-side sweeps x", [STEP, STEP, 0], [HX + 0.00125, 0.00075, 0], "any", None, True),
+    (
+        "rule1 forward-side beyond the end",
+        [STEP, STEP, 0],
+        [HX + 0.00325, 0.00075, 0],
+        "any",
+        None,
+        False,
+    ),
+    (
+        "rule1 forward-down sweeps z",
+        [0, STEP, -STEP],
+        [0, 0.00075, -HZ - 0.00125],
+        "any",
+        None,
+        True,
+    ),
+    # rule 1 with inflation: a point 0.75 mm beyond the swept face is 1 mm thick
+    ("rule1 inflated ahead", [STEP, STEP, 0], [0, STEP + 0.00075, 0], "any", INFLATE, True),
+    ("rule1 plain ahead", [STEP, STEP, 0], [0, STEP + 0.00075, 0], "any", None, False),
+    (
+        "rule1 inflated beside",
+        [STEP, STEP, STEP],
+        [HX + STEP + 0.00075, 0.00125, 0],
+        "any",
+        INFLATE,
+        True,
+    ),
+    (
+        "rule1 plain beside",
+        [STEP, STEP, STEP],
+        [HX + STEP + 0.00075, 0.00125, 0],
+        "any",
+        None,
+        False,
+    ),
+    # rule 2 on a diagonal forward move: the region at the start, obstacles only
+    ("rule2 forward-up", [0, STEP, STEP], [0, 0.00325, HZ + 0.00725], "obstacle", None, True),
+    (
+        "rule2 forward-side",
+        [-STEP, STEP, 0],
+        [HX - 0.00075, 0.00425, HZ + 0.01225],
+        "obstacle",
+        None,
+        True,
+    ),
+    (
+        "rule2 forward-side target",
+        [-STEP, STEP, 0],
+        [HX - 0.00075, 0.00425, HZ + 0.01225],
+        "target",
+        None,
+        False,
+    ),
+    (
+        "rule2 beyond its height",
+        [0, STEP, -STEP],
+        [0, 0.00325, HZ + 0.01575],
+        "obstacle",
+        None,
+        False,
+    ),
+    (
+        "rule2 inflated beyond its height",
+        [0, STEP, -STEP],
+        [0, 0.00325, HZ + 0.01575],
+        "obstacle",
+        INFLATE,
+        True,
+    ),
+    (
+        "rule2 inflated beside",
+        [0, STEP, -STEP],
+        [HX + 0.00075, 0.00325, HZ + 0.00525],
+        "obstacle",
+        INFLATE,
+        True,
+    ),
+    (
+        "rule2 plain beside",
+        [0, STEP, -STEP],
+        [HX + 0.00075, 0.00325, HZ + 0.00525],
+        "obstacle",
+        None,
+        False,
+    ),
+    # rule 3, up + sideways: over the end's footprint, beside the start's, within the rise
+    (
+        "rule3 up-side sweeps x",
+        [STEP, 0, STEP],
+        [HX + 0.00125, -0.01025, HZ + 0.00125],
+        "obstacle",
+        None,
+        True,
+    ),
+    (
+        "rule3 up-side target",
+        [STEP, 0, STEP],
+        [HX + 0.00125, -0.01025, HZ + 0.00125],
+        "target",
+        None,
+        False,
+    ),
+    (
+        "rule3 up-side above the rise",
+        [STEP, 0, STEP],
+        [HX + 0.00125, -0.01025, HZ + 0.00325],
+        "obstacle",
+        None,
+        False,
+    ),
+    # rule 3, up + back: behind the start's rear face, over the end's footprint
+    (
+        "rule3 up-back sweeps y",
+        [0, -STEP, STEP],
+        [0, -BOX[1] - 0.00125, HZ + 0.00125],
+        "obstacle",
+        None,
+        True,
+    ),
+    (
+        "rule3 up-back behind the end",
+        [0, -STEP, STEP],
+        [0, -BOX[1] - 0.00325, HZ + 0.00125],
+        "obstacle",
+        None,
+        False,
+    ),
+    (
+        "rule3 inflated up-back",
+        [0, -STEP, STEP],
+        [0, -BOX[1] - 0.00275, HZ + 0.00125],
+        "obstacle",
+        INFLATE,
+        True,
+    ),
+    (
+        "rule3 inflated above the rise",
+        [STEP, 0, STEP],
+        [0, -0.01025, HZ + STEP + 0.00075],
+        "obstacle",
+        INFLATE,
+        True,
+    ),
+    (
+        "rule3 plain above the rise",
+        [STEP, 0, STEP],
+        [0, -0.01025, HZ + STEP + 0.00075],
+        "obstacle",
+        None,
+        False,
+    ),
+    # down + sideways through a cable: a push, every rule lets it pass
+    ("push down-side", [STEP, 0, -STEP], [0, -0.01025, 0.00025], "obstacle", None, False),
+]
+
+
+@pytest.mark.parametrize(
+    "move, offset, role, config, refused",
+    [case[1:] for case in DIAGONAL_CASES],
+    ids=[case[0] for case in DIAGONAL_CASES],
+)
+def test_each_rule_on_diagonal_moves_with_and_without_inflation(
+    move, offset, role, config, refused
+):
+    point = np.array([TIP + offset])
+    targets, obstacles = (NONE, point) if role == "obstacle" else (point, NONE)
+    end = TIP + move
+    config = config or tabgrasp.PlannerConfig()
+    # The hand-made answer, the independent numpy rules and the planner agree.
+    assert independent_verdict(targets, obstacles, TIP, end, config) is refused
+    assert tabgrasp.move_allowed(targets, obstacles, TIP, end, BOX, GOAL, config) is not refused
+    if role == "any" and refused:  # rule 1 spares neither the target nor an obstacle
+        assert not tabgrasp.move_allowed(NONE, point, TIP, end, BOX, GOAL, config)
+
+
+@pytest.mark.parametrize(
+    "config",
+    [
+        tabgrasp.PlannerConfig(),
+        INFLATE,
+        tabgrasp.PlannerConfig(point_inflation=0.001, refuse_slide_under=True),
+        tabgrasp.PlannerConfig(avoid_contact=True, point_inflation=0.0005),
+    ],
+    ids=["paper", "inflate", "inflate+slide_under", "avoid"],
+)
+def test_move_allowed_agrees_with_independent_boxes_on_random_moves(config):
+    rng = np.random.default_rng(7)
+    moves = np.array([m for m in np.ndindex(3, 3, 3) if m != (1, 1, 1)]) - 1
+    decided = refused = 0
+    for _ in range(250):
+        a = GOAL + [0.0, -0.008, 0.004] + STEP * rng.integers(-2, 3, 3)
+        b = a + STEP * moves[rng.integers(len(moves))]
+        # Voxel centres around the gripper (GOAL lies on voxel corners), inside the crop.
+        near = rng.random() < 0.5  # half in front of and above the gripper, where rules 1-3 look
+        cell = rng.integers(
+            [-14, -4, 2] if near else [-14, -54, -10], [15, 16, 40] if near else [15, 12, 36]
+        )
+        point = np.array([a + CELL * (cell + 0.5)])
+        if not (np.all(point > CROP_LOW + 0.001) and np.all(point < CROP_HIGH - 0.001)):
+            continue  # the planner drops points outside its crop
+        targets, obstacles = (point, NONE) if rng.random() < 0.3 else (NONE, point)
+        expected = independent_verdict(targets, obstacles, a, b, config)
+        if expected is None:
+            continue
+        decided += 1
+        refused += expected
+        assert tabgrasp.move_allowed(targets, obstacles, a, b, BOX, GOAL, config) is not expected, (
+            a - TIP,
+            b - a,
+            point - a,
+            targets.size > 0,
+        )
+    assert decided > 150 and 10 < refused < decided - 10  # both answers well represented
+
+
+def test_the_shipped_rules_plan_a_path_that_obeys_them_under_inflation():
+    cable = cable_along_x(GOAL[1] - 0.015, GOAL[2] + 0.005)
+    over = cable_along_x(GOAL[1] - 0.004, GOAL[2] + BOX[2] / 2 + 0.004)
+    config = tabgrasp.PlannerConfig(point_inflation=0.001, refuse_slide_under=True)
+    obstacles = np.vstack([cable, over])
+    plan = tabgrasp.plan_pregrasp(NONE, obstacles, START, GOAL, BOX, config)
+    assert plan.found
+    assert_path_obeys_the_rules(plan, NONE, obstacles, config)
+    # Some move is diagonal, and some move pushes the cable down.
+    steps = np.abs(np.diff(plan.waypoints[1:], axis=0)) > 1e-9
+    assert (steps.sum(axis=1) > 1).any()
