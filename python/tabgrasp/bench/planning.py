@@ -249,6 +249,7 @@ def run_planning(
     keypoint_weights: Sequence[str | Path] | str | Path | None = None,
     resume: bool = False,
     scene_timeout_s: float | None = None,
+    physics: str | None = None,
 ) -> dict:
     """Run the benchmark and return its summary.
 
@@ -288,6 +289,9 @@ def run_planning(
     scene_timeout_s : float, optional
         With workers: a scene running longer than this (s) is recorded as ``timeout``; a
         worker that dies is recorded as ``crashed``; the run goes on.
+    physics : str, optional
+        ``faithful`` or ``paper-replication``: ``config`` (or the default one) with this
+        ``SceneConfig.physics`` (None: the config's own); recorded in the summary's run.
 
     Returns
     -------
@@ -298,6 +302,8 @@ def run_planning(
         ``failures``, ``success_per_port``, ``median_planning_time_s``, ``total_wall_time_s``
         (core seconds) and more.
     """
+    if physics is not None:
+        config = (config or SceneConfig()).replace(physics=physics)
     if isinstance(n_scenes, bool) or int(n_scenes) != n_scenes or n_scenes < 1:
         raise ValueError(f"n_scenes must be a positive integer, got {n_scenes!r}")
     if isinstance(workers, bool) or int(workers) != workers or workers < 1:
@@ -354,6 +360,7 @@ def run_planning(
         pulltab_models=models,
         cable_segmenter=cable_model,
         tab_model=(config or SceneConfig()).tab_model,
+        physics=(config or SceneConfig()).physics,
         environment=describe_environment(threads),
     )
     if out is not None:

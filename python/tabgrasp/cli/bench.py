@@ -20,7 +20,7 @@ def bench_planning(args: argparse.Namespace) -> int:
         args.seed,
         args.planner or ["paper"],
         args.workers,
-        config=SceneConfig(tab_model=args.tabs),
+        config=SceneConfig(tab_model=args.tabs, physics=args.physics),
         out=args.out,
         progress=not args.quiet,
         perception=args.perception,
@@ -159,6 +159,13 @@ def add_commands(commands) -> None:
         choices=["boxes", "parametric"],
         default="boxes",
         help="pull tab model of the scenes (the published figures use boxes)",
+    )
+    planning.add_argument(
+        "--physics",
+        choices=["faithful", "paper-replication"],
+        default="paper-replication",
+        help="scene physics: physical ties and sampled slack, or the model of the published "
+        "figures (soft end holds; the default, docs/decisions/0019)",
     )
     add_pulltab_weights_options(planning, "with --goals detected: ")
     planning.set_defaults(run=bench_planning)

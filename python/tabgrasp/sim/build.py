@@ -60,7 +60,14 @@ import mujoco
 import numpy as np
 
 from .config import SceneConfig
-from .geometry import fit_chain_to_length, frames_along, quat_wxyz, rotation_x_to
+from .geometry import (
+    fit_chain_exact,
+    fit_chain_to_length,
+    frames_along,
+    nominal_chain_length,
+    quat_wxyz,
+    rotation_x_to,
+)
 from .layout import Layout, parametric_tab_pose, tab_frame
 from .pulltab import PullTabParams, transform_points
 from .pulltab_meshing import pulltab_collision_boxes, pulltab_mesh
@@ -98,6 +105,24 @@ class CableBuild:
 
     boot_points: np.ndarray  # (2, 3) module front, boot middle
     body_names: list[str] = field(default_factory=list)
+    hold_name: str = ""  # the equality holding the end (at the world or at the tie body)
+    grip: float = 0.0  # distance along the last capsule's axis to the held point, m
+    tie_joints: list[str] = field(default_factory=list)  # slide, play, play ('faithful')
+    nominal_length: float = 0.0  # chord length of the routing spline, m
+    length: float = 0.0  # chain length from the boot's end to the held point, m
+    slack_requested: float = 0.0  # fraction
+
+
+# 'faithful' tie: impedance of the hold and the slide limits (d0, dwidth, width): 0.99 at
+# once, so the end stays within about 0.03 mm of its tie point per newton.
+_TIE_SOLIMP = (0.99, 0.999, 0.001, 0.5, 2.0)
+# The friction loss: a soft friction creeps under any load below the slip force, at
+# v = f (1 - d) / (d m b) (m the slide's inertia, b = 2 / (d tie_timeconst)): 3 mm/s at
+# 0.3 N with d = 0.99 and a 1 g tie; MuJoCo's hardest impedance, 0.9999, makes it 0.03 mm/s.
+_TIE_FRICTION_SOLIMP = (0.9999, 0.9999, 0.001, 0.5, 2.0)
+_TIE_PLAY_DAMPING = 1.0  # N s/m on the sideways play (overdamped: m / b = 1 ms)
+_TIE_SLIDE_DAMPING = 0.1  # N s/m along the tie (0.005 N at the gripper's 5 cm/s)
+_TIE_GROUP = 4  # the tie's mass-carrying sphere stays unseen (MjvOption draws 0-2)
 
 
 def _add_box(
@@ -243,7 +268,7 @@ def _add_parametric_tab(
 
 def _cable_geom(
     body: mujoco.MjsBody, start: list[float], end: list[float], rgba, config: SceneConfig, name: str
-) -> None:
+) -> mujoco.MjsGeom:
     geom = body.add_geom()
     geom.name = name
     geom.type = mujoco.mjtGeom.mjGEOM_CAPSULE
@@ -259,19 +284,33 @@ def _cable_geom(
         | (_BIT_CABLE if config.cable_cable_contacts else 0)
         | (_BIT_STATIC if config.cable_static_contacts else 0)
     )
+    return geom
 
 
 def _add_cable(
-    spec: mujoco.MjSpec, index: int, column: int, end: np.ndarray, side: int, config: SceneConfig
+    spec: mujoco.MjSpec,
+    index: int,
+    column: int,
+    end: np.ndarray,
+    side: int,
+    config: SceneConfig,
+    slack: float | None = None,
 ) -> tuple[CableBuild, np.ndarray]:
-    """Boot + capsule chain of one cable; returns its names and the built joint points."""
+    """Boot + capsule chain of one cable and its hold; returns its names and the built
+    joint points. ``slack`` ('faithful' only; default ``config.cable_slack``) is realised
+    exactly: whole capsules and a shorter last one ending at the tie."""
     seg = config.cable_segment_length
+    slack = config.cable_slack if slack is None else float(slack)
     boot_dir = np.array([0.0, -1.0, 0.0])
+    end_dir = np.array([float(side), 0.0, 0.0])
     module_front = np.array([config.column_x(column), -config.module_standout, config.top_row_z])
     boot_end = module_front + config.cable_boot_length * boot_dir
-    points = fit_chain_to_length(
-        boot_end, end, boot_dir, np.array([float(side), 0.0, 0.0]), seg, config.cable_slack
-    )
+    if config.physics == "paper-replication":
+        points = fit_chain_to_length(boot_end, end, boot_dir, end_dir, seg, config.cable_slack)
+        nominal = nominal_chain_length(boot_end, end, boot_dir, end_dir, seg)
+        length = seg * (len(points) - 1)
+    else:
+        points, nominal, length = fit_chain_exact(boot_end, end, boot_dir, end_dir, seg, slack)
     rgba = _CABLE_COLORS[index % len(_CABLE_COLORS)]
 
     # Boot: a static body at the boot end, x axis along -y; capsules of 1 cm behind it.
@@ -293,9 +332,14 @@ def _add_cable(
         )
     boot_points = np.array([boot_end - (n_boot - k) * boot_step * boot_dir for k in range(n_boot)])
 
-    build = CableBuild(boot_points=boot_points)
+    build = CableBuild(
+        boot_points=boot_points, nominal_length=nominal, length=length, slack_requested=slack
+    )
     parent, parent_frame, parent_pos = boot, boot_frame, boot_end
     damping = config.cable_joint_stiffness * config.cable_damping_time
+    lengths = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    if config.physics == "paper-replication":
+        lengths[:] = seg  # bit for bit: every capsule exactly one segment long
     for k, frame in enumerate(frames_along(points, boot_dir)):
         body = parent.add_body()
         body.name = f"cable{index}_seg{k}"
@@ -308,22 +352,73 @@ def _add_cable(
         joint.stiffness = [config.cable_joint_stiffness, 0.0, 0.0]
         joint.damping = [damping, 0.0, 0.0]
         joint.armature = config.cable_armature
-        _cable_geom(body, [0, 0, 0], [seg, 0, 0], rgba, config, f"cable{index}_cap{k}")
+        geom = _cable_geom(
+            body, [0, 0, 0], [lengths[k], 0, 0], rgba, config, f"cable{index}_cap{k}"
+        )
+        if config.physics != "paper-replication":
+            geom.mass = config.cable_mass_per_length * lengths[k]
         build.body_names.append(body.name)
         parent, parent_frame, parent_pos = body, frame, points[k]
 
     spec.add_exclude(bodyname1=boot.name, bodyname2=build.body_names[0])
+    build.grip = float(lengths[-1])
     hold = spec.add_equality()
-    hold.name = f"cable{index}_bundle"
+    hold.name = build.hold_name = f"cable{index}_bundle"
     hold.type = mujoco.mjtEq.mjEQ_CONNECT
     hold.objtype = mujoco.mjtObj.mjOBJ_BODY
     hold.name1 = build.body_names[-1]
-    hold.name2 = "world"
-    hold.data[0:3] = [seg, 0.0, 0.0]
-    # MuJoCo's default 20 ms (our default too) is a soft hold on a chain this light; see
-    # SceneConfig.bundle_hold_timeconst for what stiffer holds do.
-    hold.solref = [config.bundle_hold_timeconst, 1.0]
+    hold.data[0:3] = [build.grip, 0.0, 0.0]
+    if config.physics == "paper-replication":
+        hold.name2 = "world"
+        # MuJoCo's default 20 ms is a soft hold on a chain this light; see
+        # SceneConfig.bundle_hold_timeconst for what stiffer holds do.
+        hold.solref = [config.bundle_hold_timeconst, 1.0]
+        return build, points
+    hold.name2 = _add_tie(spec, index, end, side, config, build)
+    hold.solref = [config.tie_timeconst, 1.0]
+    hold.solimp = list(_TIE_SOLIMP)
     return build, points
+
+
+def _add_tie(
+    spec: mujoco.MjSpec, index: int, end: np.ndarray, side: int, config: SceneConfig, build
+) -> str:
+    """The tie body a 'faithful' cable end is held to: at the end point, on a slide joint
+    along the tie axis (x; positive: pulled towards the module) with friction loss
+    ``tie_slip_force`` and range +-``tie_slide_range``, and two slide joints across it
+    (y, z) with range +-``tie_play``; limits and friction as stiff as the hold."""
+    tie = spec.worldbody.add_body()
+    tie.name = f"cable{index}_tie"
+    tie.pos = end
+    tie.gravcomp = 1.0  # the tie is on the rack: it carries no weight of its own
+    sphere = tie.add_geom()
+    sphere.name = f"tie{index}_mass"
+    sphere.type = mujoco.mjtGeom.mjGEOM_SPHERE
+    sphere.size = [config.cable_radius, 0.0, 0.0]
+    sphere.mass = config.tie_mass
+    sphere.contype = sphere.conaffinity = 0
+    sphere.group = _TIE_GROUP
+    axes = (
+        ("slide", [-float(side), 0.0, 0.0], config.tie_slide_range, config.tie_slip_force),
+        ("play_y", [0.0, 1.0, 0.0], config.tie_play, 0.0),
+        ("play_z", [0.0, 0.0, 1.0], config.tie_play, 0.0),
+    )
+    for name, axis, reach, friction in axes:
+        joint = tie.add_joint()
+        joint.name = f"cable{index}_tie_{name}"
+        joint.type = mujoco.mjtJoint.mjJNT_SLIDE
+        joint.axis = axis
+        joint.limited = mujoco.mjtLimited.mjLIMITED_TRUE
+        joint.range = [-reach, reach]
+        joint.solref_limit = [config.tie_timeconst, 1.0]
+        joint.solimp_limit = list(_TIE_SOLIMP)
+        joint.frictionloss = friction
+        joint.solref_friction = [config.tie_timeconst, 1.0]
+        joint.solimp_friction = list(_TIE_FRICTION_SOLIMP)
+        damping = _TIE_SLIDE_DAMPING if name == "slide" else _TIE_PLAY_DAMPING
+        joint.damping = [damping, 0.0, 0.0]
+        build.tie_joints.append(joint.name)
+    return tie.name
 
 
 def _add_gripper(spec: mujoco.MjSpec, config: SceneConfig) -> None:
@@ -389,8 +484,15 @@ def build_spec(layout: Layout, config: SceneConfig) -> tuple[mujoco.MjSpec, list
         is_target = column == layout.target_port
         tab = None if layout.tab_params is None else layout.tab_params[index]
         _add_transceiver(spec, index, column, layout.tab_droop[index], is_target, config, tab)
+        slack = None if layout.cable_slack is None else float(layout.cable_slack[index])
         build, _ = _add_cable(
-            spec, index, column, layout.cable_ends[index], int(layout.cable_side[index]), config
+            spec,
+            index,
+            column,
+            layout.cable_ends[index],
+            int(layout.cable_side[index]),
+            config,
+            slack,
         )
         builds.append(build)
     _add_gripper(spec, config)

@@ -17,7 +17,9 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
-__all__ = ["SceneConfig"]
+__all__ = ["PHYSICS_MODELS", "SceneConfig"]
+
+PHYSICS_MODELS = ("paper-replication", "faithful")
 
 
 @dataclass(frozen=True)
@@ -161,6 +163,56 @@ class SceneConfig:
         affordable, ``docs/design.md``). Gripper-cable contacts are always on.
     max_path_length : float
         Longest path ``move_gripper`` accepts in one call, 0.5 m (bound on the loop).
+    physics : str
+        'paper-replication' (default) or 'faithful' (``docs/decisions/0019``).
+        'paper-replication' is the model the published figures were measured with, kept bit
+        for bit (:meth:`paper_replication`): each cable end held at its bundle point by a
+        connect equality to the world at ``bundle_hold_timeconst`` (a soft spring), slack
+        ``cable_slack`` plus the rounding to whole capsules. 'faithful' is a physical tie
+        (sim/build.py): the end is held stiffly (``tie_hold_steps``) to a light tie body that
+        slides along the tie axis above ``tie_slip_force`` within ``tie_slide_range`` and
+        sideways within ``tie_play``; each cable's slack is drawn from ``cable_slack_range``
+        and realised exactly. Harm and tie fields are measured under both; the failure
+        classes ``blocked_by_force`` and ``harm`` are given under 'faithful' only (so the
+        replication's outcomes stay those it was published with).
+    cable_slack_range : tuple of float
+        'faithful': each cable's slack (extra length over its routing spline, a fraction)
+        uniform in [2 %, 8 %], from a random stream of its own (ports, droops and ends stay
+        those of the same seed under 'paper-replication'). Estimate, not a measurement: a
+        dressed rack routes each cord from its port to the side manager with a visible sag
+        (not taut: a taut cord loads the connector latch; not looped: spare length is stored
+        in the manager beyond the tie); a sag of 1-3 cm over the 10-25 cm run from port to
+        tie is 2-8 %.
+    tie_slip_force : float
+        'faithful': force along the cable above which it slides through its tie, 1 N (the
+        slide joint's ``frictionloss``). Estimate: a hook-and-loop tie cinched around a
+        bundle of 2 mm cords presses each with a newton or two, friction 0.3-0.5 (PVC on
+        PVC / nylon), so about 0.5-1 N per cord; no datasheet gives it. Under it the end
+        holds (the test: a 0.3 N pull moves it < 0.5 mm).
+    tie_slide_range : float
+        'faithful': how far a cable can slide through its tie either way, 10 mm: the slack
+        stored beyond the tie (estimate: cords in a bundle are loose enough between ties
+        for about a centimetre). A joint limit (stiff, like the hold).
+    tie_play : float
+        'faithful': sideways play of the cable inside its tie, 1 mm either way on each of the
+        two axes across the tie (a cinched tie leaves the cord little room).
+    tie_hold_steps : float
+        'faithful': time constant of the end's hold to its tie, and of the tie's slide
+        limits and friction, in time steps, 2 (MuJoCo's stiffest recommended; with
+        impedance 0.99 the end then stays within about 0.03 mm of its tie point per newton).
+        Tied to the step so the hold is as stiff at 0.5 ms as at 1 ms.
+    tie_mass : float
+        'faithful': mass of a tie body, 1 g (choice: light against the gripper's 0.1 kg,
+        heavy enough against the chain's end; gravity compensated, the tie is on the rack).
+    cable_force_limit : float
+        Harm: a cable pressed by more than this total force from one other object (the
+        gripper, another cable, a module or tab) at any step, 5 N (estimate: fiber patch
+        cords are specified for crush loads of hundreds of N/10 cm spread over a plate, but
+        a 1 cm gripper edge concentrates the load; 5 N is the issue's conservative figure).
+    cable_min_bend_radius : float
+        Harm: the smallest allowed bend radius, 25 mm (TIA-568 quotes 25 mm for 2-4 fiber
+        cords under no load, 50 mm under load; 20-40 mm is the usual range for 2 mm cords).
+        Measured at every joint as segment length / angle between consecutive capsules.
     """
 
     # switch and ports (paper, table)
@@ -223,6 +275,17 @@ class SceneConfig:
     cable_cable_contacts: bool = True
     cable_static_contacts: bool = True
     max_path_length: float = 0.5
+    # physics model (docs/decisions/0019)
+    physics: str = "paper-replication"
+    cable_slack_range: tuple[float, float] = (0.02, 0.08)
+    tie_slip_force: float = 1.0
+    tie_slide_range: float = 0.01
+    tie_play: float = 0.001
+    tie_hold_steps: float = 2.0
+    tie_mass: float = 0.001
+    # harm thresholds
+    cable_force_limit: float = 5.0
+    cable_min_bend_radius: float = 0.025
 
     def __post_init__(self) -> None:
         self._check_integers()
@@ -248,6 +311,10 @@ class SceneConfig:
         if self.solver not in ("newton", "cg", "pgs"):
             raise ValueError(
                 f"SceneConfig.solver must be 'newton', 'cg' or 'pgs', got {self.solver!r}"
+            )
+        if self.physics not in PHYSICS_MODELS:
+            raise ValueError(
+                f"SceneConfig.physics must be one of {PHYSICS_MODELS}, got {self.physics!r}"
             )
         if self.tab_model not in ("boxes", "parametric"):
             raise ValueError(
@@ -294,8 +361,20 @@ class SceneConfig:
             "settle_time",
             "settle_velocity_tol",
             "max_path_length",
+            "tie_slip_force",
+            "tie_play",
+            "tie_hold_steps",
+            "tie_mass",
+            "cable_force_limit",
+            "cable_min_bend_radius",
         )
-        non_negative = ("cable_slack", "bundle_height_offset", "hold_time", "start_clearance_x")
+        non_negative = (
+            "tie_slide_range",
+            "cable_slack",
+            "bundle_height_offset",
+            "hold_time",
+            "start_clearance_x",
+        )
         for name in positive + non_negative:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -312,6 +391,7 @@ class SceneConfig:
             ("tab_droop_deg_range", 2),
             ("crop_size", 3),
             ("crop_center_offset", 3),
+            ("cable_slack_range", 2),
         ):
             value = getattr(self, name)
             if len(value) != length or not all(
@@ -321,6 +401,9 @@ class SceneConfig:
         low, high = self.tab_droop_deg_range
         if not 0.0 <= low <= high < 45.0:
             raise ValueError("SceneConfig.tab_droop_deg_range must satisfy 0 <= low <= high < 45")
+        low, high = self.cable_slack_range
+        if not 0.0 <= low <= high:
+            raise ValueError("SceneConfig.cable_slack_range must satisfy 0 <= low <= high")
         if min(self.crop_size) <= 0.0:
             raise ValueError("SceneConfig.crop_size must be positive")
         if self.module_width >= self.port_pitch_x:
@@ -340,6 +423,27 @@ class SceneConfig:
     def replace(self, **changes: object) -> SceneConfig:
         """Return a copy with some fields changed (validated again)."""
         return dataclasses.replace(self, **changes)
+
+    @classmethod
+    def paper_replication(cls, **changes: object) -> SceneConfig:
+        """The model the published figures were measured with (soft end holds, slack 2 %
+        plus rounding): today's scenes and outcomes bit for bit."""
+        return cls(**{**changes, "physics": "paper-replication"})
+
+    @classmethod
+    def faithful(cls, **changes: object) -> SceneConfig:
+        """Physical ties and sampled slack (``docs/decisions/0019``)."""
+        return cls(**{**changes, "physics": "faithful"})
+
+    @classmethod
+    def for_physics(cls, physics: str, **changes: object) -> SceneConfig:
+        """``SceneConfig(physics=physics, ...)`` (the bench's ``--physics``)."""
+        return cls(**{**changes, "physics": physics})
+
+    @property
+    def tie_timeconst(self) -> float:
+        """Time constant of the tie's hold, limits and friction, tie_hold_steps * timestep."""
+        return self.tie_hold_steps * self.timestep
 
     @property
     def n_ports(self) -> int:

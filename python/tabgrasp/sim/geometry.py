@@ -19,6 +19,8 @@ __all__ = [
     "hermite_curve",
     "chord_walk",
     "fit_chain_to_length",
+    "fit_chain_exact",
+    "nominal_chain_length",
     "segments_above_box_top",
     "segments_inside_box",
     "resample_polyline",
@@ -348,3 +350,82 @@ def quat_wxyz(matrix: np.ndarray) -> np.ndarray:
     """MuJoCo quaternion (w, x, y, z) of a rotation matrix."""
     x, y, z, w = Rotation.from_matrix(matrix).as_quat()
     return np.array([w, x, y, z])
+
+
+def fit_chain_exact(
+    start: np.ndarray,
+    end: np.ndarray,
+    start_direction: np.ndarray,
+    end_direction: np.ndarray,
+    segment_length: float,
+    slack: float,
+) -> tuple[np.ndarray, float, float]:
+    """Joint positions of a chain whose length from ``start`` to ``end`` is exactly the
+    nominal spline's chord length times ``1 + slack``: whole segments and one shorter last one.
+
+    The nominal spline is the one of :func:`fit_chain_to_length`; its tangent lengths are
+    scaled until the chord walk of ``segment_length`` spans ``(1 + slack)`` times the
+    nominal number of chords (a fractional number); the last, partial chord ends at
+    ``end``. No rounding to whole segments: the requested slack is realised exactly.
+
+    Returns
+    -------
+    points : (n + 2, 3) array
+        Joint positions, ``points[0] == start``, ``points[-1] == end``; consecutive points
+        ``segment_length`` apart except the last pair (the partial segment, > 0.1 mm).
+    nominal_length : float
+        Chord length of the nominal spline, m.
+    length : float
+        Length of the chain, m (``nominal_length * (1 + slack)`` to the solver's tolerance).
+    """
+    span = float(np.linalg.norm(end - start))
+    if span < 2.0 * segment_length:
+        raise ValueError("fit_chain_exact: end points closer than two segments")
+
+    def curve_for(scale: float) -> np.ndarray:
+        return hermite_curve(
+            start, end, scale * span * start_direction, scale * span * end_direction
+        )
+
+    nominal = _chord_count(curve_for(1.0), segment_length)
+    target = nominal * (1.0 + slack)
+    scale = 1.0
+    if target > nominal:
+        low, high = 1.0, 1.0
+        for _ in range(40):  # bounded bracket search: tangent scale up to 1.25**40
+            high *= 1.25
+            if _chord_count(curve_for(high), segment_length) >= target:
+                break
+        else:
+            raise ValueError("fit_chain_exact: could not lengthen the spline enough")
+        scale = brentq(
+            lambda s: _chord_count(curve_for(s), segment_length) - target,
+            low,
+            high,
+            xtol=1e-12,
+            maxiter=200,
+        )
+    points, remaining = chord_walk(curve_for(scale), segment_length)
+    if remaining < _MIN_LAST_SEGMENT:  # the walk ended (almost) at `end`: merge
+        points[-1] = end
+    else:
+        points = np.vstack([points, end])
+    steps = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    return points, nominal * segment_length, float(steps.sum())
+
+
+_MIN_LAST_SEGMENT = 1e-4  # m: a shorter partial segment is merged (0.1 mm off the slack)
+
+
+def nominal_chain_length(
+    start: np.ndarray,
+    end: np.ndarray,
+    start_direction: np.ndarray,
+    end_direction: np.ndarray,
+    segment_length: float,
+) -> float:
+    """Chord length (m) of the nominal spline of :func:`fit_chain_to_length` (the routing the
+    slack is measured against)."""
+    span = float(np.linalg.norm(end - start))
+    curve = hermite_curve(start, end, span * start_direction, span * end_direction)
+    return _chord_count(curve, segment_length) * segment_length

@@ -34,6 +34,7 @@ _BUNDLE_MIN_END_GAP = 0.0025  # 2 r + 0.5 mm between cable ends in one bundle
 _TAB_STREAM = 0x70746162  # "ptab": keys the tabs' own random stream, apart from the layout's
 _TAB_CABLE_CLEARANCE = 0.00025  # lower surface at least this far above the boot's top
 _TAB_BEND_STEP_DEG = 2.0
+_SLACK_STREAM = 0x736C6B  # "slk": each cable's slack ('faithful'), apart from the layout's
 
 
 @dataclass(frozen=True)
@@ -47,6 +48,8 @@ class Layout:
     cable_ends: np.ndarray  # (n_cables, 3)
     cable_side: np.ndarray  # (n_cables,) -1 left bundle, +1 right bundle
     tab_params: tuple[PullTabParams, ...] | None = None  # parametric tabs only
+    # (n_cables,) requested slack fractions; 'paper-replication': config.cable_slack each
+    cable_slack: np.ndarray | None = None
 
 
 def _sample_occupied(rng: np.random.Generator, config: SceneConfig) -> tuple[int, list[int]]:
@@ -91,7 +94,18 @@ def sample_layout(seed: int, config: SceneConfig) -> Layout:
         same_bundle = [e for e, s in zip(ends, sides) if s == side]
         ends.append(_sample_bundle_point(rng, center, config, same_bundle))
     tabs = _sample_tab_params(seed, droop, config) if config.tab_model == "parametric" else None
-    return Layout(target, occupied, droop, centers, np.array(ends), sides, tabs)
+    return Layout(
+        target, occupied, droop, centers, np.array(ends), sides, tabs, _sample_slack(seed, config)
+    )
+
+
+def _sample_slack(seed: int, config: SceneConfig) -> np.ndarray:
+    """Each cable's slack fraction: drawn from ``cable_slack_range`` on a stream of its own
+    ('faithful'), ``cable_slack`` for every cable ('paper-replication')."""
+    if config.physics == "paper-replication":
+        return np.full(config.n_occupied, config.cable_slack)
+    rng = np.random.default_rng([seed, _SLACK_STREAM])
+    return rng.uniform(*config.cable_slack_range, size=config.n_occupied)
 
 
 def _sample_tab_params(

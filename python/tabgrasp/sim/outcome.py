@@ -1,12 +1,16 @@
 """The result of executing a gripper path (:class:`Outcome`) and the paper's success check.
 
 Success: ``||p_t - p_p|| < 1 mm`` and no obstacle cable above the gripper's top face inside
-its footprint (``docs/design.md``); the run must also be physically sane.
+its footprint (``docs/design.md``); the run must also be physically sane. Harm (tie
+tension, contact force on every cable, servo force, bend radii, modules moved) and the
+ties (end offset, slide) are measured at every step of every run; under
+``SceneConfig(physics="faithful")`` a run that harms is a failure (``harm``) and one whose
+tip is held short by a taut cable is ``blocked_by_force``.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
@@ -17,6 +21,13 @@ __all__ = ["Outcome", "SceneEvaluation"]
 
 _SUCCESS_TOLERANCE = 1e-3  # paper: ||p_t - p_p|| < 1 mm
 _UNSTABLE_SPEED = 50.0  # m/s or rad/s: no cable dof moves this fast in a sane pushing run
+# blocked_by_force ('faithful'): the tip is short of its goal, the servo is what holds it
+# there (its force at least half of kp * tip error: pushing, not a path that ended
+# elsewhere), and a cable's tie pulls back with at least half the servo force (taut).
+_BLOCKED_SERVO_SHARE = 0.5
+_BLOCKED_TIE_SHARE = 0.5
+_SLIDE_LIMIT_TOLERANCE = 5e-4  # m: the slide's soft limit may be passed by this much
+_STATIC_PARTNER, _GRIPPER_PARTNER = 0, 1  # contact partner columns before the cables
 
 
 @dataclass
@@ -51,6 +62,43 @@ class Outcome:
         Physics steps since the last reset.
     sim_time_s : float
         Simulated seconds since the last reset.
+
+    The fields below are measured at every step since the last reset (forces in N,
+    lengths in m; lists are per cable, indexed like the scene's cables).
+
+    physics : str
+        ``SceneConfig.physics`` of the scene.
+    tie_tension_n : list of float
+        Largest force of each cable's hold (the equality's constraint force, ``efc_force``).
+    final_tie_tension_n : float
+        Largest hold force of any cable now.
+    cable_contact_force_n : list of float
+        Largest total normal force on each cable from any one other object (the gripper,
+        another cable, or the static panel, modules and tabs together).
+    max_servo_force_n, final_servo_force_n : float
+        Gripper servo force (norm over the three axes), largest and now.
+    min_bend_radius_m : list of float
+        Smallest bend radius of each cable: at each joint (the boot's included) the mean
+        length of its two capsules over the angle between their axes.
+    modules_moved : int
+        Modules displaced from where they were built (they are static in this model: 0).
+    max_tie_end_offset_m : float
+        Largest distance of a held end from where its tie lets it be: from the line along the
+        tie axis through its bundle point ('faithful': the slide along it is free within its
+        range), from the bundle point itself ('paper-replication': no slide).
+    max_tie_slide_m : float
+        Largest slide of a cable through its tie (0 under 'paper-replication').
+    tie_end_inside : bool
+        Every held end stayed inside its tie cylinder (radius ``bundle_radius``, half length
+        ``bundle_half_length`` plus the slide range) at every step.
+    cable_slack_m : list of float
+        Realised slack of each cable (``Scene.cable_slack_m``).
+    harm : bool
+        A cable over ``cable_force_limit`` or bent under ``cable_min_bend_radius`` (below the
+        smaller of it and the cable's settled bend radius: a routing already that tight is
+        the scene's, not the run's), or a module moved.
+    harm_events : list of str
+        What harmed: ``force:cable<i>``, ``bend:cable<i>``, ``module``.
     """
 
     success: bool
@@ -63,6 +111,20 @@ class Outcome:
     physically_sane: bool
     sim_steps: int
     sim_time_s: float
+    physics: str = "paper-replication"
+    tie_tension_n: list[float] = field(default_factory=list)
+    final_tie_tension_n: float = 0.0
+    cable_contact_force_n: list[float] = field(default_factory=list)
+    max_servo_force_n: float = 0.0
+    final_servo_force_n: float = 0.0
+    min_bend_radius_m: list[float] = field(default_factory=list)
+    modules_moved: int = 0
+    max_tie_end_offset_m: float = 0.0
+    max_tie_slide_m: float = 0.0
+    tie_end_inside: bool = True
+    cable_slack_m: list[float] = field(default_factory=list)
+    harm: bool = False
+    harm_events: list[str] = field(default_factory=list)
 
     def to_dict(self) -> dict:
         """Plain-python dict (JSON serialisable)."""
@@ -77,6 +139,20 @@ class Outcome:
             "physically_sane": bool(self.physically_sane),
             "sim_steps": int(self.sim_steps),
             "sim_time_s": float(self.sim_time_s),
+            "physics": str(self.physics),
+            "tie_tension_n": [float(v) for v in self.tie_tension_n],
+            "final_tie_tension_n": float(self.final_tie_tension_n),
+            "cable_contact_force_n": [float(v) for v in self.cable_contact_force_n],
+            "max_servo_force_n": float(self.max_servo_force_n),
+            "final_servo_force_n": float(self.final_servo_force_n),
+            "min_bend_radius_m": [float(v) for v in self.min_bend_radius_m],
+            "modules_moved": int(self.modules_moved),
+            "max_tie_end_offset_m": float(self.max_tie_end_offset_m),
+            "max_tie_slide_m": float(self.max_tie_slide_m),
+            "tie_end_inside": bool(self.tie_end_inside),
+            "cable_slack_m": [float(v) for v in self.cable_slack_m],
+            "harm": bool(self.harm),
+            "harm_events": [str(e) for e in self.harm_events],
         }
 
 
@@ -127,10 +203,20 @@ class SceneEvaluation:
         tip = self.gripper_tip
         tip_error = float(np.linalg.norm(tip - goal)) if finite else float("nan")
         above = self.obstacles_above(tip) if finite else []
+        harm_events = self._harm_events() if finite else []
+        servo_now = self._servo_force()
+        tie_now = float(self._tie_tensions().max(initial=0.0))
+        faithful = self.config.physics == "faithful"
         if not sane:
             reason = "unstable"
         elif tip_error >= _SUCCESS_TOLERANCE:
-            reason = "tip_error"
+            blocked = (
+                servo_now >= _BLOCKED_SERVO_SHARE * self.config.gripper_kp * tip_error
+                and tie_now >= _BLOCKED_TIE_SHARE * servo_now
+            )
+            reason = "blocked_by_force" if faithful and blocked else "tip_error"
+        elif faithful and harm_events:
+            reason = "harm"
         elif above:
             reason = "obstacle_above"
         else:
@@ -148,7 +234,117 @@ class SceneEvaluation:
             physically_sane=sane,
             sim_steps=self._steps,
             sim_time_s=self._steps * float(self.model.opt.timestep),
+            physics=self.config.physics,
+            tie_tension_n=self._max_tie_tension.tolist(),
+            final_tie_tension_n=tie_now,
+            cable_contact_force_n=self._max_cable_force.tolist(),
+            max_servo_force_n=self._max_servo_force,
+            final_servo_force_n=servo_now,
+            min_bend_radius_m=self._min_bend_radius.tolist(),
+            modules_moved=self._modules_moved(),
+            max_tie_end_offset_m=self._max_tie_offset,
+            max_tie_slide_m=self._max_tie_slide,
+            tie_end_inside=self._tie_end_inside,
+            cable_slack_m=self.cable_slack_m.tolist(),
+            harm=bool(harm_events),
+            harm_events=harm_events,
         )
+
+    # ------------------------------------------------------------------ harm, every step
+    def _record_harm(self) -> None:
+        """Update the run's tie, force and bend extremes from the current step."""
+        np.maximum(self._max_tie_tension, self._tie_tensions(), out=self._max_tie_tension)
+        np.maximum(self._max_cable_force, self._cable_forces(), out=self._max_cable_force)
+        self._max_servo_force = max(self._max_servo_force, self._servo_force())
+        np.minimum(self._min_bend_radius, self._bend_radii(), out=self._min_bend_radius)
+        held = self.held_points()
+        offset = held - self.cable_ends
+        faithful = self.config.physics == "faithful"
+        distance = np.linalg.norm(offset[:, 1:] if faithful else offset, axis=1)
+        self._max_tie_offset = max(self._max_tie_offset, float(distance.max(initial=0.0)))
+        if self._tie_slide_qpos.size:
+            slide = float(np.abs(self.data.qpos[self._tie_slide_qpos]).max())
+            self._max_tie_slide = max(self._max_tie_slide, slide)
+        from_centre = held - self._cable_centers
+        reach = self.config.bundle_half_length
+        if faithful:
+            reach += self.config.tie_slide_range + _SLIDE_LIMIT_TOLERANCE
+        inside = (np.linalg.norm(from_centre[:, 1:], axis=1) <= self.config.bundle_radius) & (
+            np.abs(from_centre[:, 0]) <= reach
+        )
+        self._tie_end_inside = self._tie_end_inside and bool(inside.all())
+
+    def _tie_tensions(self) -> np.ndarray:
+        """(n_cables,) force of each cable's hold now (norm of its equality's rows)."""
+        data = self.data
+        nefc = data.nefc
+        rows = data.efc_type[:nefc] == mujoco.mjtConstraint.mjCNSTR_EQUALITY
+        if not rows.any():
+            return np.zeros(self.n_cables)
+        ids = data.efc_id[:nefc][rows]
+        force = data.efc_force[:nefc][rows]
+        squared = np.bincount(ids, weights=force * force, minlength=self.model.neq)
+        return np.sqrt(squared[self._hold_eqs])
+
+    def _cable_forces(self) -> np.ndarray:
+        """(n_cables,) largest total normal force on each cable from any one other object."""
+        n = self.n_cables
+        data = self.data
+        if data.ncon == 0:
+            return np.zeros(n)
+        contact = data.contact
+        address = contact.efc_address
+        active = address >= 0
+        if not active.any():
+            return np.zeros(n)
+        geoms = contact.geom[active]
+        # Pyramidal cone, condim 3: the normal force is the sum of the 4 facet forces.
+        force = data.efc_force[address[active][:, None] + np.arange(4)].sum(axis=1)
+        cable = self._geom_cable[geoms]
+        partner = np.where(
+            cable >= 0,
+            cable + 2,
+            np.where(geoms == self._gripper_geom, _GRIPPER_PARTNER, _STATIC_PARTNER),
+        )
+        width = n + 2
+        totals = np.zeros(n * width)
+        for side in (0, 1):
+            mine = cable[:, side] >= 0
+            keys = cable[mine, side] * width + partner[mine, 1 - side]
+            totals += np.bincount(keys, weights=force[mine], minlength=n * width)
+        return totals.reshape(n, width).max(axis=1)
+
+    def _servo_force(self) -> float:
+        return float(np.linalg.norm(self.data.actuator_force[self._gripper_ctrl]))
+
+    def _bend_radii(self) -> np.ndarray:
+        """(n_cables,) smallest bend radius of each cable now (inf: straight)."""
+        axes = self.data.xmat[:, [0, 3, 6]]
+        first, second = self._bend_pairs
+        cosine = np.clip(np.einsum("ij,ij->i", axes[first], axes[second]), -1.0, 1.0)
+        angle = np.arccos(cosine)
+        with np.errstate(divide="ignore"):
+            radius = np.where(angle > 1e-9, self._bend_lengths / angle, np.inf)
+        return np.minimum.reduceat(radius, self._bend_starts)
+
+    def _modules_moved(self) -> int:
+        """Modules away from where they were built (static bodies here: always 0)."""
+        return 0
+
+    def _harm_events(self) -> list[str]:
+        config = self.config
+        events = [
+            f"force:cable{i}"
+            for i, f in enumerate(self._max_cable_force)
+            if f > config.cable_force_limit
+        ]
+        floor = np.minimum(config.cable_min_bend_radius, self._settled_bend_radius)
+        events += [
+            f"bend:cable{i}" for i, r in enumerate(self._min_bend_radius) if r < floor[i] - 1e-6
+        ]
+        if self._modules_moved():
+            events.append("module")
+        return events
 
     def _max_end_drift(self) -> float:
         ends = np.array([points[-1] for points in self.cable_points()])

@@ -78,6 +78,15 @@ class Scene(SceneRendering, SceneEvaluation):
         Bundle points the cable ends are held at.
     settle_steps : int
         Steps the settling took.
+    cable_slack_requested : (n_cables,) array
+        Slack fraction each cable was asked for (``config.cable_slack`` under
+        'paper-replication', drawn from ``config.cable_slack_range`` under 'faithful').
+    cable_slack : (n_cables,) array
+        Realised slack fraction: chain length from the boot's end to the held point over the
+        routing spline's chord length, minus 1 (exactly the requested under 'faithful'; the
+        rounding to whole capsules adds to it under 'paper-replication').
+    cable_slack_m : (n_cables,) array
+        Realised slack in metres (chain length minus routing length).
     """
 
     def __init__(
@@ -97,6 +106,7 @@ class Scene(SceneRendering, SceneEvaluation):
         self.target_cable = self.occupied_ports.index(layout.target_port)
         self.bundle_centers = layout.bundle_centers.copy()
         self.cable_ends = layout.cable_ends.copy()
+        self._cable_sides = np.asarray(layout.cable_side)
         self.gripper_size = np.array(config.gripper_size, dtype=float)
         self.tab_params = layout.tab_params
         if layout.tab_params is None:
@@ -125,6 +135,7 @@ class Scene(SceneRendering, SceneEvaluation):
         self.settle_steps = self._settle()
         self._settled_state = self._get_state()
         self._settled_points = [p.copy() for p in self.cable_points()]
+        self._settled_bend_radius = self._bend_radii()
         self.p0 = self._choose_start()
         self.reset()
 
@@ -133,12 +144,51 @@ class Scene(SceneRendering, SceneEvaluation):
         model = self.model
         self._boot_points = [b.boot_points for b in builds]
         self._cable_bodies = [np.array([model.body(n).id for n in b.body_names]) for b in builds]
+        self._grips = np.array([b.grip for b in builds])
+        self._last_bodies = np.array([bodies[-1] for bodies in self._cable_bodies])
+        self._hold_eqs = np.array([model.equality(b.hold_name).id for b in builds])
+        # every tie's slide qpos address ('faithful'; empty otherwise)
+        self._tie_slide_qpos = np.array(
+            [model.joint(b.tie_joints[0]).qposadr[0] for b in builds if b.tie_joints], dtype=int
+        )
+        self._tie_dofs = np.array(
+            [model.joint(name).dofadr[0] for b in builds for name in b.tie_joints], dtype=int
+        )
+        nominal = np.array([b.nominal_length for b in builds])
+        length = np.array([b.length for b in builds])
+        self.cable_slack_requested = np.array([b.slack_requested for b in builds])
+        self.cable_slack_m = length - nominal
+        self.cable_slack = length / nominal - 1.0
+        # consecutive capsule pairs of every cable (the boot first), for the bend radii
+        first, second, owner = [], [], []
+        for index, bodies in enumerate(self._cable_bodies):
+            chain = [model.body(f"cable{index}_boot").id, *bodies]
+            first += chain[:-1]
+            second += chain[1:]
+            owner += [index] * (len(chain) - 1)
+        self._bend_pairs = (np.array(first), np.array(second))
+        self._bend_owner = np.array(owner)
+        # bend radius at a joint: mean length of its two capsules / the angle between them
+        capsule = {
+            model.body(f"cable{i}_boot").id: self.config.cable_segment_length
+            for i in range(len(builds))
+        }
+        for bodies, grip in zip(self._cable_bodies, self._grips):
+            capsule.update({int(b): self.config.cable_segment_length for b in bodies})
+            capsule[int(bodies[-1])] = grip
+        self._bend_lengths = np.array(
+            [0.5 * (capsule[int(a)] + capsule[int(b)]) for a, b in zip(first, second)]
+        )
+        self._bend_starts = np.flatnonzero(np.r_[True, np.diff(self._bend_owner) != 0])
+        self._cable_centers = self.bundle_centers[(self._cable_sides > 0).astype(int)]
         self._gripper_body = model.body("gripper").id
         self._gripper_geom = model.geom("gripper_box").id
         self._gripper_qpos = np.array([model.joint(f"gripper_{a}").qposadr[0] for a in "xyz"])
         self._gripper_qvel = np.array([model.joint(f"gripper_{a}").dofadr[0] for a in "xyz"])
         self._gripper_ctrl = np.array([model.actuator(f"gripper_servo_{a}").id for a in "xyz"])
-        self._cable_dofs = np.setdiff1d(np.arange(model.nv), self._gripper_qvel)
+        self._cable_dofs = np.setdiff1d(
+            np.arange(model.nv), np.concatenate([self._gripper_qvel, self._tie_dofs])
+        )
         # geom id -> cable index (-1 for geoms that are not part of a cable)
         self._geom_cable = np.full(model.ngeom, -1, dtype=int)
         # geom id -> transceiver index of a pull tab piece (-1 otherwise)
@@ -170,6 +220,15 @@ class Scene(SceneRendering, SceneEvaluation):
         self._peak_force = 0.0
         self._min_gripper_contact_dist = np.inf
         self._unstable = False
+        n = self.n_cables
+        self._max_tie_tension = np.zeros(n)
+        self._max_cable_force = np.zeros(n)
+        self._max_servo_force = 0.0
+        self._min_bend_radius = np.full(n, np.inf)
+        self._max_tie_offset = 0.0
+        self._max_tie_slide = 0.0
+        self._tie_end_inside = True
+        self._record_harm()  # the state the run starts from counts too
 
     def _settle(self) -> int:
         """Run gravity settling with the gripper parked; returns the steps taken."""
@@ -229,16 +288,22 @@ class Scene(SceneRendering, SceneEvaluation):
         Returns
         -------
         list of (M_i, 3) arrays
-            Module front, boot joints, every ball joint, and the held end, 1 cm apart.
+            Module front, boot joints, every ball joint, and the held end, 1 cm apart (the
+            last step shorter under 'faithful': the exact slack ends in a partial capsule).
         """
         xpos, xmat = self.data.xpos, self.data.xmat
-        seg = self.config.cable_segment_length
         result = []
-        for boot, bodies in zip(self._boot_points, self._cable_bodies):
+        for boot, bodies, grip in zip(self._boot_points, self._cable_bodies, self._grips):
             last = bodies[-1]
-            end = xpos[last] + seg * xmat[last].reshape(3, 3)[:, 0]
+            end = xpos[last] + grip * xmat[last].reshape(3, 3)[:, 0]
             result.append(np.vstack([boot, xpos[bodies], end]))
         return result
+
+    def held_points(self) -> np.ndarray:
+        """(n_cables, 3) current held point of every cable (its end at the tie)."""
+        last = self._last_bodies
+        axes = self.data.xmat[last][:, [0, 3, 6]]
+        return self.data.xpos[last] + self._grips[:, None] * axes
 
     def gripper_box(self, tip: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Corners (min, max), each (3,), of the gripper box with its tip at ``tip``."""
@@ -358,6 +423,7 @@ class Scene(SceneRendering, SceneEvaluation):
         mujoco.mj_step(self.model, self.data)
         self._steps += 1
         self._record_contacts()
+        self._record_harm()
 
     def _record_contacts(self) -> None:
         """Update peak gripper-obstacle force and deepest gripper contact of this step."""
