@@ -340,3 +340,122 @@ def test_a_stiffer_bundle_hold_keeps_the_settled_ends_closer():
     assert stiff.evaluate().max_end_drift < 0.5 * soft.evaluate().max_end_drift
     with pytest.raises(ValueError, match="bundle_hold_timeconst"):
         dataclasses.replace(CONFIG, bundle_hold_timeconst=0.0)
+
+
+# The success check on planted cables: straight chains, 1 cm joints as in the simulator, put
+# next to the gripper box at the tip of the settled state; every other cable far away.
+def planted_cables(real: list[np.ndarray], cable: int, points: np.ndarray) -> list[np.ndarray]:
+    """The chains of ``real`` (their shapes: the Outcome compares them) moved 1 m away, and
+    cable ``cable`` replaced by a straight chain through ``points``."""
+    far = [c + [0.0, -1.0, 0.0] for c in real]
+    offsets = np.linspace(-0.06, 0.06, len(real[cable]))[:, None]
+    far[cable] = points[0] + offsets * (points[-1] - points[0]) / 0.12
+    return far
+
+
+def chain_along(axis: int, at: np.ndarray, half_length: float = 0.06) -> np.ndarray:
+    offsets = np.linspace(-half_length, half_length, 13)
+    points = np.repeat(np.asarray(at, dtype=float)[None, :], 13, axis=0)
+    points[:, axis] += offsets
+    return points
+
+
+def planted_cases(tip: np.ndarray, size: np.ndarray, radius: float):
+    """(name, chain, counts as above) from the definition in docs/design.md: a capsule whose
+    centre line passes over the footprint higher than top - radius is above the gripper."""
+    width, length, height = size
+    top = tip[2] + height / 2
+    middle = tip + [0.0, -length / 2, 0.0]
+    over = top + 0.0005  # centre 0.5 mm above the top face: the capsule overlaps the face
+    return [
+        (
+            "just above the face",
+            chain_along(0, middle * [1, 1, 0] + [0, 0, top - radius + 2e-4]),
+            True,
+        ),
+        (
+            "just below the face",
+            chain_along(0, middle * [1, 1, 0] + [0, 0, top - radius - 2e-4]),
+            False,
+        ),
+        (
+            "just inside the left edge",
+            chain_along(1, [tip[0] - width / 2 + 2e-4, middle[1], over]),
+            True,
+        ),
+        (
+            "just outside the left edge",
+            chain_along(1, [tip[0] - width / 2 - 2e-4, middle[1], over]),
+            False,
+        ),
+        (
+            "just inside the right edge",
+            chain_along(1, [tip[0] + width / 2 - 2e-4, middle[1], over]),
+            True,
+        ),
+        (
+            "just outside the right edge",
+            chain_along(1, [tip[0] + width / 2 + 2e-4, middle[1], over]),
+            False,
+        ),
+        ("just behind the tip", chain_along(0, [tip[0], tip[1] - 2e-4, over]), True),
+        ("just in front of the tip", chain_along(0, [tip[0], tip[1] + 2e-4, over]), False),
+        ("just inside the rear", chain_along(0, [tip[0], tip[1] - length + 2e-4, over]), True),
+        ("just behind the rear", chain_along(0, [tip[0], tip[1] - length - 2e-4, over]), False),
+        ("far above", chain_along(0, middle * [1, 1, 0] + [0, 0, top + 0.03]), True),
+    ]
+
+
+def test_obstacles_above_on_planted_cables_inside_and_outside_the_footprint(scene, monkeypatch):
+    scene.reset()
+    tip, real = scene.gripper_tip.copy(), scene.cable_points()
+    obstacle = next(i for i in range(scene.n_cables) if i != scene.target_cable)
+    for name, chain, above in planted_cases(tip, scene.gripper_size, CONFIG.cable_radius):
+        monkeypatch.setattr(
+            scene, "cable_points", lambda c=chain: planted_cables(real, obstacle, c)
+        )
+        assert scene.obstacles_above(tip) == ([obstacle] if above else []), name
+        # The target cable is exempt wherever it lies.
+        monkeypatch.setattr(
+            scene, "cable_points", lambda c=chain: planted_cables(real, scene.target_cable, c)
+        )
+        assert scene.obstacles_above(tip) == [], name
+
+
+def test_outcome_on_planted_cables_and_goals_near_the_1mm_tolerance(scene, monkeypatch):
+    scene.reset()
+    tip, real = scene.gripper_tip.copy(), scene.cable_points()
+    top = tip[2] + scene.gripper_size[2] / 2
+    over = chain_along(0, [tip[0], tip[1] - 0.01, top + 0.0005])  # above, not penetrating
+    obstacle = next(i for i in range(scene.n_cables) if i != scene.target_cable)
+    cases = [  # (cable holding the chain, goal offset along x, reason)
+        (obstacle, 0.0, "obstacle_above"),
+        (scene.target_cable, 0.0, "success"),
+        (scene.target_cable, 0.0009, "success"),
+        (scene.target_cable, 0.0011, "tip_error"),
+        (obstacle, 0.0011, "tip_error"),  # the tip error is reported before the cable above
+    ]
+    for cable, shift, reason in cases:
+        monkeypatch.setattr(scene, "cable_points", lambda c=cable: planted_cables(real, c, over))
+        outcome = scene.evaluate(goal=tip + [shift, 0.0, 0.0])
+        assert outcome.physically_sane
+        assert (outcome.reason, outcome.success) == (reason, reason == "success"), (cable, shift)
+        assert outcome.tip_error == pytest.approx(shift, abs=1e-12)
+        assert outcome.obstacles_above == ([obstacle] if cable == obstacle else [])
+
+
+def test_end_drift_is_the_largest_planted_end_offset(scene, monkeypatch):
+    """max_end_drift against ends planted at known offsets from their bundle points (the
+    earlier check recomputed the Outcome code line for line)."""
+    scene.reset()
+    offsets = np.zeros((scene.n_cables, 3))
+    offsets[1] = [0.0, 0.0015, 0.0]
+    offsets[4] = [0.002, 0.0, -0.0015]  # the largest: 2.5 mm
+    offsets[6] = [-0.001, 0.001, 0.001]
+    real = scene.cable_points()
+    planted = [np.vstack([c[:-1], scene.cable_ends[i] + offsets[i]]) for i, c in enumerate(real)]
+    monkeypatch.setattr(scene, "cable_points", lambda: planted)
+    assert scene.evaluate().max_end_drift == pytest.approx(0.0025, abs=1e-12)
+    monkeypatch.setattr(scene, "cable_points", lambda: [c.copy() for c in real])
+    # Settled ends lie within 1 mm of their bundle points.
+    assert scene.evaluate().max_end_drift < 1e-3
