@@ -32,7 +32,10 @@ def test_the_planner_fed_by_perception_chooses_the_true_target_and_succeeds(scen
     truth = run_strategy(scene, strategy("tabgrasp"))
     perceived = run_strategy(scene, strategy("tabgrasp"), observer=observer)
     assert perceived["target_chosen_right"]
-    assert perceived["success"] == truth["success"]
+    # Both succeed on this seed (measured): an equality of two failures would hide a
+    # perception that broke the plan and a planner that broke on the truth alike.
+    assert (truth["success"], truth["reason"]) == (True, "success")
+    assert (perceived["success"], perceived["reason"]) == (True, "success")
     # The same state is perceived once: a second planner reuses it.
     before = observer.last
     run_strategy(scene, strategy("paper"), observer=observer)
