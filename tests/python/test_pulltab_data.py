@@ -198,20 +198,6 @@ def test_occlusion_clears_the_mask_and_hides_covered_key_points(dataset_dir):
         assert not (after["visible"] & ~before["visible"]).any()
 
 
-def test_poses_in_front_of_the_target_when_asked(tmp_path):
-    """Share 1: every pose is taken in front of the scene's target tab (truth: the scene)."""
-    from tabgrasp.sim import SceneConfig, make_scene
-
-    config = dataclasses.replace(CONFIG, poses_per_scene=2, target_pose_share=1.0)
-    generate_pulltab_dataset(N, SEED, tmp_path / "targets", config, progress=False)
-    arrays = all_arrays(tmp_path / "targets")
-    centred = arrays["centred"]
-    assert centred.any()
-    for seed, tab in zip(arrays["scene_seed"][centred], arrays["tab_index"][centred]):
-        scene = make_scene(int(seed), SceneConfig(tab_model="parametric"))
-        assert tab == scene.target_cable
-
-
 def _rig_heights(root):
     """Height of the rig above the centred tab's tip, per centred sample (m)."""
     arrays = all_arrays(root)
@@ -267,8 +253,6 @@ def test_bad_arguments_raise(dataset_dir, tmp_path):
         {"poses_per_scene": 0},
         {"distance_range": (0.3, 0.1)},
         {"offset_z_range": (0.0, float("inf"))},
-        {"target_pose_share": 1.5},
-        {"target_pose_share": True},
     ):
         with pytest.raises(ValueError):
             dataclasses.replace(CONFIG, **changes)

@@ -47,7 +47,7 @@ from tabgrasp.training import (  # noqa: E402
     mask_iou,
     train_keypoint_model,
 )
-from tabgrasp.training.pulltab_data import draw_batch, jitter_masks, segmenter_masks  # noqa: E402
+from tabgrasp.training.pulltab_data import jitter_masks, segmenter_masks  # noqa: E402
 from tabgrasp.training.pulltab_fit import DARK_EDGE_RADIUS_PX, dark_edge_weights  # noqa: E402
 from tabgrasp.training.pulltab_runs import default_data_dirs  # noqa: E402
 
@@ -432,26 +432,6 @@ def test_train_command_checks_the_stop_options_before_any_work(tmp_path, capsys)
     ):
         assert main(["train", "keypoints", "--out", str(out), *extra]) == 2
         assert message in capsys.readouterr().err and not out.exists()
-
-
-def test_edge_port_weight_draws_the_edge_samples_that_much_more_often(heldout):
-    """Half the samples at edge ports, none centred: weight w draws them w / (w + 1) of the
-    time (the binomial truth)."""
-    import dataclasses
-
-    ports = np.where(np.arange(len(heldout)) % 2 == 0, 0, 9).astype(np.int16)
-    data = dataclasses.replace(heldout, port=ports, centred=np.zeros(len(heldout), bool))
-    config = PullTabTrainConfig(batch_size=64, max_shift=0)
-    drawn = np.concatenate(
-        [
-            draw_batch(data, dataclasses.replace(config, edge_port_weight=3.0), 1, s)[1]
-            for s in range(8)
-        ]
-    )
-    assert abs(np.mean(ports[drawn] == 0) - 0.75) < 0.06  # 512 draws: 3 sigma is 0.057
-    for bad in (0.0, None, "2", True, float("nan")):
-        with pytest.raises(ValueError, match="edge_port_weight"):
-            PullTabTrainConfig(edge_port_weight=bad)
 
 
 def test_key_point_training_reads_the_segmenters_masks_when_asked(heldout, segmenter):

@@ -17,7 +17,6 @@ def data_pulltabs(args: argparse.Namespace) -> int:
     config = PullTabDataConfig(
         poses_per_scene=args.poses_per_scene,
         crop_size=args.crop,
-        target_pose_share=args.target_share,
         offset_z_range=(low, high),
     )
     summary = generate_pulltab_dataset(
@@ -107,7 +106,6 @@ def train_keypoints(args: argparse.Namespace) -> int:
         threads=args.threads,
         segmenter_mask_fraction=args.segmenter_masks,
         segmenter_weights=None if args.segmenter_weights is None else str(args.segmenter_weights),
-        edge_port_weight=args.edge_port_weight,
         learning_rate=args.learning_rate,
         init_weights=None if args.init_weights is None else str(args.init_weights),
     )
@@ -143,7 +141,6 @@ def train_pulltab_seg(args: argparse.Namespace) -> int:
         steps=args.steps,
         threads=args.threads,
         dark_edge_weight=args.dark_edge_weight,
-        edge_port_weight=args.edge_port_weight,
         learning_rate=args.learning_rate,
         init_weights=None if args.init_weights is None else str(args.init_weights),
     )
@@ -170,12 +167,6 @@ def add_commands(commands) -> None:
     pulltabs.add_argument("--out", type=Path, required=True, help="output directory")
     pulltabs.add_argument("--poses-per-scene", type=int, default=4)
     pulltabs.add_argument("--crop", type=int, default=160, help="crop side, pixels")
-    pulltabs.add_argument(
-        "--target-share",
-        type=float,
-        default=0.0,
-        help="share of the poses in front of each scene's target tab (the rest: any tab)",
-    )
     pulltabs.add_argument(
         "--heights",
         type=float,
@@ -223,11 +214,6 @@ def add_commands(commands) -> None:
         sub.add_argument("--heldout-data", type=Path, help="held-out data set dir")
         sub.add_argument("--out", type=Path, default=Path("results/pulltab_models") / default_out)
         sub.add_argument("--quiet", action="store_true", help="no progress bars")
-        sub.add_argument(
-            "--edge-port-weight",
-            type=float,
-            help="sampling weight factor of the samples at the edge ports (default: 1)",
-        )
         sub.add_argument(
             "--init-weights",
             type=Path,

@@ -96,13 +96,6 @@ class PullTabDataConfig:
         Render size (the rig's default 640 x 480).
     fovy_deg : float
         Vertical field of view of the rig cameras.
-    target_pose_share : float
-        Share of the poses taken in front of the scene's target tab (the one the planning
-        loop reaches for), the rest in front of a tab drawn uniformly. A scene's occupied
-        ports cluster in the middle of the switch, so uniform tabs put 15 % of the samples
-        at the three ports of either edge, while the targets lie uniformly along it (a third
-        at the edges, where the cables of the other ports sweep across the tabs). 0 draws
-        exactly what data sets did before this setting.
     """
 
     poses_per_scene: int = 4
@@ -115,7 +108,6 @@ class PullTabDataConfig:
     image_width: int = 640
     image_height: int = 480
     fovy_deg: float = 45.0
-    target_pose_share: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("poses_per_scene", "crop_size", "min_mask_pixels", "shard_size"):
@@ -135,23 +127,10 @@ class PullTabDataConfig:
             raise ValueError("PullTabDataConfig.distance_range must stay beyond 5 cm")
         if not (math.isfinite(self.fovy_deg) and 1.0 < self.fovy_deg < 170.0):
             raise ValueError("PullTabDataConfig.fovy_deg must be in (1, 170)")
-        share = self.target_pose_share
-        if isinstance(share, bool) or not isinstance(share, numbers.Real) or not 0 <= share <= 1:
-            raise ValueError(
-                f"PullTabDataConfig.target_pose_share must be in [0, 1], got {share!r}"
-            )
 
     def rig(self):
         """The :class:`tabgrasp.rig.StereoRig` these settings describe."""
         return StereoRig(width=self.image_width, height=self.image_height, fovy_deg=self.fovy_deg)
-
-
-def _centre_tab(scene, rng: np.random.Generator, target_share: float) -> int:
-    """The tab a pose is taken in front of: the target with ``target_share``, else uniform.
-    No extra draw at share 0, so older data sets come out the same."""
-    if target_share > 0 and rng.uniform() < target_share:
-        return int(scene.target_cable)
-    return int(rng.integers(scene.n_cables))
 
 
 def _pair(value: object, name: str) -> tuple[float, float]:
@@ -292,7 +271,7 @@ def scene_samples(
     samples: list[dict] = []
     counts = {"views": 0, "rejected": 0}
     for pose_offset in range(config.poses_per_scene):
-        centre_tab = _centre_tab(scene, rng, config.target_pose_share)
+        centre_tab = int(rng.integers(scene.n_cables))  # the tab this pose is in front of
         distance = rng.uniform(*config.distance_range)
         offset = (rng.uniform(*config.offset_x_range), rng.uniform(*config.offset_z_range))
         appearance_seed = int(rng.integers(2**31))

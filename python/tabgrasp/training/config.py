@@ -4,7 +4,6 @@ tab models' (:class:`PullTabTrainConfig`, :data:`SEGMENTER_DEFAULTS`)."""
 from __future__ import annotations
 
 import math
-import numbers
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -106,12 +105,6 @@ class PullTabTrainConfig:
         AdamW; linear warm-up over ``warmup_steps``, then a cosine to 1 % of the peak.
     centred_weight : float
         Sampling weight of a centred sample relative to another one.
-    edge_port_weight : float
-        Sampling weight factor of a sample at the three ports at either end of the row
-        (times ``centred_weight`` for a centred one). The planning loop's targets lie
-        uniformly along the row, a third of them there, where the other ports' cables sweep
-        across the tabs; a data set's samples cluster in the middle (15 % at the edges).
-        1 draws the batches of before.
     max_shift : int
         Shift augmentation, pixels.
     mask_jitter_px : int
@@ -147,7 +140,6 @@ class PullTabTrainConfig:
     weight_decay: float = 1e-4
     warmup_steps: int = 100
     centred_weight: float = 3.0
-    edge_port_weight: float = 1.0
     max_shift: int = 8
     mask_jitter_px: int = 2
     segmenter_mask_fraction: float = 0.5
@@ -175,13 +167,6 @@ class PullTabTrainConfig:
             raise ValueError("PullTabTrainConfig: weight_decay >= 0, centred_weight > 0")
         if self.max_shift < 0 or self.mask_jitter_px < 0 or self.eval_every < 0:
             raise ValueError("PullTabTrainConfig: max_shift, mask_jitter_px, eval_every >= 0")
-        weight = self.edge_port_weight
-        if isinstance(weight, bool) or not isinstance(weight, numbers.Real):
-            raise ValueError(
-                f"PullTabTrainConfig.edge_port_weight must be a number, got {weight!r}"
-            )
-        if not (math.isfinite(weight) and weight > 0):
-            raise ValueError("PullTabTrainConfig.edge_port_weight must be > 0")
         if not self.dark_edge_weight >= 0:
             raise ValueError("PullTabTrainConfig.dark_edge_weight must be >= 0")
         if not 0.0 <= self.segmenter_mask_fraction <= 1.0:

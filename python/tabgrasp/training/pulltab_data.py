@@ -37,7 +37,6 @@ from torch.nn import functional as F
 from ..datasets.pulltab_dataset import Augmentation, augment_sample
 from ..datasets.pulltab_format import read_manifest, read_shard
 from ..perception.prompts import refined_prompt
-from ..switch import is_edge_port
 from .config import PullTabTrainConfig
 
 __all__ = [
@@ -180,8 +179,6 @@ def draw_batch(
         Their data set indices.
     """
     weights = np.where(data.centred, config.centred_weight, 1.0)
-    if config.edge_port_weight != 1.0:
-        weights = np.where(is_edge_port(data.port), weights * config.edge_port_weight, weights)
     rng = np.random.default_rng([BATCH_TAG, seed, step])
     indices = rng.choice(len(data), size=config.batch_size, p=weights / weights.sum())
     augmentation = Augmentation(max_shift=config.max_shift)

@@ -239,8 +239,6 @@ def _train(
         f"tabgrasp train {command} --seed {seed} --architecture {config.architecture} "
         f"--n {config.n_samples} --steps {config.steps}"
     )
-    if config.edge_port_weight != 1.0:
-        line += f" --edge-port-weight {config.edge_port_weight}"
     if config.learning_rate != PullTabTrainConfig.learning_rate:
         line += f" --learning-rate {config.learning_rate}"
     if config.init_weights is not None:
