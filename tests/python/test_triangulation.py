@@ -217,3 +217,67 @@ def test_a_second_look_is_not_taken_over_by_one_camera_seen_twice():
     )
     assert after.ok.all()
     assert np.linalg.norm(after.points - truth, axis=1).max() < 1.5e-3
+
+
+def scipy_refined(projections, pixels, start, weights=None):
+    """The reprojection least squares solved by SciPy: argmin_x sum_v w_v |pi_v(x) - p_v|^2,
+    projecting with the raw 3 x 4 matrices (no tabgrasp code on the way)."""
+    from scipy.optimize import least_squares
+
+    weights = np.ones(len(projections)) if weights is None else np.asarray(weights, float)
+
+    def residuals(x):
+        h = projections @ np.append(x, 1.0)  # (V, 3)
+        return ((h[:, :2] / h[:, 2:] - pixels) * np.sqrt(weights)[:, None]).ravel()
+
+    return least_squares(residuals, start, method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15).x
+
+
+def test_n_view_refined_points_are_scipys_least_squares(ring_cameras, rng):
+    points = rng.uniform(-0.05, 0.05, size=(40, 3))
+    pixels = observe(ring_cameras, points) + rng.normal(0.0, 1.0, size=(6, 40, 2))
+    result = tabgrasp.triangulate(ring_cameras, pixels)
+    assert result.ok.all()
+    P = np.stack([camera.projection_matrix for camera in ring_cameras])
+    for i in range(len(points)):
+        # SciPy starts from the truth moved 5 mm: it must find the same minimum by itself.
+        expected = scipy_refined(P, pixels[:, i], points[i] + 0.005)
+        np.testing.assert_allclose(result.points[i], expected, atol=1e-8)
+    # The linear solution alone is measurably worse: the comparison has teeth.
+    linear = tabgrasp.triangulate(ring_cameras, pixels, max_iterations=0)
+    assert np.abs(linear.points - result.points).max() > 1e-6
+
+
+def test_robust_and_spread_weighted_points_are_scipys_least_squares(ring_cameras, rng):
+    """triangulate_robust: least squares over its inlier views; the pull tab merge's
+    spread-weighted refinement: least squares weighted by 1 / spread^2 over those views."""
+    from tabgrasp.perception.pulltab.triangulate import _spread_weighted
+
+    points = rng.uniform(-0.03, 0.03, size=(5, 3))
+    spread = rng.uniform(0.3, 3.0, size=(6, 5))  # px; below 0.5 the merge floors it
+    pixels = (
+        observe(ring_cameras, points)
+        + rng.normal(0.0, 1.0, size=(6, 5, 2)) * np.maximum(spread, 0.5)[..., None] / 2
+    )
+    pixels[2, 1] += [25.0, -18.0]  # one view misses k2
+    robust = tabgrasp.triangulate_robust(ring_cameras, pixels, inlier_px=8.0)
+    assert robust.ok.all() and not robust.inliers[1, 2] and robust.inliers.sum() == 29
+    P = np.stack([camera.projection_matrix for camera in ring_cameras])
+    weighted, _ = _spread_weighted(
+        ring_cameras,
+        pixels,
+        spread,
+        np.asarray(robust.points),
+        np.asarray(robust.reprojection_error),
+        np.asarray(robust.inliers),
+        np.asarray(robust.ok),
+        8.0,
+    )
+    for i in range(5):
+        views = np.asarray(robust.inliers[i])
+        plain = scipy_refined(P[views], pixels[views, i], points[i] + 0.005)
+        np.testing.assert_allclose(robust.points[i], plain, atol=1e-8)
+        w = np.maximum(spread[views, i], 0.5) ** -2.0
+        expected = scipy_refined(P[views], pixels[views, i], points[i] + 0.005, w)
+        np.testing.assert_allclose(weighted[i], expected, atol=1e-8)
+        assert np.abs(expected - plain).max() > 1e-7  # the weights matter
