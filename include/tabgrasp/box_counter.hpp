@@ -46,8 +46,10 @@ class BoxCounter {
       int cell[3];
       bool inside = true;
       for (int axis = 0; axis < 3; ++axis) {
-        cell[axis] = static_cast<int>(std::floor((points(i, axis) - lower_(axis)) / cell_));
-        inside = inside && cell[axis] >= 0 && cell[axis] < size_[axis];
+        // Test the range before the cast: a far point's cell overflows an int (undefined).
+        const Scalar at = std::floor((points(i, axis) - lower_(axis)) / cell_);
+        inside = inside && at >= Scalar(0) && at < Scalar(size_[axis]);
+        cell[axis] = inside ? static_cast<int>(at) : 0;
       }
       if (inside) ++table_[index(cell[0] + 1, cell[1] + 1, cell[2] + 1)];
     }

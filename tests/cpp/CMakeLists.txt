@@ -8,7 +8,8 @@ add_executable(tabgrasp_tests
   test_planner.cpp
   test_recipe.cpp
   test_raycast.cpp
-  test_tracing.cpp)
+  test_tracing.cpp
+  test_regressions.cpp)
 target_link_libraries(tabgrasp_tests PRIVATE tabgrasp::tabgrasp GTest::gtest GTest::gtest_main)
 target_compile_options(tabgrasp_tests PRIVATE -Wall -Wextra)
 include(GoogleTest)
