@@ -41,8 +41,12 @@ bool acceptsInput(Call&& call) {
   }
 }
 
+/// `scale` when it is a usable range half-width, else 1.
+inline double usableScale(double scale) { return std::isfinite(scale) && scale > 0 ? scale : 1.0; }
+
 /// A double, mostly in [-scale, scale], sometimes a special value.
 inline double pickScalar(FuzzedDataProvider& data, double scale) {
+  scale = usableScale(scale);
   constexpr double kInf = std::numeric_limits<double>::infinity();
   constexpr double kSpecial[] = {0.0,
                                  -0.0,
@@ -77,6 +81,7 @@ inline double pickPositive(FuzzedDataProvider& data, double typical) {
 /// are special values.
 inline Points3<double> pickPoints(FuzzedDataProvider& data, int max_rows, double scale,
                                   const Vector3<double>& centre = Vector3<double>::Zero()) {
+  scale = usableScale(scale);
   const int rows = data.ConsumeIntegralInRange<int>(0, max_rows);
   Points3<double> points(rows, 3);
   for (int i = 0; i < rows; ++i) {
@@ -96,6 +101,7 @@ inline Points3<double> pickPoints(FuzzedDataProvider& data, int max_rows, double
 
 inline Vector3<double> pickVector(FuzzedDataProvider& data, double scale,
                                   const Vector3<double>& centre = Vector3<double>::Zero()) {
+  scale = usableScale(scale);
   Vector3<double> v;
   for (int a = 0; a < 3; ++a) {
     v(a) = data.ConsumeBool() ? pickScalar(data, scale)

@@ -65,13 +65,15 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* bytes, std::size_t siz
                                                : tabgrasp::PlannerConfig<double>::paper();
   // The fuzzer's time: a coarser lattice and a smaller budget keep an input under ~50 ms.
   config.resolution *= data.ConsumeIntegralInRange<int>(1, 4);
-  config.max_expansions = data.ConsumeIntegralInRange<std::int64_t>(-1, 20000);
+  config.max_expansions = data.ConsumeIntegralInRange<std::int64_t>(-1, 4000);
   if (data.ConsumeIntegral<std::uint8_t>() < 24) config.connectivity = 6;
   if (data.ConsumeIntegral<std::uint8_t>() < 16) config.contact_weight = fz::pickPositive(data, 1);
   if (data.ConsumeIntegral<std::uint8_t>() < 16) config.validate_smoothing = true;
   if (data.ConsumeIntegral<std::uint8_t>() < 8) config.point_inflation = fz::pickScalar(data, 0.01);
   if (data.ConsumeIntegral<std::uint8_t>() < 8)
     config.trajectory_step = fz::pickPositive(data, 1e-3);
+  // 100000 trajectory samples (the cap) take long: keep steps of 0.1 mm and up.
+  if (config.trajectory_step > 0 && config.trajectory_step < 1e-4) config.trajectory_step = 1e-4;
 
   const Vector3<double> goal = data.ConsumeIntegral<std::uint8_t>() < 16
                                    ? fz::pickVector(data, 1.0)
