@@ -6,10 +6,18 @@ Four hazards, each met here and nowhere else:
    imported; without a display tabgrasp defaults it to Mesa's EGL (llvmpipe).
    :func:`configure_gl` is called by :mod:`tabgrasp.sim` before it imports MuJoCo; a value the
    user set is kept.
-2. **Model load order.** torchvision imports Triton, whose bundled LLVM crashes the process in
-   its static initialisers when Mesa's LLVM (loaded by an llvmpipe render) is already mapped.
-   Loaded first, both live side by side. :func:`check_models_before_render` raises a clear
-   error instead of the crash; the model loaders call it.
+2. **Triton after Mesa's LLVM.** torchvision imports torch._dynamo, which imports Triton;
+   Triton's ``libtriton.so`` carries its own LLVM, and its static initialisers
+   (``_GLOBAL__sub_I_PassBuilder.cpp``) free a bad pointer, a SIGSEGV with nothing printed,
+   when Mesa's ``libLLVM`` is already mapped. Mesa maps it when MuJoCo is imported under
+   ``MUJOCO_GL=osmesa`` (libOSMesa links it) and at the first render under EGL (llvmpipe).
+   Triton loaded first, both live side by side. :func:`keep_triton_out_after_mesa_llvm`
+   marks Triton unimportable in a process that has mapped Mesa's LLVM without it, so torch
+   runs as on a machine without Triton (which compiles GPU kernels for ``torch.compile``;
+   tabgrasp never uses it) and ``import triton`` raises ImportError instead of the crash.
+   :mod:`tabgrasp.sim.render` calls it once MuJoCo is imported and after each renderer it
+   makes, :mod:`tabgrasp.models` before it imports torch: models load before or after
+   renders, under either backend.
 3. **Fork after a render.** A child forked from a process that has opened a GL context
    inherits the context without Mesa's driver threads, and its first render hangs.
    :func:`worker_context` spawns fresh interpreters in such a process and forks otherwise.
@@ -31,6 +39,7 @@ __all__ = [
     "check_models_before_render",
     "configure_gl",
     "has_rendered",
+    "keep_triton_out_after_mesa_llvm",
     "note_renderer_made",
     "one_torch_thread",
     "one_torch_thread_after_fork",
@@ -64,7 +73,8 @@ def has_rendered() -> bool:
 
 
 def _mesa_llvm_without_triton() -> bool:
-    """True if Mesa's LLVM (an offscreen render) is mapped and Triton is not loaded yet."""
+    """True if Mesa's LLVM (libOSMesa, or an llvmpipe render) is mapped and Triton is not
+    loaded yet."""
     if "triton" in sys.modules or not sys.platform.startswith("linux"):
         return False
     try:
@@ -73,21 +83,33 @@ def _mesa_llvm_without_triton() -> bool:
         return False
 
 
-def check_models_before_render() -> None:
-    """Raise if loading torchvision now would crash the process (see the module's rule 2).
+def keep_triton_out_after_mesa_llvm() -> bool:
+    """Make ``import triton`` raise ImportError, not crash, once Mesa's LLVM is mapped (rule 2).
 
-    Raises
-    ------
-    RuntimeError
-        Mesa's LLVM is loaded and Triton is not.
+    Where Mesa's LLVM is mapped and Triton is not loaded, ``sys.modules["triton"]`` is set to
+    None for the rest of the process: torch and torchvision then see no Triton. Elsewhere
+    nothing changes. Idempotent; cheap (one read of ``/proc/self/maps``).
+
+    Returns
+    -------
+    bool
+        Whether Triton is kept out of this process.
     """
+    if sys.modules.get("triton", ...) is None:
+        return True
     if _mesa_llvm_without_triton():
-        raise RuntimeError(
-            "load the models (tabgrasp.perception.load_pulltab_models(), "
-            "tabgrasp.models.CableSegmenter.load(), or import tabgrasp.models) before the "
-            "first MuJoCo render: importing torchvision after Mesa's LLVM is loaded crashes "
-            "the process"
-        )
+        sys.modules["triton"] = None
+        return True
+    return False
+
+
+def check_models_before_render() -> None:
+    """Make loading the models safe now (rule 2); the model loaders call it.
+
+    Kept by that name for its callers: models load before or after a render, and this
+    only calls :func:`keep_triton_out_after_mesa_llvm`.
+    """
+    keep_triton_out_after_mesa_llvm()
 
 
 def worker_context():

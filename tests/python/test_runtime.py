@@ -67,9 +67,43 @@ def test_the_gl_backend_the_user_chose_is_kept(monkeypatch):
     assert _runtime.configure_gl("egl") == "osmesa" and os.environ["MUJOCO_GL"] == "osmesa"
 
 
-def test_loading_models_where_it_would_crash_is_refused(monkeypatch):
-    monkeypatch.setattr(_runtime, "_mesa_llvm_without_triton", lambda: True)
-    with pytest.raises(RuntimeError, match="before the first MuJoCo render"):
-        _runtime.check_models_before_render()
+def test_triton_is_kept_out_once_mesa_llvm_is_mapped_without_it(monkeypatch):
+    # Whatever this process has loaded, sys.modules["triton"] is restored afterwards.
+    monkeypatch.setitem(sys.modules, "triton", "placeholder")
+    monkeypatch.delitem(sys.modules, "triton")
     monkeypatch.setattr(_runtime, "_mesa_llvm_without_triton", lambda: False)
-    _runtime.check_models_before_render()
+    assert not _runtime.keep_triton_out_after_mesa_llvm() and "triton" not in sys.modules
+    monkeypatch.setattr(_runtime, "_mesa_llvm_without_triton", lambda: True)
+    _runtime.check_models_before_render()  # no longer refuses: it keeps Triton out
+    assert sys.modules["triton"] is None
+    with pytest.raises(ImportError):
+        import triton  # noqa: F401
+    monkeypatch.setattr(_runtime, "_mesa_llvm_without_triton", lambda: False)
+    assert _runtime.keep_triton_out_after_mesa_llvm()  # stays out for the process's life
+
+
+@pytest.mark.parametrize("backend", ["egl", "osmesa"])
+def test_models_load_after_a_render_under_either_backend(backend):
+    # Mesa's LLVM is mapped by the render (EGL) or by importing MuJoCo (OSMesa); Triton
+    # loaded after it killed the process with SIGSEGV (tabgrasp._runtime, rule 2).
+    pytest.importorskip("torchvision")
+    code = (
+        "import sys\n"
+        "from tabgrasp.sim import gantry_pose, make_scene\n"
+        "scene = make_scene(1)\n"
+        "scene.render(gantry_pose(scene.keypoints[0, 4], 0.2, (0.0, 0.03)))\n"
+        "from tabgrasp.models import CableSegmenter\n"
+        "CableSegmenter.load()\n"
+        "print('libLLVM' in open('/proc/self/maps').read(), sys.modules['triton'] is None)\n"
+        "scene.render(gantry_pose(scene.keypoints[0, 4], 0.2, (0.0, 0.03)))\n"
+    )
+    result = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        timeout=240,
+        env=dict(os.environ, MUJOCO_GL=backend),
+    )
+    assert result.returncode == 0, f"exit {result.returncode}: {result.stderr[-2000:]}"
+    assert result.stdout.split() == ["True", "True"]
+    assert "Traceback" not in result.stderr, result.stderr[-2000:]

@@ -23,9 +23,13 @@ Pull tabs (:mod:`.pulltab_seg`, :mod:`.keypoints`, trained by
     keypoints, spread = KeypointEnsemble.load().predict(crops, masks, boxes)  # the shipped pair
 """
 
+from .._runtime import keep_triton_out_after_mesa_llvm
+
+keep_triton_out_after_mesa_llvm()  # before torchvision imports Triton (tabgrasp._runtime, 2)
+
 try:
-    import torch  # noqa: F401
-    import torchvision  # noqa: F401
+    import torch  # noqa: F401,E402
+    import torchvision  # noqa: F401,E402
 except ImportError as error:  # pragma: no cover - exercised only without torch
     raise ImportError(
         "tabgrasp.models needs PyTorch and torchvision, which are optional: "

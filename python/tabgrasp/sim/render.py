@@ -11,13 +11,17 @@ default chosen here when nothing is set) or ``MUJOCO_GL=osmesa`` (Debian's libos
 
 from __future__ import annotations
 
+import atexit
+import weakref
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
-from .._runtime import note_renderer_made
+from .._runtime import keep_triton_out_after_mesa_llvm, note_renderer_made
 from ..rig import StereoRig
+
+keep_triton_out_after_mesa_llvm()  # MUJOCO_GL=osmesa maps Mesa's LLVM on import (_runtime, 2)
 
 __all__ = [
     "Appearance",
@@ -160,7 +164,20 @@ def new_renderer(model: mujoco.MjModel, height: int, width: int) -> mujoco.Rende
     """A MuJoCo offscreen renderer, counted for :func:`tabgrasp._runtime.has_rendered`."""
     renderer = mujoco.Renderer(model, height, width)
     note_renderer_made()
+    keep_triton_out_after_mesa_llvm()  # EGL maps Mesa's LLVM at its first context
+    _open_renderers.add(renderer)
     return renderer
+
+
+# Renderers still open at exit are closed while their GL modules still exist: under OSMesa a
+# renderer's __del__ at interpreter teardown finds PyOpenGL's module gone and prints a trace.
+_open_renderers: weakref.WeakSet = weakref.WeakSet()
+
+
+@atexit.register
+def _close_open_renderers() -> None:
+    for renderer in list(_open_renderers):
+        renderer.close()
 
 
 class SceneRendering:

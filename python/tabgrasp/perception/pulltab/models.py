@@ -11,9 +11,8 @@ from ..._runtime import check_models_before_render
 def load_pulltab_models(segmenter_weights=None, keypoint_weights=None) -> tuple:
     """The shipped segmenter and key point model, or those of the given weights files.
 
-    Call it before the first MuJoCo render of a process (:mod:`tabgrasp._runtime`,
-    rule 2). The shipped models are loaded once per process; given files are read
-    at each call.
+    It may be called before or after a MuJoCo render (:mod:`tabgrasp._runtime`, rule 2).
+    The shipped models are loaded once per process; given files are read at each call.
 
     Parameters
     ----------
@@ -32,8 +31,6 @@ def load_pulltab_models(segmenter_weights=None, keypoint_weights=None) -> tuple:
 
     Raises
     ------
-    RuntimeError
-        Mesa's LLVM is loaded and Triton is not (loading now would crash).
     ValueError
         A given file does not exist or is not a valid weights file of its model.
     """
@@ -51,8 +48,6 @@ def load_trained_models(segmenter_weights=None, keypoint_weights=None) -> tuple:
 
     Raises
     ------
-    RuntimeError
-        Mesa's LLVM is loaded and Triton is not (loading now would crash).
     ValueError
         A given file does not exist (or is not a valid weights file of its model).
     """
