@@ -462,35 +462,23 @@ def test_bad_inputs_raise(scene):
             DetectionConfig(min_pair_angle_deg=angle)
 
 
-def test_loading_the_models_after_a_render_is_refused_not_a_crash():
-    code = (
-        "import tabgrasp.perception as p, tabgrasp.sim as s\n"
-        "scene = s.make_scene(1)\n"
-        "scene.render(s.gantry_pose(scene.keypoints[0, 4], 0.2, (0.0, 0.03)))\n"
-        "try:\n    p.load_pulltab_models()\nexcept RuntimeError as e:\n    print('refused')\n"
-    )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
-    assert out.returncode == 0 and out.stdout.strip() == "refused"
-
-
 @pytest.mark.skipif(torchvision is None, reason="needs torch and torchvision")
-def test_the_loaded_shipped_models_are_given_again_after_a_render():
-    # Bug fixed: a repeat call with no files re-ran the after-a-render refusal though nothing
-    # new is loaded. The check is forced on (as on an install without Triton) after the render.
+def test_the_models_load_after_a_render():
+    """Bug fixed: loading the networks after a render crashed the process (Triton's LLVM
+    beside Mesa's); the library now keeps Triton out, so the load works and is the same."""
     code = (
-        "import tabgrasp._runtime as rt, tabgrasp.perception as p, tabgrasp.sim as s\n"
+        "import numpy as np, tabgrasp.perception as p, tabgrasp.sim as s\n"
         "from tabgrasp.models import SHIPPED_KEYPOINT_WEIGHTS\n"
-        "first = p.load_pulltab_models()\n"
         "scene = s.make_scene(1)\n"
         "scene.render(s.gantry_pose(scene.keypoints[0, 4], 0.2, (0.0, 0.03)))\n"
-        "rt._mesa_llvm_without_triton = lambda: True\n"
-        "print(p.load_pulltab_models() == first)\n"
-        "try:\n    p.load_pulltab_models(keypoint_weights=SHIPPED_KEYPOINT_WEIGHTS)\n"
-        "except RuntimeError:\n    print('file refused')\n"
+        "segmenter, keypoints = p.load_pulltab_models()\n"
+        "print(p.load_pulltab_models() == (segmenter, keypoints))\n"
+        "one = p.load_pulltab_models(keypoint_weights=SHIPPED_KEYPOINT_WEIGHTS)[1]\n"
+        "print(one.header['payload_sha256'] == keypoints.members[0].header['payload_sha256'])\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
-    assert out.stdout.split("\n")[:2] == ["True", "file refused"]
+    assert out.stdout.split("\n")[:2] == ["True", "True"]
 
 
 @pytest.mark.skipif(torchvision is None, reason="needs torch and torchvision")
