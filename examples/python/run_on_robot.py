@@ -24,7 +24,6 @@ def main() -> int:
     parser.add_argument("--planner", default="tabgrasp")
     args = parser.parse_args()
 
-    # Models before the first render (tabgrasp._runtime, rule 2).
     from tabgrasp.models import CableSegmenter
 
     goals = DetectedGoals()

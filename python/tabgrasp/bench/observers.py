@@ -48,7 +48,6 @@ def make_observer(perception: str | None, segmenter=None):
     if config is None:
         return SIMULATOR
     if config.masks == "learned" and segmenter is None:
-        # now, before this process renders (tabgrasp._runtime, rule 2)
         from ..models import CableSegmenter
 
         segmenter = CableSegmenter.load()

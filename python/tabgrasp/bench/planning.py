@@ -61,7 +61,7 @@ def run_scene(
     """
     _check_goals(goals, config)
     weights = _weights_key(goals, segmenter_weights, keypoint_weights)
-    # Models first: torch after a MuJoCo render crashes (tabgrasp._runtime, rule 2).
+    # Loaded once per process (the caches), before the scene is built.
     source = _goal_source(goals, weights)
     observer = _observer(perception)
     started = time.perf_counter()

@@ -108,7 +108,7 @@ def bench_pulltabs(args: argparse.Namespace) -> int:
 
 def _pulltab_models_from(args: argparse.Namespace) -> tuple:
     """The segmenter and key point model of ``--segmenter-weights`` / ``--keypoint-weights``
-    (None: the shipped one), loaded before anything renders (see ``load_pulltab_models``)."""
+    (None: the shipped one)."""
     from ..perception.pulltab import load_trained_models
 
     if args.masks == "truth" and args.segmenter_weights is not None:

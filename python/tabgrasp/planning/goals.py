@@ -121,8 +121,7 @@ def goals_from_keypoints(
 class DetectedGoals:
     """The pull tab models and the looks that turn a port into goals.
 
-    Loads the models once (call it before the process's first render:
-    :mod:`tabgrasp._runtime`, rule 2) and gives the process one torch thread: the networks
+    Loads the models once and gives the process one torch thread: the networks
     see batches of two crops, and several workers with OpenMP pools each oversubscribe the
     cores.
 
