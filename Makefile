@@ -63,6 +63,12 @@ test-packaging: deps
 test-python: venv
 	$(PY) -m pytest -q tests/python
 
+# The Python tests without those marked slow (each over ~20 s here: training, the pull tab
+# models' held-out renders, multi-scene benchmark runs); `make test` still runs everything.
+.PHONY: test-fast
+test-fast: venv
+	$(PY) -m pytest -q -m "not slow" tests/python
+
 demo: venv
 	$(VENV)/bin/tabgrasp bench planning --scenes $(SCENES) --seed 0 --planner paper --planner tabgrasp \
 	  --workers $(WORKERS) --out results/planning
