@@ -69,11 +69,18 @@ def worker_killed(args) -> dict:
     """Kill one of the pool's workers while the run goes on: the run must finish, the
     worker's scene recorded as crashed."""
     out = args.out / "worker-killed"
+    rows = out / "scenes.jsonl"
     run = subprocess.Popen(planning_command(args.scenes, args.seed, out))
-    time.sleep(args.min_wait)
-    children = subprocess.run(
-        ["pgrep", "-P", str(run.pid)], capture_output=True, text=True
-    ).stdout.split()
+    children: list[str] = []
+    deadline = time.monotonic() + 300
+    while time.monotonic() < deadline and run.poll() is None:
+        # once a scene is on disk the pool's workers are running scenes
+        if rows.exists() and rows.read_text().count("\n") >= 1:
+            found = subprocess.run(["pgrep", "-P", str(run.pid)], capture_output=True, text=True)
+            children = found.stdout.split()
+            if children:
+                break
+        time.sleep(0.2)
     killed = 0
     for pid in children[:1]:
         os.kill(int(pid), signal.SIGKILL)
@@ -92,8 +99,12 @@ def main() -> int:
     parser.add_argument("--max-wait", type=float, default=12.0, help="s before a kill, at most")
     parser.add_argument("--rng-seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=Path("results/faults"))
+    parser.add_argument("--worker-kill-only", action="store_true", help="only the worker kill")
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
+    if args.worker_kill_only:
+        print(json.dumps(worker_killed(args), indent=2))
+        return 0
     started = time.perf_counter()
     faults = killed_and_resumed(args, np.random.default_rng(args.rng_seed))
     whole = args.out / "whole"

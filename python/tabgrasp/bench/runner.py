@@ -120,11 +120,17 @@ def _in_workers(
     pool = [_Worker(context, function) for _ in range(min(workers, len(jobs)))]
     try:
         while pending or any(w.job is not None for w in pool):
-            for worker in pool:
+            for slot, worker in enumerate(pool):
                 if worker.job is None and pending:
+                    if not worker.process.is_alive():  # died idle: nothing of its was lost
+                        worker.stop(kill=True)
+                        worker = pool[slot] = _Worker(context, function)
                     worker.job, args = pending.pop()
                     worker.deadline = None if timeout_s is None else time.monotonic() + timeout_s
-                    worker.connection.send((worker.job, args))
+                    try:
+                        worker.connection.send((worker.job, args))
+                    except (BrokenPipeError, OSError):
+                        pass  # it died just now: its sentinel reports the job as crashed
             busy = [w for w in pool if w.job is not None]
             waits = [w.deadline - time.monotonic() for w in busy if w.deadline is not None]
             wait_s = max(0.0, min(waits)) if waits else None
