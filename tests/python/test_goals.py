@@ -160,18 +160,23 @@ def detected_records():
 
 @pytest.mark.skipif(torchvision is None, reason="needs torch + torchvision")
 def test_a_scene_planned_on_detected_goals_records_the_detection(detected_records):
-    record = detected_records["paper"]
-    assert record["goals_found"] in (True, False)
-    assert record["goal_poses"] in (1, 2)  # the higher pair only when the first is unsure
-    if record["goals_found"]:
-        # The shipped detector's p95 is under 3 mm on held-out scenes (RESULTS.md section 4).
-        errors = np.array(record["keypoint_error_mm"])
-        assert np.all(errors < 5.0)
-        # Judged against the true p_p: the tip error is at least the k5 error less the servo's.
-        if record["plan_status"] == "found":
-            assert record["tip_error"] * 1e3 > errors[4] - 0.3
-    else:
-        assert record["reason"] == "tab_not_found"
+    # Pinned on this seed (measured: the tab found after the higher second pair of views,
+    # k1..k5 errors 0.24, 0.80, 0.87, 1.62, 1.54 mm; the paper's rules find no path, ours
+    # succeed). Both planners share the one detection.
+    paper, ours = detected_records["paper"], detected_records["tabgrasp"]
+    for record in (paper, ours):
+        assert record["goals_found"] is True
+        assert record["goal_poses"] == 2  # the first pair was unsure: the higher pair looked too
+    assert paper["keypoint_error_mm"] == ours["keypoint_error_mm"]
+    # The shipped detector's p95 is under 3 mm on held-out scenes (RESULTS.md section 4);
+    # measured max here 1.62 mm, bound with a 0.4 mm margin.
+    errors = np.array(paper["keypoint_error_mm"])
+    assert np.all(errors < 2.0)
+    assert (paper["plan_status"], paper["reason"]) == ("no_path", "no_path")
+    assert (ours["plan_status"], ours["reason"], ours["success"]) == ("found", "success", True)
+    # Judged against the true p_p after the final look re-detected the tab: measured 0.60 mm,
+    # below the first look's k5 error (1.54 mm), so the correction did its work.
+    assert ours["tip_error"] * 1e3 < errors[4]
 
 
 def test_a_final_goal_moves_the_gripper_there_and_none_leaves_the_run_alone(scene):
