@@ -80,7 +80,9 @@ def test_slack_is_sampled_and_realised_exactly():
     # the other random draws are those of the same seed under the replication model
     replication = make_scene(SEED, SceneConfig.paper_replication())
     assert replication.occupied_ports == scene.occupied_ports
-    np.testing.assert_array_equal(replication.cable_ends, scene.cable_ends)
+    # (the ends too, but for those within the tie's play of its rim, moved inwards)
+    moved = np.linalg.norm(replication.cable_ends - scene.cable_ends, axis=1)
+    assert moved.max() <= np.sqrt(2.0) * FAITHFUL.tie_play + 1e-9
 
 
 def test_harm_fields_filled_and_an_over_force_push_is_harm():

@@ -195,7 +195,9 @@ class SceneConfig:
         for about a centimetre). A joint limit (stiff, like the hold).
     tie_play : float
         'faithful': sideways play of the cable inside its tie, 1 mm either way on each of the
-        two axes across the tie (a cinched tie leaves the cord little room).
+        two axes across the tie (a cinched tie leaves the cord little room). Ends drawn closer
+        to the rim than sqrt(2) x the play are moved inwards to that distance (sim/layout.py):
+        the band stops a cord at the rim, so the play never carries it out of the cylinder.
     tie_hold_steps : float
         'faithful': time constant of the end's hold to its tie, and of the tie's slide
         limits and friction, in time steps, 2 (MuJoCo's stiffest recommended; with

@@ -94,9 +94,23 @@ def sample_layout(seed: int, config: SceneConfig) -> Layout:
         same_bundle = [e for e, s in zip(ends, sides) if s == side]
         ends.append(_sample_bundle_point(rng, center, config, same_bundle))
     tabs = _sample_tab_params(seed, droop, config) if config.tab_model == "parametric" else None
-    return Layout(
-        target, occupied, droop, centers, np.array(ends), sides, tabs, _sample_slack(seed, config)
-    )
+    ends = np.array(ends)
+    if config.physics == "faithful":
+        ends = _inside_the_play(ends, centers[(sides > 0).astype(int)], config)
+    return Layout(target, occupied, droop, centers, ends, sides, tabs, _sample_slack(seed, config))
+
+
+def _inside_the_play(ends: np.ndarray, centers: np.ndarray, config: SceneConfig) -> np.ndarray:
+    """'faithful': ends drawn closer to a tie's rim than its sideways play (sqrt 2 x
+    ``tie_play``, both axes) are moved radially inwards to that distance: the tie's band
+    stops a cable at the rim, and the play must not carry the end out of the cylinder."""
+    limit = config.bundle_radius - np.sqrt(2.0) * config.tie_play
+    across = ends[:, 1:] - centers[:, 1:]
+    radius = np.linalg.norm(across, axis=1)
+    scale = np.where(radius > limit, limit / np.maximum(radius, 1e-12), 1.0)
+    moved = ends.copy()
+    moved[:, 1:] = centers[:, 1:] + across * scale[:, None]
+    return moved
 
 
 def _sample_slack(seed: int, config: SceneConfig) -> np.ndarray:
