@@ -275,3 +275,42 @@ def test_bad_arguments_raise(dataset_dir, tmp_path):
     (broken / MANIFEST_NAME).write_text(json.dumps(manifest))  # shards missing
     with pytest.raises(ValueError):
         read_manifest(broken)
+
+
+def test_a_killed_generation_resumes_to_the_data_of_a_whole_one(tmp_path):
+    """SIGKILL a generation once a shard is written, resume it: every array as in one run."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    config = "PullTabDataConfig(poses_per_scene=1, shard_size=4)"
+    code = (
+        "import sys\nfrom tabgrasp.datasets import PullTabDataConfig, generate_pulltab_dataset\n"
+        f"generate_pulltab_dataset(24, 3, sys.argv[1], {config}, progress=False,"
+        " resume=sys.argv[2] == 'resume')\n"
+    )
+    killed = tmp_path / "killed"
+    run = subprocess.Popen([sys.executable, "-c", code, str(killed), "fresh"])
+    deadline = time.monotonic() + 300
+    while time.monotonic() < deadline and run.poll() is None:
+        if (killed / "progress.json").exists():
+            os.kill(run.pid, signal.SIGKILL)
+            break
+        time.sleep(0.05)
+    run.wait()
+    assert run.returncode == -signal.SIGKILL, "the generation finished before it was killed"
+    with pytest.raises(ValueError, match="already holds"):
+        generate_pulltab_dataset(24, 3, killed, CONFIG, progress=False)
+    subprocess.run([sys.executable, "-c", code, str(killed), "resume"], check=True)
+    whole = tmp_path / "whole"
+    subprocess.run([sys.executable, "-c", code, str(whole), "fresh"], check=True)
+    assert not (killed / "progress.json").exists()
+    a, b = all_arrays(killed), all_arrays(whole)
+    assert a.keys() == b.keys()
+    for name in a:
+        np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+    manifests = [json.loads((f / "manifest.json").read_text()) for f in (killed, whole)]
+    assert manifests[0]["counts"] == manifests[1]["counts"]
+    assert manifests[0]["scene_seeds"] == manifests[1]["scene_seeds"]

@@ -20,7 +20,13 @@ def data_pulltabs(args: argparse.Namespace) -> int:
         offset_z_range=(low, high),
     )
     summary = generate_pulltab_dataset(
-        args.n, args.seed, args.out, config, progress=not args.quiet, overwrite=args.overwrite
+        args.n,
+        args.seed,
+        args.out,
+        config,
+        progress=not args.quiet,
+        overwrite=args.overwrite,
+        resume=args.resume,
     )
     counts = summary["counts"]
     print(
@@ -176,6 +182,9 @@ def add_commands(commands) -> None:
         help="range of the rig's height above the tab's nominal tip, m (default: -0.01 0.05)",
     )
     pulltabs.add_argument("--overwrite", action="store_true", help="replace a data set in --out")
+    pulltabs.add_argument(
+        "--resume", action="store_true", help="go on with an interrupted generation in --out"
+    )
     pulltabs.add_argument("--quiet", action="store_true", help="no progress bar")
     pulltabs.set_defaults(run=data_pulltabs)
 

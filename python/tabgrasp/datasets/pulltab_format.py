@@ -70,6 +70,8 @@ __all__ = [
 DATASET_FORMAT = "tabgrasp-pulltabs"
 DATASET_VERSION = 2
 MANIFEST_NAME = "manifest.json"
+#: A generation in progress: the state after its last written shard (for ``resume``).
+PROGRESS_NAME = "progress.json"
 
 # name: (per-sample shape with S for the crop size, dtype, description)
 FIELDS: dict[str, tuple[tuple, str, str]] = {
@@ -107,13 +109,26 @@ class ShardWriter:
         self.count = 0
         self.tallies = {"loop": 0, "solid": 0, "centred": 0}
 
-    def add(self, sample: dict) -> None:
+    def add(self, sample: dict) -> bool:
+        """Collect ``sample``; True when that completed a shard and wrote it."""
         self.pending.append(sample)
         self.count += 1
         self.tallies["loop" if sample["params"][0] == 0 else "solid"] += 1
         self.tallies["centred"] += int(sample["centred"])
         if len(self.pending) == self.shard_size:
             self.flush()
+            return True
+        return False
+
+    def state(self) -> dict:
+        """The written shards and their counts (for a resume; nothing is pending then)."""
+        return {"shards": self.shards, "count": self.count, "tallies": self.tallies}
+
+    def restore(self, state: dict) -> None:
+        """Go on after the shards of ``state`` (:meth:`state`)."""
+        self.shards = [dict(s) for s in state["shards"]]
+        self.count = int(state["count"])
+        self.tallies = dict(state["tallies"])
 
     def flush(self) -> None:
         if not self.pending:
@@ -128,8 +143,9 @@ class ShardWriter:
         self.pending = []
 
 
-def prepare_output(out: object, overwrite: bool) -> Path:
-    """``out`` as a directory, created if missing, emptied of an old data set if ``overwrite``."""
+def prepare_output(out: object, overwrite: bool, resume: bool = False) -> Path:
+    """``out`` as a directory, created if missing, emptied of an old data set if ``overwrite``
+    (with ``resume``: kept as it is, for the generation to go on)."""
     try:
         out = Path(out)  # type: ignore[arg-type]
     except TypeError:
@@ -137,10 +153,15 @@ def prepare_output(out: object, overwrite: bool) -> Path:
     if out.exists() and not out.is_dir():
         raise ValueError(f"out exists and is not a directory: {out}")
     out.mkdir(parents=True, exist_ok=True)
-    old = [out / MANIFEST_NAME, *sorted(out.glob("shard_*.npz"))]
+    if resume:
+        return out
+    old = [out / MANIFEST_NAME, out / PROGRESS_NAME, *sorted(out.glob("shard_*.npz"))]
     old = [path for path in old if path.exists()]
     if old and not overwrite:
-        raise ValueError(f"{out} already holds a data set (pass overwrite=True to replace it)")
+        raise ValueError(
+            f"{out} already holds a data set (pass overwrite=True to replace it, or "
+            "resume=True to go on with one whose generation was interrupted)"
+        )
     for path in old:  # only our own files: the manifest and the shards
         path.unlink()
     return out

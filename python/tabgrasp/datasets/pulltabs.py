@@ -57,6 +57,7 @@ from .pulltab_format import (
     DATASET_VERSION,
     FIELDS,
     MANIFEST_NAME,
+    PROGRESS_NAME,
     ShardWriter,
     prepare_output,
 )
@@ -310,6 +311,7 @@ def generate_pulltab_dataset(
     config: PullTabDataConfig | None = None,
     progress: bool = True,
     overwrite: bool = False,
+    resume: bool = False,
 ) -> dict:
     """Render ``n`` pull tab samples into ``out`` (format in the module docstring).
 
@@ -331,6 +333,10 @@ def generate_pulltab_dataset(
     progress : bool
         Show a tqdm progress bar.
     overwrite : bool
+    resume : bool
+        Go on with an interrupted generation of the same ``n``, ``seed`` and ``config`` in
+        ``out``: after every written shard its state is kept in ``progress.json``, and a
+        resumed run writes the same data set as one that never stopped.
 
     Returns
     -------
@@ -342,29 +348,42 @@ def generate_pulltab_dataset(
     config = PullTabDataConfig() if config is None else config
     if not isinstance(config, PullTabDataConfig):
         raise ValueError("config must be a PullTabDataConfig")
-    out = prepare_output(out, overwrite)
+    if overwrite and resume:
+        raise ValueError("overwrite and resume exclude each other")
+    out = prepare_output(out, overwrite, resume)
     from tqdm import tqdm
 
     writer = ShardWriter(out, config.shard_size)
     scene_seeds: list[int] = []
     counts = {"scenes": 0, "poses": 0, "views": 0, "rejected": 0}
+    first_scene, skip = 0, 0  # where a resumed run goes on: a scene, samples already written
+    identity = {"n": n, "seed": seed, "config": json.loads(json.dumps(dataclasses.asdict(config)))}
+    if resume:
+        state = _read_progress(out, identity)
+        writer.restore(state["writer"])
+        first_scene, skip = state["scene_index"], state["skip"]
+        counts, scene_seeds = state["counts"], state["scene_seeds"]
     start = time.perf_counter()
     max_scenes = n + 10  # bound: a scene that yields no sample at all is already odd
     with tqdm(total=n, desc="pull tabs", unit="sample", disable=not progress) as bar:
-        for scene_index in range(max_scenes):
+        bar.update(writer.count)
+        for scene_index in range(first_scene, max_scenes):
             if writer.count >= n:
                 break
             scene_seed = training_scene_seed(seed, scene_index)
             rng = np.random.default_rng([PULLTAB_TAG, seed, scene_index])
+            before = {"counts": dict(counts), "scene_seeds": list(scene_seeds)}
             samples, scene_counts = scene_samples(scene_seed, rng, config, counts["poses"])
             scene_seeds.append(scene_seed)
             counts["scenes"] += 1
             counts["poses"] += config.poses_per_scene
             counts["views"] += scene_counts["views"]
             counts["rejected"] += scene_counts["rejected"]
-            for sample in samples[: n - writer.count]:
-                writer.add(sample)
-            bar.update(min(len(samples), n - bar.n))
+            for offset in range(skip, min(len(samples), skip + n - writer.count)):
+                if writer.add(samples[offset]):  # a shard written: keep the state after it
+                    _write_progress(out, identity, writer, scene_index, offset + 1, before)
+                bar.update(1)
+            skip = 0
         else:
             raise ValueError(
                 f"only {writer.count} of {n} samples after {max_scenes} scenes: "
@@ -375,7 +394,32 @@ def generate_pulltab_dataset(
     counts.update(samples=n, **writer.tallies)
     manifest = _manifest(n, seed, config, writer.shards, scene_seeds, counts)
     (out / MANIFEST_NAME).write_text(json.dumps(manifest, indent=1) + "\n")
+    (out / PROGRESS_NAME).unlink(missing_ok=True)  # complete: nothing to resume
     return {**manifest, "wall_time_s": elapsed, "samples_per_second": n / elapsed}
+
+
+def _write_progress(out: Path, identity: dict, writer, scene_index: int, skip: int, before) -> None:
+    """The state after a written shard: go on at ``scene_index``, its first ``skip`` samples
+    written, with the counts and scene seeds from before that scene."""
+    state = {**identity, "writer": writer.state(), "scene_index": scene_index, "skip": skip}
+    partial = out / (PROGRESS_NAME + ".partial")
+    partial.write_text(json.dumps({**state, **before}) + "\n")
+    partial.replace(out / PROGRESS_NAME)  # whole or not at all, whenever the run is killed
+
+
+def _read_progress(out: Path, identity: dict) -> dict:
+    path = out / PROGRESS_NAME
+    if (out / MANIFEST_NAME).exists():
+        raise ValueError(f"{out} holds a finished data set: nothing to resume")
+    if not path.exists():
+        raise ValueError(f"{out} holds no interrupted generation ({PROGRESS_NAME} is missing)")
+    try:
+        state = json.loads(path.read_text())
+    except json.JSONDecodeError as error:
+        raise ValueError(f"{path} is damaged ({error})") from None
+    if {key: state.get(key) for key in identity} != identity:
+        raise ValueError(f"{out} was generated with another n, seed or config: not resumed")
+    return state
 
 
 def _manifest(
