@@ -205,6 +205,51 @@ def test_weights_round_trip_and_bad_files_fail_clearly(tmp_path, heldout):
         PullTabSegmenter.load(path)
 
 
+def test_a_corrupt_pull_tab_segmenter_file_fails_naming_the_file(tmp_path):
+    """Truncated anywhere, a wrong magic line, a damaged header or payload: a ValueError
+    that names the file, never a torch or JSON traceback or a silently wrong network."""
+    import re
+
+    from tabgrasp.models.pulltab_seg import SHIPPED_SEGMENTER_WEIGHTS
+
+    blob = SHIPPED_SEGMENTER_WEIGHTS.read_bytes()
+    magic = b"TABGRASP-WEIGHTS\n"
+    assert blob.startswith(magic)
+    header_length = int.from_bytes(blob[len(magic) : len(magic) + 8], "little")
+    payload_start = len(magic) + 8 + header_length
+    cases = {
+        "empty": (b"", "not a tabgrasp weights file"),
+        "in_the_magic": (blob[:5], "not a tabgrasp weights file"),
+        "in_the_length": (blob[: len(magic) + 3], "truncated"),
+        "in_the_header": (blob[: len(magic) + 8 + header_length // 2], "truncated"),
+        "in_the_tensors": (blob[: payload_start + (len(blob) - payload_start) // 2], "truncated"),
+        "last_byte": (blob[:-1], "truncated"),
+        "wrong_magic": (b"TABGRASP-WEIGHTZ\n" + blob[len(magic) :], "not a tabgrasp weights file"),
+        "torch_pickle": (b"PK\x03\x04" + blob[4:200], "not a tabgrasp weights file"),
+        "header_not_json": (
+            blob[: len(magic) + 8] + b"#" + blob[len(magic) + 9 :],
+            "header is not valid JSON",
+        ),
+        "huge_header_length": (
+            magic + (1 << 40).to_bytes(8, "little") + blob[len(magic) + 8 :],
+            "implausible",
+        ),
+        "flipped_tensor_byte": (
+            blob[:-100] + bytes([blob[-100] ^ 0xFF]) + blob[-99:],
+            "checksum",
+        ),
+        "trailing_bytes": (blob + b"\0" * 16, "trailing bytes"),
+    }
+    for name, (content, message) in cases.items():
+        path = tmp_path / f"{name}.pt"
+        path.write_bytes(content)
+        pattern = f"{re.escape(repr(str(path)))}.*{message}"
+        with pytest.raises(ValueError, match=pattern):
+            PullTabSegmenter.load(path)
+    with pytest.raises(FileNotFoundError):
+        PullTabSegmenter.load(tmp_path / "missing.pt")
+
+
 def test_bad_inputs_raise(detector, segmenter, heldout):
     with pytest.raises(ValueError, match="uint8"):
         detector.predict(heldout.image[:1].astype(float), heldout.mask[:1], heldout.prompt_box[:1])
@@ -459,7 +504,8 @@ def test_segmenter_masks_answer_the_training_prompts(heldout, segmenter):
     masks = segmenter_masks(segmenter, samples, seed=3, step=7)
     assert masks.shape == (4, *heldout.mask.shape[1:]) and masks.dtype == torch.bool
     # The segmenter's masks of the tab overlap the true tab (truth: the simulator's mask).
-    assert np.median(mask_iou(masks.numpy(), heldout.mask[:4])) > 0.6
+    # Measured median IoU 0.970 on this seed; bound 0.93 (margin 0.04).
+    assert np.median(mask_iou(masks.numpy(), heldout.mask[:4])) > 0.93
 
 
 # ---------------------------------------------------------------------------- shipped models
@@ -467,8 +513,10 @@ def test_shipped_key_points_land_on_the_projected_key_points(detector, heldout):
     """True masks in: the error is the key point network's alone (truth: projection)."""
     scores = evaluate_keypoints(detector, heldout)
     assert detector.architecture == "heatmap_mnv3s"
-    assert scores["all"]["median_px"] < 2.0
-    assert scores["centred"]["median_px"] < 1.5
+    # Measured on HELDOUT_SEED: median 0.44 px, centred 0.28 px; bounds 0.6 / 0.4 px
+    # (margins 0.16 / 0.12 px: a network that lost a third of its accuracy fails).
+    assert scores["all"]["median_px"] < 0.6
+    assert scores["centred"]["median_px"] < 0.4
 
 
 def test_shipped_ensemble_is_the_mean_of_its_network_evaluations(heldout):
@@ -499,8 +547,9 @@ def test_shipped_ensemble_is_the_mean_of_its_network_evaluations(heldout):
     assert all(m.flip_average for m in ensemble.members)
     np.testing.assert_array_equal(ensemble.predict(*args)[0], keypoints)
     for member in ensemble.members:
-        assert evaluate_keypoints(member, heldout)["all"]["median_px"] < 2.0
-    assert evaluate_keypoints(ensemble, heldout)["all"]["median_px"] < 2.0
+        # Measured: members 0.44 and 0.46 px, the ensemble 0.39 px (margins 0.14-0.16 px).
+        assert evaluate_keypoints(member, heldout)["all"]["median_px"] < 0.6
+    assert evaluate_keypoints(ensemble, heldout)["all"]["median_px"] < 0.53
 
 
 def test_ensemble_settings_and_bad_members(tmp_path, heldout):
@@ -525,7 +574,8 @@ def test_ensemble_settings_and_bad_members(tmp_path, heldout):
 def test_shipped_key_points_on_the_segmenters_masks(detector, segmenter, heldout):
     """What detection feeds them: the segmenter's masks of the first prompt."""
     scores = evaluate_keypoints(detector, heldout, segmenter=segmenter)
-    assert scores["segmenter_masks"]["all"]["median_px"] < 2.5
+    # Measured 0.53 px on this seed; bound 0.7 px (margin 0.17 px).
+    assert scores["segmenter_masks"]["all"]["median_px"] < 0.7
 
 
 def test_shipped_segmenter_finds_the_tab_with_both_prompts(segmenter, heldout):
@@ -535,8 +585,9 @@ def test_shipped_segmenter_finds_the_tab_with_both_prompts(segmenter, heldout):
         first.append(segmenter.segment(heldout.image[i], box, heldout.prompt_points[i], [0]))
         prompt = refined_prompt(box, heldout.keypoints[i])
         refined.append(segmenter.segment(heldout.image[i], box, prompt.points, prompt.labels))
-    assert np.median(mask_iou(np.array(first), heldout.mask)) > 0.6
-    assert np.median(mask_iou(np.array(refined), heldout.mask)) > 0.6
+    # Measured median IoU 0.939 (first prompt) and 0.941 (refined); bound 0.9 (margin 0.04).
+    assert np.median(mask_iou(np.array(first), heldout.mask)) > 0.9
+    assert np.median(mask_iou(np.array(refined), heldout.mask)) > 0.9
 
 
 def test_segmenter_works_on_the_whole_image_like_on_the_crop(segmenter, heldout):
