@@ -22,6 +22,7 @@ def test_iou_of_known_masks():
     assert bench_cable_segmenter._iou(a & False, b & False) == 1.0  # no cable, none found
 
 
+@pytest.mark.slow
 def test_each_view_is_timed_once_per_repeat():
     from tabgrasp.models import CableSegmenter
 

@@ -7,12 +7,14 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
 import bench_pulltab_detection  # noqa: E402
 from tabgrasp.perception import load_pulltab_models  # noqa: E402
 
 
+@pytest.mark.slow
 def test_every_variant_times_every_shot_and_the_models_keep_their_setting():
     segmenter, shipped = load_pulltab_models()  # before this test's render (see there)
     first = shipped.members[0]
@@ -35,6 +37,7 @@ def test_every_variant_times_every_shot_and_the_models_keep_their_setting():
         assert row["n"] == 2 * len(shots) and 0 < row["median_ms"] <= row["p95_ms"]
 
 
+@pytest.mark.slow
 def test_extra_height_shots_hold_one_pair_per_rig_pose():
     plain = bench_pulltab_detection.render_tabs(1, 0)
     higher = bench_pulltab_detection.render_tabs(1, 0, extra_heights=(0.05,))

@@ -107,11 +107,12 @@ def test_the_same_seed_gives_the_same_first_steps(tiny_data):
     assert not np.allclose(first, train_tiny(tiny_data, 4, 3))
 
 
+@pytest.mark.slow
 def test_shipped_weights_segment_a_heldout_render(shipped, heldout_view):
     mask = shipped.predict(heldout_view.rgb)
     assert mask.shape == heldout_view.cable_mask.shape and mask.dtype == bool
     iou = mask_iou(mask[None], heldout_view.cable_mask[None])[0]
-    assert iou > 0.7
+    assert iou > 0.85  # measured 0.884 on this held-out render; margin 0.035
     batch = shipped.predict_batch(np.stack([heldout_view.rgb, heldout_view.rgb[:, ::-1]]))
     np.testing.assert_array_equal(batch[0], mask)
     assert shipped.header["architecture"] == "unet_mnv3s"
@@ -123,6 +124,7 @@ def test_odd_image_sizes_are_padded_and_cropped_back(shipped, heldout_view):
     assert shipped.predict(crop, flip=True).shape == (200, 300)
 
 
+@pytest.mark.slow
 def test_flip_averages_the_image_and_its_mirror_image(shipped, heldout_view):
     rgb = np.ascontiguousarray(heldout_view.rgb[:, :-8])  # width 632: padded on the right
     plain = shipped.probabilities(rgb)
@@ -158,6 +160,7 @@ def test_the_shipped_segmenter_runs_on_onnxruntime_as_eager_mode_does(shipped, h
         CableSegmenter.load(runtime="tensorrt")
 
 
+@pytest.mark.slow
 def test_compiling_ahead_builds_the_padded_size_the_images_then_use(heldout_view):
     """A 200 x 300 image runs padded to 224 x 320: compiling for (200, 300) ahead must build
     that graph, so the first image compiles nothing more."""
@@ -310,6 +313,7 @@ def test_the_rgb_skip_network_keeps_the_input_size():
         assert network(torch.zeros(1, 3, 64, 96)).shape == (1, 1, 64, 96)
 
 
+@pytest.mark.slow
 def test_a_learned_mask_run_names_its_segmenter_runtime_and_threads():
     """The summary says which weights made the masks (their payload hash), on which runtime
     and how many torch threads; a run on the simulator's masks names no segmenter."""
@@ -330,6 +334,7 @@ def test_a_learned_mask_run_names_its_segmenter_runtime_and_threads():
     assert truth["cable_segmenter"] is None
 
 
+@pytest.mark.slow
 def test_a_planning_run_on_learned_masks_names_the_segmenter_and_its_threads():
     """Two workers: the record comes from a worker, where perception runs on one torch
     thread, forked or spawned (where this process has rendered: in the full run, this

@@ -52,6 +52,7 @@ def _pulltab_run(folder: Path, errors: dict[tuple[int, int], list[float] | None]
     return folder
 
 
+@pytest.mark.slow
 def test_planning_runs_pair_scenes_per_planner(tmp_path):
     # 12 scenes; tabgrasp: 7 won (seeds 0-6), 1 lost (seed 7), 4 unchanged; paper: 1 won
     a_rows, b_rows = [], []

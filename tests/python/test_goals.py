@@ -92,6 +92,7 @@ def test_planning_refuses_pull_tab_weights_it_cannot_use(tmp_path):
         )
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(torchvision is None, reason="needs torch + torchvision")
 def test_detected_goals_come_from_the_given_segmenter(tmp_path):
     # Truth: a segmenter whose head marks no pixel as tab cannot find the target, whatever
@@ -158,6 +159,7 @@ def detected_records():
     return {record["planner"]: record for record in records}
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(torchvision is None, reason="needs torch + torchvision")
 def test_a_scene_planned_on_detected_goals_records_the_detection(detected_records):
     # Pinned on this seed (measured: the tab found after the higher second pair of views,
@@ -266,6 +268,7 @@ def _robot_at_the_target(scene):
     return robot.capture, port_hinge(scene, scene.target_port)
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(torchvision is None, reason="needs torch + torchvision")
 def test_looking_again_at_an_unchanged_scene_changes_nothing(scene):
     # Truth: the same views twice triangulate to the same points (least squares over
@@ -291,6 +294,7 @@ def test_looking_again_at_an_unchanged_scene_changes_nothing(scene):
         goals.final_look(capture, hinge, GoalEstimate(False, *([np.nan] * 4)), drop)
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(torchvision is None, reason="needs torch + torchvision")
 def test_the_final_look_takes_every_pose_it_is_given(scene):
     from tabgrasp.perception.pulltab.look import look_and_detect
@@ -326,6 +330,7 @@ def test_the_final_look_takes_every_pose_it_is_given(scene):
             look_and_detect(no_capture, hinge, config, goals.models, offsets=bad)
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(torchvision is None, reason="needs torch + torchvision")
 def test_a_final_look_run_records_what_the_look_changed(detected_records):
     record = detected_records["tabgrasp"]

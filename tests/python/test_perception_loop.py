@@ -11,6 +11,8 @@ from tabgrasp.planning.strategies import strategy
 from tabgrasp.sim import make_scene
 
 SEED = 4
+# Every test renders and perceives a whole scene (about 40 s and more each on 2 cores).
+pytestmark = pytest.mark.slow
 
 
 @pytest.fixture(scope="module")
