@@ -62,6 +62,8 @@ def two_threads():
     torch.set_num_threads(previous)
 
 
+# The tests that use heldout_dir / data_dir (or heldout) are marked slow: the two fixtures render
+# 32 samples, over a minute on a shared 2-core machine, whatever the test does with them.
 @pytest.fixture(scope="module")
 def heldout_dir(tmp_path_factory):
     """24 samples of one scene (one rig pose, both cameras) never used in training."""
@@ -159,6 +161,7 @@ def test_dark_edge_weights_cover_the_dark_pixels_near_the_outline():
     np.testing.assert_array_equal(weights[0, 0].numpy(), np.where(band & dark, 5.0, 1.0))
 
 
+@pytest.mark.slow
 def test_dark_edge_weight_changes_the_segmenter_run_and_repeats(heldout):
     runs = []
     for weight in (0.0, 4.0, 4.0):
@@ -180,6 +183,7 @@ def test_dark_edge_weight_changes_the_segmenter_run_and_repeats(heldout):
 
 
 # ---------------------------------------------------------------------------- weights files
+@pytest.mark.slow
 def test_weights_round_trip_and_bad_files_fail_clearly(tmp_path, heldout):
     torch.manual_seed(0)
     detector = KeypointDetector(build_keypoint_network("heatmap_mnv3s"), "heatmap_mnv3s")
@@ -250,6 +254,7 @@ def test_a_corrupt_pull_tab_segmenter_file_fails_naming_the_file(tmp_path):
         PullTabSegmenter.load(tmp_path / "missing.pt")
 
 
+@pytest.mark.slow
 def test_bad_inputs_raise(detector, segmenter, heldout):
     with pytest.raises(ValueError, match="uint8"):
         detector.predict(heldout.image[:1].astype(float), heldout.mask[:1], heldout.prompt_box[:1])
@@ -283,6 +288,7 @@ def test_prompt_channels_hold_the_box_and_the_points():
 
 
 # ---------------------------------------------------------------------------- training (CI)
+@pytest.mark.slow
 def test_a_few_training_steps_run_and_repeat_exactly(heldout):
     config = PullTabTrainConfig(steps=3, batch_size=4, warmup_steps=1, eval_every=0, log_every=1)
     weights = []
@@ -314,6 +320,7 @@ def _resume_until_done(fit, tmp_path, **kwargs):
             return network, history, calls
 
 
+@pytest.mark.slow
 def test_a_stopped_training_run_resumes_to_the_same_weights(heldout, tmp_path):
     """Every batch is keyed by (seed, step): four calls of one step each, resumed from the
     checkpoint, end with exactly the weights and losses of one uninterrupted run."""
@@ -336,6 +343,7 @@ def test_a_stopped_training_run_resumes_to_the_same_weights(heldout, tmp_path):
     )
 
 
+@pytest.mark.slow
 def test_a_checkpoint_of_another_run_or_a_broken_one_fails_clearly(heldout, tmp_path):
     config = PullTabTrainConfig(steps=2, batch_size=4, warmup_steps=1, eval_every=0)
     checkpoint = tmp_path / "run.ckpt"
@@ -354,6 +362,7 @@ def test_a_checkpoint_of_another_run_or_a_broken_one_fails_clearly(heldout, tmp_
         fit_keypoints(network, heldout, config, seed=5, stop_after_s=10.0)
 
 
+@pytest.mark.slow
 def test_a_stopped_training_command_writes_no_weights_and_the_rerun_finishes(
     heldout_dir, data_dir, tmp_path
 ):
@@ -395,6 +404,7 @@ def _entry_point_config(**fields) -> PullTabTrainConfig:
     return PullTabTrainConfig(**{**defaults, **fields})
 
 
+@pytest.mark.slow
 def test_fine_tuning_starts_from_the_given_weights(heldout_dir, data_dir, tmp_path):
     """``init_weights``: one step at a vanishing learning rate ends where the file began (the
     shipped network's parameters), while the same run from the seed's initialisation does not;
@@ -421,6 +431,7 @@ def test_fine_tuning_starts_from_the_given_weights(heldout_dir, data_dir, tmp_pa
     assert "init_weights" not in fresh_record
 
 
+@pytest.mark.slow
 def test_a_fine_tune_does_not_resume_from_other_initial_weights(heldout_dir, data_dir, tmp_path):
     """The checkpoint knows the initial weights by their hash: another file at the same path
     after a stop is refused; the same file resumes."""
@@ -479,6 +490,7 @@ def test_train_command_checks_the_stop_options_before_any_work(tmp_path, capsys)
         assert message in capsys.readouterr().err and not out.exists()
 
 
+@pytest.mark.slow
 def test_key_point_training_reads_the_segmenters_masks_when_asked(heldout, segmenter):
     """Fraction 1: every input mask is the segmenter's, so the run differs from fraction 0
     (true masks) and still repeats exactly."""
@@ -499,6 +511,7 @@ def test_key_point_training_reads_the_segmenters_masks_when_asked(heldout, segme
         PullTabTrainConfig(segmenter_mask_fraction=1.5)
 
 
+@pytest.mark.slow
 def test_segmenter_masks_answer_the_training_prompts(heldout, segmenter):
     samples = [heldout.sample(i) for i in range(4)]
     masks = segmenter_masks(segmenter, samples, seed=3, step=7)
@@ -509,6 +522,7 @@ def test_segmenter_masks_answer_the_training_prompts(heldout, segmenter):
 
 
 # ---------------------------------------------------------------------------- shipped models
+@pytest.mark.slow
 def test_shipped_key_points_land_on_the_projected_key_points(detector, heldout):
     """True masks in: the error is the key point network's alone (truth: projection)."""
     scores = evaluate_keypoints(detector, heldout)
@@ -519,6 +533,7 @@ def test_shipped_key_points_land_on_the_projected_key_points(detector, heldout):
     assert scores["centred"]["median_px"] < 0.4
 
 
+@pytest.mark.slow
 def test_shipped_ensemble_is_the_mean_of_its_network_evaluations(heldout):
     """Both networks and their mirror images: each evaluation counts once in the mean (and
     the first with its mirror, the second once, when asked); every network alone and the
@@ -552,6 +567,7 @@ def test_shipped_ensemble_is_the_mean_of_its_network_evaluations(heldout):
     assert evaluate_keypoints(ensemble, heldout)["all"]["median_px"] < 0.53
 
 
+@pytest.mark.slow
 def test_ensemble_settings_and_bad_members(tmp_path, heldout):
     args = (heldout.image[:2], heldout.mask[:2], heldout.prompt_box[:2])
     plain = KeypointEnsemble.load(flip_average=False)
@@ -571,6 +587,7 @@ def test_ensemble_settings_and_bad_members(tmp_path, heldout):
         KeypointEnsemble.load([SHIPPED_KEYPOINT_ENSEMBLE[0], tmp_path / "missing.pt"])
 
 
+@pytest.mark.slow
 def test_shipped_key_points_on_the_segmenters_masks(detector, segmenter, heldout):
     """What detection feeds them: the segmenter's masks of the first prompt."""
     scores = evaluate_keypoints(detector, heldout, segmenter=segmenter)
@@ -578,6 +595,7 @@ def test_shipped_key_points_on_the_segmenters_masks(detector, segmenter, heldout
     assert scores["segmenter_masks"]["all"]["median_px"] < 0.7
 
 
+@pytest.mark.slow
 def test_shipped_segmenter_finds_the_tab_with_both_prompts(segmenter, heldout):
     first, refined = [], []
     for i in range(len(heldout)):
@@ -590,6 +608,7 @@ def test_shipped_segmenter_finds_the_tab_with_both_prompts(segmenter, heldout):
     assert np.median(mask_iou(np.array(refined), heldout.mask)) > 0.9
 
 
+@pytest.mark.slow
 def test_segmenter_works_on_the_whole_image_like_on_the_crop(segmenter, heldout):
     """The box fixes the ROI: pasting the crop into a bigger image changes nothing."""
     crop, box = heldout.image[0], heldout.prompt_box[0].astype(float)
