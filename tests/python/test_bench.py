@@ -48,6 +48,7 @@ def test_path_prefix_cuts_by_length():
     assert path_prefix(path, 1.0)[1]
 
 
+@pytest.mark.slow
 def test_short_run_writes_results_and_is_deterministic(tmp_path):
     planners = ["paper", "straight"]
     summary = run_planning(3, seed=7, planners=planners, workers=1, out=tmp_path, progress=False)
@@ -61,10 +62,30 @@ def test_short_run_writes_results_and_is_deterministic(tmp_path):
         assert row["successes"] == sum(r["success"] for r in mine)
         assert sum(row["failures"].values()) == 3 - row["successes"]
         assert row["wilson_95"][0] <= row["success_rate"] <= row["wilson_95"][1]
+    # Pinned per scene (measured): the first scene of seed 7 ends with obstacle cables 2, 5, 6
+    # and 8 over the gripper for both planners, the other two succeed.
+    pinned = {
+        (1041839916, "paper"): ("obstacle_above", [2, 5, 6, 8]),
+        (1041839916, "straight"): ("obstacle_above", [2, 5, 6, 8]),
+        (184785996, "paper"): ("success", []),
+        (184785996, "straight"): ("success", []),
+        (504589498, "paper"): ("success", []),
+        (504589498, "straight"): ("success", []),
+    }
+    assert {(r["seed"], r["planner"]): (r["reason"], r["obstacles_above"]) for r in records} == (
+        pinned
+    )
     for record in records:
-        # Outcomes come from the simulator: a success is within 1 mm with nothing above.
-        if record["success"]:
-            assert record["tip_error"] < 1e-3 and record["obstacles_above"] == []
+        # The success definition both ways: success exactly when the tip ends within 1 mm of
+        # p_p with no obstacle cable above, the reason naming the first check that failed.
+        within = record["tip_error"] < 1e-3
+        clear = record["obstacles_above"] == []
+        assert record["success"] == (record["reason"] == "success")
+        assert record["success"] == (within and clear and record["physically_sane"])
+        if record["reason"] == "tip_error":
+            assert not within
+        if record["reason"] == "obstacle_above":
+            assert within and not clear
     # The same seed gives the same outcomes (timings aside), also when run in two workers.
     run_planning(3, seed=7, planners=planners, workers=2, out=tmp_path / "again", progress=False)
     repeated = [
@@ -261,3 +282,29 @@ def test_the_cli_offers_exactly_the_benchmarks_goal_sources(capsys):
         main(["bench", "planning", "--help"])
     help_text = " ".join(capsys.readouterr().out.split())
     assert "{" + ",".join(GOAL_SOURCES) + "}" in help_text
+
+
+# Measured with run_planning(4, 0, ["paper", "tabgrasp"]): both planners succeed on each of
+# the first four scenes of seed 0, the tip within 0.11 mm of p_p. A planner that got worse on
+# any of them fails here.
+PINNED_SEED_0 = {
+    1484405855: ("success", 0.109, 0.090),
+    1982462498: ("success", 0.101, 0.102),
+    1570558271: ("success", 0.015, 0.014),
+    1306511473: ("success", 0.000, 0.000),
+}
+
+
+@pytest.mark.slow
+def test_pinned_outcomes_of_four_scenes(tmp_path):
+    summary = run_planning(4, 0, ["paper", "tabgrasp"], workers=1, out=tmp_path, progress=False)
+    records = [json.loads(line) for line in (tmp_path / "scenes.jsonl").read_text().splitlines()]
+    assert [r["seed"] for r in records[::2]] == list(PINNED_SEED_0)
+    for record in records:
+        reason, paper_mm, ours_mm = PINNED_SEED_0[record["seed"]]
+        expected_mm = paper_mm if record["planner"] == "paper" else ours_mm
+        assert (record["reason"], record["success"]) == (reason, True), record["seed"]
+        assert record["plan_status"] == "found"
+        assert record["tip_error"] * 1e3 == pytest.approx(expected_mm, abs=0.05)
+    for name in ("paper", "tabgrasp"):
+        assert summary["planners"][name]["successes"] == 4
