@@ -462,6 +462,7 @@ def test_bad_inputs_raise(scene):
             DetectionConfig(min_pair_angle_deg=angle)
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(torchvision is None, reason="needs torch and torchvision")
 def test_the_models_load_after_a_render():
     """Bug fixed: loading the networks after a render crashed the process (Triton's LLVM
@@ -519,6 +520,7 @@ def test_detection_on_a_held_out_scene_finds_the_tip_within_a_few_mm(scene):
     assert vertices.shape == (5, 3) and faces.max() == 4
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(torchvision is None, reason="needs torch and torchvision")
 def test_benchmark_runs_and_summarises(tmp_path):
     from tabgrasp.bench.pulltabs import PullTabBenchConfig, run_pulltabs, summarize_pulltabs
@@ -563,6 +565,7 @@ def test_benchmark_runs_and_summarises(tmp_path):
     assert truth["iou_first"]["median"] == pytest.approx(1.0)
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(torchvision is None, reason="needs torch and torchvision")
 def test_benchmark_repeats_itself_and_names_its_machine(tmp_path):
     """The same seed in one process gives the same tabs, bit for bit, second look included

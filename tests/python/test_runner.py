@@ -92,6 +92,7 @@ def _outcomes(folder):
     return [(r["index"], r["seed"], r["planner"], r["success"], r["reason"]) for r in rows]
 
 
+@pytest.mark.slow
 def test_a_killed_planning_run_resumes_to_the_outcomes_of_a_whole_one(tmp_path):
     """SIGKILL a real 2-worker run once rows are on disk, resume it, and compare scene by
     scene with an uninterrupted 1-worker run: the same outcomes, none lost or repeated."""
@@ -124,6 +125,7 @@ def test_a_killed_planning_run_resumes_to_the_outcomes_of_a_whole_one(tmp_path):
     )
 
 
+@pytest.mark.slow
 def test_a_resumed_pulltab_run_gives_the_rows_of_a_whole_one(tmp_path):
     """Cut the rows of a finished run back to its first scene and resume: the same rows."""
     from tabgrasp.bench.pulltabs import PullTabBenchConfig, run_pulltabs
