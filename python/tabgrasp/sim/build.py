@@ -25,6 +25,10 @@ Model
   in the nearest bundle cylinder; the spline is lengthened by ``cable_slack`` and then
   reshaped so a whole number of 1 cm chords spans it exactly (no stretch at build). The last
   capsule's end is held at the bundle point by an equality 'connect' to the world.
+  Under ``SceneConfig(physics="faithful")`` (docs/decisions/0019) each cable's slack is its
+  own and exact (whole capsules and a shorter last one ending at the tie point), and the end
+  is held stiffly (2 steps) to a light tie body on three slide joints: along the tie axis with
+  a friction loss of ``tie_slip_force`` within +-``tie_slide_range``, across it +-``tie_play``.
 * Bundles: cylinders of radius 1.5 cm at x = -/+ 18 * pitch / 2, y = -8 cm, z = top row
   + U[-1, 1] cm. Their axis is along x: a tie at the switch edge is passed by the cables
   travelling sideways along the rows, so the cable's end tangent is +-x. At y = -6 cm the
@@ -114,7 +118,7 @@ class CableBuild:
 
 
 # 'faithful' tie: impedance of the hold and the slide limits (d0, dwidth, width): 0.99 at
-# once, so the end stays within about 0.03 mm of its tie point per newton.
+# once; a pull along the cable then moves the end about 0.5 mm/N at 1 ms (measured).
 _TIE_SOLIMP = (0.99, 0.999, 0.001, 0.5, 2.0)
 # The friction loss: a soft friction creeps under any load below the slip force, at
 # v = f (1 - d) / (d m b) (m the slide's inertia, b = 2 / (d tie_timeconst)): 3 mm/s at

@@ -201,8 +201,9 @@ class SceneConfig:
     tie_hold_steps : float
         'faithful': time constant of the end's hold to its tie, and of the tie's slide
         limits and friction, in time steps, 2 (MuJoCo's stiffest recommended; with
-        impedance 0.99 the end then stays within about 0.03 mm of its tie point per newton).
-        Tied to the step so the hold is as stiff at 0.5 ms as at 1 ms.
+        impedance 0.99 a pull along the cable moves the end about 0.5 mm per newton at 1 ms,
+        0.2 mm/N at 0.5 ms, measured: the hold's softness scales with the chain end's light
+        effective mass). Tied to the step so the hold stiffens with a finer step.
     tie_mass : float
         'faithful': mass of a tie body, 1 g (choice: light against the gripper's 0.1 kg,
         heavy enough against the chain's end; gravity compensated, the tie is on the rack).
