@@ -39,9 +39,13 @@ TEST(Raycast, KeepsOnlySamplesNearTheSeenPoint) {
   options.far = 0.5;
   const auto result = reconstructLocal(cameras, views(masks, 640, 480), 1, options);
   ASSERT_GT(result.points.rows(), 0);
+  double farthest = 0;
   for (Eigen::Index i = 0; i < result.points.rows(); ++i) {
-    EXPECT_LT((result.points.row(i).transpose() - point).norm(), 0.01);
+    farthest = std::max(farthest, (result.points.row(i).transpose() - point).norm());
   }
+  // Measured 3.81 mm (97 samples, the visual hull of a 5 x 5 px blob); bound 4.5 mm (margin
+  // 0.7 mm). The bound was 1 cm: a hull twice as deep would have passed.
+  EXPECT_LT(farthest, 0.0045);
   options.threads = 1;
   const auto single = reconstructLocal(cameras, views(masks, 640, 480), 1, options);
   EXPECT_TRUE(single.points.isApprox(result.points));
