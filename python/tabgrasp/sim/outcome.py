@@ -277,13 +277,11 @@ class SceneEvaluation:
     def _tie_tensions(self) -> np.ndarray:
         """(n_cables,) force of each cable's hold now (norm of its equality's rows)."""
         data = self.data
-        nefc = data.nefc
-        rows = data.efc_type[:nefc] == mujoco.mjtConstraint.mjCNSTR_EQUALITY
-        if not rows.any():
+        rows = data.ne  # MuJoCo puts the equality rows first
+        if rows == 0:
             return np.zeros(self.n_cables)
-        ids = data.efc_id[:nefc][rows]
-        force = data.efc_force[:nefc][rows]
-        squared = np.bincount(ids, weights=force * force, minlength=self.model.neq)
+        force = data.efc_force[:rows]
+        squared = np.bincount(data.efc_id[:rows], weights=force * force, minlength=self.model.neq)
         return np.sqrt(squared[self._hold_eqs])
 
     def _cable_forces(self) -> np.ndarray:
