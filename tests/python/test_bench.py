@@ -100,6 +100,7 @@ def test_short_run_writes_results_and_is_deterministic(tmp_path):
     assert saved["run"]["environment"]["cpu"]["model"]  # which machine gave these numbers
 
 
+@pytest.mark.slow
 def test_cli_bench_and_show(tmp_path, capsys):
     assert (
         main(

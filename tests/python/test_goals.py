@@ -181,6 +181,7 @@ def test_a_scene_planned_on_detected_goals_records_the_detection(detected_record
     assert ours["tip_error"] * 1e3 < errors[4]
 
 
+@pytest.mark.slow
 def test_a_final_goal_moves_the_gripper_there_and_none_leaves_the_run_alone(scene):
     # Truth: the simulated tip after the run, against the goal the hook handed back.
     plain = run_strategy(scene, strategy("tabgrasp"))
@@ -206,6 +207,7 @@ def test_a_final_goal_moves_the_gripper_there_and_none_leaves_the_run_alone(scen
         run_strategy(scene, strategy("tabgrasp"), final_goal=lambda now: (np.full(3, np.nan), {}))
 
 
+@pytest.mark.slow
 def test_a_long_final_correction_is_planned_and_ends_on_the_corrected_goal(scene):
     # Truth: the simulated tip at the end, against the true p_p the hook corrects to. The
     # run plans on a detection 3 mm to the side; the hook then hands over the truth.

@@ -277,6 +277,7 @@ def test_bad_arguments_raise(dataset_dir, tmp_path):
         read_manifest(broken)
 
 
+@pytest.mark.slow
 def test_a_killed_generation_resumes_to_the_data_of_a_whole_one(tmp_path):
     """SIGKILL a generation once a shard is written, resume it: every array as in one run."""
     import os

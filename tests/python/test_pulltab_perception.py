@@ -588,6 +588,7 @@ def test_benchmark_repeats_itself_and_names_its_machine(tmp_path):
     assert environment["torch"] and environment["numpy"] == np.__version__
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(torchvision is None, reason="needs torch and torchvision")
 def test_bench_pulltabs_runs_the_weights_it_is_given(tmp_path, capsys):
     from tabgrasp.cli import main
