@@ -5,6 +5,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 EXAMPLE = Path(__file__).parents[2] / "examples" / "python" / "run_on_robot.py"
 
 
@@ -16,6 +18,7 @@ def test_the_robot_example_imports_nothing_from_the_benchmarks():
     assert modules and not any(m.startswith("tabgrasp.bench") for m in modules)
 
 
+@pytest.mark.slow
 def test_the_robot_example_perceives_plans_and_succeeds():
     # seed 3: the first look finds the tab and the simulator's check passes (checked by hand)
     run = subprocess.run(

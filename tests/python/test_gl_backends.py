@@ -22,7 +22,10 @@ import pytest
 
 # Looked up, not imported: the commands import them in their own interpreters.
 _MISSING = [m for m in ("mujoco", "torch", "torchvision") if importlib.util.find_spec(m) is None]
-pytestmark = pytest.mark.skipif(bool(_MISSING), reason=f"needs {', '.join(_MISSING)}")
+pytestmark = [
+    pytest.mark.skipif(bool(_MISSING), reason=f"needs {', '.join(_MISSING)}"),
+    pytest.mark.slow,  # ten CLI runs in subprocesses
+]
 
 BACKENDS = ("egl", "osmesa")
 _AVAILABLE = {"egl": ctypes.util.find_library("EGL"), "osmesa": ctypes.util.find_library("OSMesa")}

@@ -82,6 +82,15 @@ def test_triton_is_kept_out_once_mesa_llvm_is_mapped_without_it(monkeypatch):
     assert _runtime.keep_triton_out_after_mesa_llvm()  # stays out for the process's life
 
 
+def _child_env(backend: str) -> dict:
+    """This environment with ``backend`` as the GL backend. MuJoCo sets PYOPENGL_PLATFORM
+    from MUJOCO_GL when it is imported, so a child of a process that has imported it inherits
+    the parent's platform, which blocks another backend: it is dropped."""
+    env = dict(os.environ, MUJOCO_GL=backend)
+    env.pop("PYOPENGL_PLATFORM", None)
+    return env
+
+
 @pytest.mark.parametrize("backend", ["egl", "osmesa"])
 def test_models_load_after_a_render_under_either_backend(backend):
     # Mesa's LLVM is mapped by the render (EGL) or by importing MuJoCo (OSMesa); Triton
@@ -102,7 +111,7 @@ def test_models_load_after_a_render_under_either_backend(backend):
         capture_output=True,
         text=True,
         timeout=240,
-        env=dict(os.environ, MUJOCO_GL=backend),
+        env=_child_env(backend),
     )
     assert result.returncode == 0, f"exit {result.returncode}: {result.stderr[-2000:]}"
     assert result.stdout.split() == ["True", "True"]
