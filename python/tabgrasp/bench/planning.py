@@ -32,7 +32,7 @@ from ..planning.strategies import strategy
 from ..sim import SceneConfig, SimulatedRobot, loop_appearance, make_scene
 from ..switch import port_hinge
 from .observers import describe_cable_segmenter, make_observer
-from .runner import run_jobs
+from .runner import jsonable, run_jobs
 from .stats import wilson_interval
 
 
@@ -413,20 +413,12 @@ def write_results(out: Path, records: list[dict], summary: dict) -> None:
     partial = out / "scenes.jsonl.partial"
     with partial.open("w") as stream:
         for record in records:
-            stream.write(json.dumps(record, default=_jsonable) + "\n")
+            stream.write(json.dumps(record, default=jsonable) + "\n")
     os.replace(partial, out / "scenes.jsonl")
-    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=_jsonable))
+    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=jsonable))
     from .plots import plot_summary
 
     plot_summary(summary, out / "summary.png")
-
-
-def _jsonable(value):
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    raise TypeError(f"cannot write {type(value).__name__} as JSON")
 
 
 def _progress_bar(total: int, enabled: bool):

@@ -24,13 +24,14 @@ import numpy as np
 
 from .._runtime import one_torch_thread, worker_context
 
-__all__ = ["FAILURES", "read_rows", "run_jobs"]
+__all__ = ["FAILURES", "jsonable", "read_rows", "run_jobs"]
 
 #: The outcomes a job gets when its worker does not return.
 FAILURES = ("crashed", "timeout")
 
 
-def _jsonable(value):
+def jsonable(value):
+    """``json.dumps``' ``default``: numpy scalars and arrays as plain numbers and lists."""
     if isinstance(value, np.generic):
         return value.item()
     if isinstance(value, np.ndarray):
@@ -238,7 +239,7 @@ def run_jobs(
             rows.extend(new_rows)
             if stream is not None:
                 for row in new_rows:
-                    stream.write(json.dumps(row, default=_jsonable) + "\n")
+                    stream.write(json.dumps(row, default=jsonable) + "\n")
                 stream.flush()
             if progress is not None:
                 progress(1)
