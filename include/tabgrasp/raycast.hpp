@@ -146,6 +146,9 @@ RaycastResult<Scalar> reconstructLocal(const std::vector<PinholeCamera<Scalar>>&
       options.min_views == -1 || (options.min_views >= 1 && options.min_views < n_views),
       "min_views must be -1 (all) or between 1 and the number of other views");
   detail::require(options.max_samples > 0, "max_samples must be positive");
+  // The samples per ray must fit an int64 before max_samples can bound them.
+  detail::require((options.far - options.near) / options.step < Scalar(1e15),
+                  "depth range / step gives too many samples per ray");
   detail::require(options.min_colour_views >= 0 && options.min_colour_views < n_views,
                   "min_colour_views must be between 0 and the number of other views");
   const bool use_colour = options.min_colour_views > 0;
@@ -159,9 +162,11 @@ RaycastResult<Scalar> reconstructLocal(const std::vector<PinholeCamera<Scalar>>&
     }
     detail::require(options.colour_tolerance >= Scalar(0), "colour_tolerance must be >= 0");
   }
-  const int tolerance_squared =
-      static_cast<int>(std::min<Scalar>(options.colour_tolerance, Scalar(442)) *
-                       std::min<Scalar>(options.colour_tolerance, Scalar(442)));
+  // Only read with the colour test on, where the check above rules out NaN and -inf (their
+  // square cast to int would be undefined); 442 > the largest RGB distance, sqrt(3) * 255.
+  const Scalar tolerance =
+      use_colour ? std::min<Scalar>(options.colour_tolerance, Scalar(442)) : Scalar(0);
+  const int tolerance_squared = static_cast<int>(tolerance * tolerance);
   const int required = options.min_views == -1 ? n_views - 1 : options.min_views;
   const int may_refuse = n_views - 1 - required;
 

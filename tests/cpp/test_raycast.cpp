@@ -1,5 +1,7 @@
 #include <gtest/gtest.h>
 
+#include <limits>
+
 #include "tabgrasp/raycast.hpp"
 #include "test_helpers.hpp"
 
@@ -49,6 +51,29 @@ TEST(Raycast, KeepsOnlySamplesNearTheSeenPoint) {
   options.threads = 1;
   const auto single = reconstructLocal(cameras, views(masks, 640, 480), 1, options);
   EXPECT_TRUE(single.points.isApprox(result.points));
+}
+
+// fuzz_raycast: with the colour test off, a colour_tolerance of -inf was still squared and cast
+// to int (undefined behaviour: UBSan "inf is outside the range of representable values of type
+// 'int'"); an unused tolerance must not matter. A depth range of 1e300 m at 1 mm steps made
+// the samples per ray overflow int64 before max_samples could bound them: refused instead.
+TEST(Raycast, AnUnusedColourToleranceIsNotReadAndHugeDepthRangesAreRefused) {
+  const auto cameras = fixtures::ringCameras(3);
+  const auto masks = blobMasks(cameras, Vector3<double>(0.01, 0.0, 0.005));
+  RaycastOptions<double> options;
+  options.near = 0.3;
+  options.far = 0.5;
+  const auto plain = reconstructLocal(cameras, views(masks, 640, 480), 1, options);
+  for (double tolerance :
+       {-std::numeric_limits<double>::infinity(), std::numeric_limits<double>::quiet_NaN()}) {
+    options.colour_tolerance = tolerance;
+    const auto result = reconstructLocal(cameras, views(masks, 640, 480), 1, options);
+    EXPECT_TRUE(result.points.isApprox(plain.points));
+  }
+  options.colour_tolerance = 60;
+  options.far = 1e300;
+  EXPECT_THROW(reconstructLocal(cameras, views(masks, 640, 480), 1, options),
+               std::invalid_argument);
 }
 
 TEST(Raycast, RejectsMismatchedInput) {
