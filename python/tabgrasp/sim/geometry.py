@@ -112,6 +112,25 @@ def _chord_count(curve: np.ndarray, chord: float) -> float:
     return len(points) - 1 + remaining / chord
 
 
+def _tangent_scale(curve_for, segment_length: float, target: float, xtol: float, name: str):
+    """The end-tangent scale whose curve (``curve_for(scale)``) walks ``target`` chords of
+    ``segment_length``: a bounded bracket search up from 1 (at most 1.25**40), then Brent."""
+    low, high = 1.0, 1.0
+    for _ in range(40):
+        high *= 1.25
+        if _chord_count(curve_for(high), segment_length) >= target:
+            break
+    else:
+        raise ValueError(f"{name}: could not lengthen the spline enough")
+    return brentq(
+        lambda s: _chord_count(curve_for(s), segment_length) - target,
+        low,
+        high,
+        xtol=xtol,
+        maxiter=200,
+    )
+
+
 def fit_chain_to_length(
     start: np.ndarray,
     end: np.ndarray,
@@ -153,20 +172,7 @@ def fit_chain_to_length(
 
     nominal = _chord_count(curve_for(1.0), segment_length)
     n_segments = int(np.ceil(nominal * (1.0 + slack) - 1e-9))
-    low, high = 1.0, 1.0
-    for _ in range(40):  # bounded bracket search: tangent scale up to 1.25**40
-        high *= 1.25
-        if _chord_count(curve_for(high), segment_length) >= n_segments:
-            break
-    else:
-        raise ValueError("fit_chain_to_length: could not lengthen the spline enough")
-    scale = brentq(
-        lambda s: _chord_count(curve_for(s), segment_length) - n_segments,
-        low,
-        high,
-        xtol=1e-10,
-        maxiter=200,
-    )
+    scale = _tangent_scale(curve_for, segment_length, n_segments, 1e-10, "fit_chain_to_length")
     points, _ = chord_walk(curve_for(scale), segment_length)
     if len(points) == n_segments:  # the last chord ends at `end` up to the tolerance
         points = np.vstack([points, end])
@@ -391,20 +397,7 @@ def fit_chain_exact(
     target = nominal * (1.0 + slack)
     scale = 1.0
     if target > nominal:
-        low, high = 1.0, 1.0
-        for _ in range(40):  # bounded bracket search: tangent scale up to 1.25**40
-            high *= 1.25
-            if _chord_count(curve_for(high), segment_length) >= target:
-                break
-        else:
-            raise ValueError("fit_chain_exact: could not lengthen the spline enough")
-        scale = brentq(
-            lambda s: _chord_count(curve_for(s), segment_length) - target,
-            low,
-            high,
-            xtol=1e-12,
-            maxiter=200,
-        )
+        scale = _tangent_scale(curve_for, segment_length, target, 1e-12, "fit_chain_exact")
     points, remaining = chord_walk(curve_for(scale), segment_length)
     if remaining < _MIN_LAST_SEGMENT:  # the walk ended (almost) at `end`: merge
         points[-1] = end
