@@ -39,7 +39,7 @@ $(VENV)/.installed: pyproject.toml CMakeLists.txt $(wildcard bindings/* include/
 	$(PIP) install -q --upgrade pip
 	$(PIP) install -q "scikit-build-core>=0.10" "pybind11>=2.12"
 	$(PIP) install -q $(TORCH)
-	$(PIP) install -q --no-build-isolation -e ".[sim,vision,ml,test]" segment-anything
+	$(PIP) install -q --no-build-isolation -e ".[sim,vision,ml,test,cluster]" segment-anything
 	touch $@
 
 venv: $(VENV)/.installed

@@ -11,6 +11,7 @@ import time
 import pytest
 
 from tabgrasp.bench.runner import read_rows, run_jobs
+from tabgrasp.execution import stream_jobs
 
 
 def square(x: int) -> list[dict]:
@@ -64,6 +65,35 @@ def test_a_hung_job_times_out_and_the_run_goes_on():
 def test_an_exception_in_a_job_is_raised_with_its_traceback():
     with pytest.raises(RuntimeError, match="bad job"):
         run_jobs([(i,) for i in range(3)], fail_on_one, failure_rows, workers=2)
+
+
+def with_side_result(x: int) -> list[dict]:
+    return [{"value": x, "_pixels": [x] * 3}]
+
+
+def test_side_results_come_back_but_stay_off_disk(tmp_path):
+    path = tmp_path / "rows.jsonl"
+    rows = run_jobs([(i,) for i in range(3)], with_side_result, failure_rows, 2, path)
+    assert [r["_pixels"] for r in rows] == [[0] * 3, [1] * 3, [2] * 3]
+    assert all(set(r) == {"value", "index"} for r in read_rows(path))
+
+
+def test_jobs_are_taken_as_workers_free_up_and_closing_the_stream_stops_them():
+    import multiprocessing
+
+    taken = []
+
+    def jobs():
+        for i in range(1000):
+            taken.append(i)
+            yield i, (i,)
+
+    stream = stream_jobs(jobs(), square, workers=2)
+    first = [next(stream) for _ in range(5)]
+    stream.close()
+    assert all(status == "ok" for _, status, _ in first)
+    assert len(taken) <= 5 + 2 + 1  # the finished, those in the two workers, the next one
+    assert not [p for p in multiprocessing.active_children() if p.is_alive()]
 
 
 def test_a_torn_last_line_is_dropped_and_a_torn_middle_line_refused(tmp_path):

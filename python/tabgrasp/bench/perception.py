@@ -9,7 +9,9 @@ there).
 
 from __future__ import annotations
 
+import functools
 import json
+import tempfile
 from collections.abc import Sequence
 from dataclasses import asdict
 from pathlib import Path
@@ -18,6 +20,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from .._environment import describe_environment, torch_threads
+from ..execution import Backend
 from ..perception.cables import PerceptionConfig, perceive
 from ..sim import make_scene
 from ..sim.geometry import resample_polyline
@@ -116,6 +119,35 @@ def evaluate_scene(
     return records
 
 
+@functools.lru_cache(maxsize=1)
+def _shipped_cable_segmenter():
+    from ..models import CableSegmenter
+
+    return CableSegmenter.load()  # once per worker process
+
+
+def _segmenter_for(configs: Sequence[PerceptionConfig]):
+    learned = any(config.masks == "learned" for config in configs)
+    return _shipped_cable_segmenter() if learned else None
+
+
+def scene_records(
+    seed: int, index: int, configs: Sequence[PerceptionConfig], pictures: bool = False
+) -> list[dict]:
+    """One job of :func:`run_perception`: every pipeline on its scene ``index``; with
+    ``pictures`` the first record carries the PNGs (name to bytes) as ``_pictures``, for the
+    caller to write wherever the run's results are."""
+    from .planning import scene_seed  # planning imports this module for its observers
+
+    scene = scene_seed(seed + 1000, index)
+    if not pictures:
+        return evaluate_scene(scene, configs, _segmenter_for(configs))
+    with tempfile.TemporaryDirectory() as folder:
+        records = evaluate_scene(scene, configs, _segmenter_for(configs), Path(folder))
+        records[0]["_pictures"] = {p.name: p.read_bytes() for p in Path(folder).glob("*.png")}
+    return records
+
+
 def run_perception(
     n_scenes: int = 10,
     seed: int = 0,
@@ -123,6 +155,8 @@ def run_perception(
     out: str | Path | None = None,
     progress: bool = True,
     resume: bool = False,
+    workers: int = 1,
+    backend: Backend | str | None = None,
 ) -> dict:
     """Run the perception benchmark and return its summary (medians per pipeline).
 
@@ -130,42 +164,42 @@ def run_perception(
     same seed, nor a training scene of the segmenter (its seeds are drawn separately). The
     rows go to ``out / "scenes.jsonl"`` as each scene finishes; ``resume`` keeps those of a
     killed run and runs the scenes they lack (:func:`tabgrasp.bench.runner.run_jobs`).
+    Scenes run in ``workers`` local processes (1: this one) or Ray tasks (``backend``,
+    :class:`tabgrasp.execution.Backend`), each loading the segmenter once; a scene whose
+    worker dies or hangs stops the run.
     """
     if isinstance(n_scenes, bool) or int(n_scenes) != n_scenes or n_scenes < 1:
         raise ValueError(f"n_scenes must be a positive integer, got {n_scenes!r}")
     from tqdm import tqdm
 
-    from .planning import scene_seed  # planning imports this module for its observers
-
-    segmenter = None
-    if any(config.masks == "learned" for config in configs):
-        from ..models import CableSegmenter
-
-        segmenter = CableSegmenter.load()
+    backend = Backend.of(backend)
+    configs = tuple(configs)
     if out is not None:
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
-
-    def scene_rows(index: int) -> list[dict]:
-        pictures = out if (out is not None and index == 0) else None
-        return evaluate_scene(scene_seed(seed + 1000, index), configs, segmenter, pictures)
-
     bar = tqdm(total=int(n_scenes), unit="scene", disable=not progress)
     records = run_jobs(
-        [(i,) for i in range(int(n_scenes))],
-        scene_rows,
+        [(seed, i, configs, out is not None and i == 0) for i in range(int(n_scenes))],
+        scene_records,
         None,
+        workers=workers,
         rows_path=None if out is None else out / "scenes.jsonl",
         resume=resume,
         progress=bar.update,
+        backend=backend,
     )
     bar.close()
+    for record in records:
+        for name, png in record.pop("_pictures", {}).items():
+            (out / name).write_bytes(png)
     summary = summarize_perception(
         records,
         configs,
         n_scenes=int(n_scenes),
         seed=int(seed),
-        cable_segmenter=describe_cable_segmenter(segmenter),
+        workers=int(workers),
+        backend=backend.describe(),
+        cable_segmenter=describe_cable_segmenter(_segmenter_for(configs)),
         environment=describe_environment(torch_threads()),
     )
     if out is not None:

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from .._environment import describe_environment, torch_threads
+from ..execution import Backend
 from ..perception.cables import perception_config
 from ..planning.goals import (
     GOAL_SOURCES,
@@ -250,6 +251,7 @@ def run_planning(
     resume: bool = False,
     scene_timeout_s: float | None = None,
     physics: str | None = None,
+    backend: Backend | str | None = None,
 ) -> dict:
     """Run the benchmark and return its summary.
 
@@ -292,11 +294,15 @@ def run_planning(
     physics : str, optional
         ``faithful`` or ``paper-replication``: ``config`` (or the default one) with this
         ``SceneConfig.physics`` (None: the config's own); recorded in the summary's run.
+    backend : Backend or str, optional
+        Where the scenes run: local worker processes (the default) or Ray tasks,
+        ``workers`` in flight (:class:`tabgrasp.execution.Backend`); recorded in the
+        summary's run.
 
     Returns
     -------
     dict
-        ``{"run": {"n_scenes", "seed", "workers", "wall_time_s", "environment",
+        ``{"run": {"n_scenes", "seed", "workers", "backend", "wall_time_s", "environment",
         "pulltab_models", "cable_segmenter", ...},
         "planners": {name: {...}}}`` with per planner ``success_rate``, ``wilson_95``,
         ``failures``, ``success_per_port``, ``median_planning_time_s``, ``total_wall_time_s``
@@ -324,8 +330,13 @@ def run_planning(
     ]
     started = time.perf_counter()
     # Described where the scenes run: with workers, this process stays free of torch.
+    backend = Backend.of(backend)
     description = run_jobs(
-        [(goals, weights, perception)], _describe_models_rows, _not_described, min(workers, 2)
+        [(goals, weights, perception)],
+        _describe_models_rows,
+        _not_described,
+        min(workers, 2),
+        backend=backend,
     )[0]
     models, cable_model, threads, looks = (
         description[key] for key in ("models", "cable_model", "threads", "looks")
@@ -344,6 +355,7 @@ def run_planning(
         resume=resume,
         timeout_s=scene_timeout_s,
         progress=bar.update,
+        backend=backend,
     )
     bar.close()
     wall = time.perf_counter() - started
@@ -354,6 +366,7 @@ def run_planning(
         n_scenes=int(n_scenes),
         seed=int(seed),
         workers=int(workers),
+        backend=backend.describe(),
         perception=perception,
         goals=goals,
         goal_looks=looks,

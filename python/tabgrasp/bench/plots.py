@@ -150,8 +150,43 @@ def plot_reconstruction(lines, perceived, title: str, path: Path) -> None:
     plt.close(figure)
 
 
+def detection_panel(view, detection, truth: np.ndarray, size: int = 160) -> dict:
+    """What :func:`tabgrasp.bench.plots.plot_detections` draws of one tab: the left view's
+    crop (the detection's, else around the true key points) and the points in it."""
+    if detection.crop_origins.size:
+        origin = detection.crop_origins[0].astype(int)
+    else:
+        origin = (np.nanmean(view.camera.project(truth), axis=0) - size // 2).astype(int)
+    u0, v0 = np.maximum(origin, 0)
+    window = (slice(v0, v0 + size), slice(u0, u0 + size))
+    return {
+        "rgb": view.rgb[window].copy(),
+        "mask": detection.masks[0][window].copy() if detection.masks else None,
+        "truth": view.camera.project(truth) - (u0, v0),
+        "first": detection.first_keypoints_2d[0] - (u0, v0),
+        "refined": detection.keypoints_2d[0] - (u0, v0),
+    }
+
+
+def pick_panels(rows: list[dict], count: int) -> list:
+    """``(panel, row)`` of the run's first tabs, then of black ones, up to ``count``, each
+    panel taken out of its row (``_panel``; rows read back on resume have none)."""
+    panels: list = []
+    for row in rows:
+        panel = row.pop("_panel", None)
+        if panel is not None and len(panels) < count:
+            if len(panels) < count // 2 or row["black"]:
+                panels.append((panel, row))
+    return panels
+
+
 def plot_detections(panels: list, path: Path) -> None:
-    """Left-view crops with the true (green), first (yellow) and refined (red) key points."""
+    """Left-view crops with the true (green), first (yellow) and refined (red) key points.
+
+    ``panels`` holds ``(panel, record)`` pairs: ``panel`` the crop ``rgb``, the refined
+    ``mask`` in it (or None) and the ``truth``, ``first`` and ``refined`` (5, 2) key point
+    pixels in crop coordinates; ``record`` the tab's row.
+    """
     if not panels:
         return
     columns = 4
@@ -159,31 +194,24 @@ def plot_detections(panels: list, path: Path) -> None:
     figure, axes = plt.subplots(rows, columns, figsize=(4 * columns, 4 * rows), squeeze=False)
     for axis in axes.ravel():
         axis.axis("off")
-    for axis, (rgb, detection, truth, camera, record) in zip(axes.ravel(), panels):
-        _draw_panel(axis, rgb, detection, camera.project(truth), record)
+    for axis, (panel, record) in zip(axes.ravel(), panels):
+        _draw_panel(axis, panel, record)
     figure.tight_layout()
     figure.savefig(path, dpi=80)
     plt.close(figure)
 
 
-def _draw_panel(axis, rgb, detection, truth_pixels, record) -> None:
-    if detection.crop_origins.size:
-        u0, v0 = (int(x) for x in detection.crop_origins[0])
-    else:
-        u0, v0 = (int(x) for x in np.nanmean(truth_pixels, axis=0) - 80)
-    u0, v0 = max(u0, 0), max(v0, 0)
-    size = 160
-    axis.imshow(rgb[v0 : v0 + size, u0 : u0 + size])
-    if detection.masks:
-        axis.contour(detection.masks[0][v0 : v0 + size, u0 : u0 + size], [0.5], colors="cyan")
-    offset = np.array([u0, v0])
+def _draw_panel(axis, panel: dict, record: dict) -> None:
+    axis.imshow(panel["rgb"])
+    if panel["mask"] is not None:
+        axis.contour(panel["mask"], [0.5], colors="cyan")
     layers = (
-        (truth_pixels, "o", "lime", "truth"),
-        (detection.first_keypoints_2d[0], "+", "yellow", "first"),
-        (detection.keypoints_2d[0], "x", "red", "refined"),
+        (panel["truth"], "o", "lime", "truth"),
+        (panel["first"], "+", "yellow", "first"),
+        (panel["refined"], "x", "red", "refined"),
     )
     for pixels, marker, colour, label in layers:
-        local = np.asarray(pixels) - offset
+        local = np.asarray(pixels)
         axis.scatter(local[:, 0], local[:, 1], s=30, marker=marker, c=colour, label=label, lw=1.2)
     errors = record.get("error_3d_mm")
     text = "not found" if errors is None else f"k5 {errors[4]:.2f} mm, max {max(errors):.2f}"

@@ -34,6 +34,7 @@ target tab, and the port's place in the row (the three at either end against the
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import time
 from dataclasses import dataclass
@@ -42,13 +43,14 @@ from pathlib import Path
 import numpy as np
 
 from .._environment import describe_environment, torch_threads
+from ..execution import Backend
 from ..perception.pulltab import DetectionConfig, describe_model
 from ..perception.pulltab.look import LookConfig, look_and_detect, look_poses
 from ..sim import SceneConfig, SimulatedRobot, StereoRig, make_scene, random_appearance
 from ..sim.render import TAB_COLORS
 from ..switch import port_hinge
 from .planning import scene_seed
-from .plots import plot_detections
+from .plots import detection_panel, pick_panels, plot_detections
 from .pulltab_summary import read_tab_rows, summarize_pulltabs
 from .runner import run_jobs
 
@@ -281,8 +283,9 @@ def benchmark_views(index: int, seed: int, config: PullTabBenchConfig, max_tabs:
         yield scene, tab, hinge, look_at_port(scene, hinge, config, appearance)
 
 
-def _scene_tabs(index: int, seed: int, config: PullTabBenchConfig, models, panels: list):
-    """Detect every tab of one benchmark scene; returns the per-tab records."""
+def _scene_tabs(index: int, seed: int, config: PullTabBenchConfig, models) -> list[dict]:
+    """Detect every tab of one benchmark scene; returns the per-tab records, each with its
+    picture panel as ``_panel`` (not written to the rows file)."""
     segmenter = models[0]
     records = []
     ports = benchmark_ports(
@@ -303,10 +306,24 @@ def _scene_tabs(index: int, seed: int, config: PullTabBenchConfig, models, panel
         # Wall time depends on whoever else uses the CPU; process time (all threads) less so.
         record["cpu_seconds"] = look.cpu_seconds
         record.update(scene_index=index, scene_seed=scene.seed, target=tab == scene.target_cable)
+        record["_panel"] = detection_panel(views[0], detection, scene.keypoints[tab])
         records.append(record)
-        if len(panels) < _PANELS and (len(panels) < _PANELS // 2 or record["black"]):
-            panels.append((views[0].rgb, detection, scene.keypoints[tab], views[0].camera, record))
     return records
+
+
+def scene_tab_rows(
+    index: int, seed: int, config: PullTabBenchConfig, weights: tuple, models=None
+) -> list[dict]:
+    """One job of :func:`run_pulltabs`: :func:`_scene_tabs` with ``models``, or (None) the
+    models of ``weights`` (segmenter file or None, key point files) loaded once per worker."""
+    return _scene_tabs(index, seed, config, models or _worker_models(config, weights))
+
+
+@functools.lru_cache(maxsize=2)
+def _worker_models(config: PullTabBenchConfig, weights: tuple):
+    from ..perception.pulltab import load_trained_models
+
+    return _load_models(config, *load_trained_models(weights[0], list(weights[1])))
 
 
 def _load_models(config: PullTabBenchConfig, segmenter, keypoint_model):
@@ -343,6 +360,10 @@ def run_pulltabs(
     keypoint_model=None,
     progress: bool = True,
     resume: bool = False,
+    segmenter_weights: str | Path | None = None,
+    keypoint_weights=None,
+    workers: int = 1,
+    backend: Backend | str | None = None,
 ) -> dict:
     """Run the benchmark on ``n_scenes`` scenes (every tab of each).
 
@@ -355,11 +376,21 @@ def run_pulltabs(
         Directory for ``summary.json``, ``tabs.json`` and ``detections.png``.
     config : PullTabBenchConfig, optional
     segmenter, keypoint_model : optional
-        Default: the shipped models.
+        Models in memory (only where the scenes run in this process: one local worker).
+        Default: those of the weights files, else the shipped ones.
     progress : bool
     resume : bool
         Keep the rows of a killed run in ``out / "tabs.jsonl"`` (written as each scene
         finishes) and run the scenes they lack; the picture shows the new scenes' tabs.
+    segmenter_weights : path, optional
+        A trained pull tab segmenter, loaded by each worker (default: the shipped one).
+    keypoint_weights : path or sequence of paths, optional
+        Trained key point models (several: their ensemble; default: the shipped pair).
+    workers : int
+        Scenes at once: local processes (1: this one) or Ray tasks; a scene whose worker
+        dies or hangs stops the run.
+    backend : tabgrasp.execution.Backend or str, optional
+        Local worker processes (the default) or Ray tasks.
 
     Returns
     -------
@@ -369,12 +400,29 @@ def run_pulltabs(
     Raises
     ------
     ValueError
-        A benchmark scene is one the models were trained or validated on.
+        A benchmark scene is one the models were trained or validated on, or models in
+        memory are given for scenes that run elsewhere.
     """
     if isinstance(n_scenes, bool) or not isinstance(n_scenes, int) or n_scenes < 1:
         raise ValueError(f"n_scenes must be a positive int, got {n_scenes!r}")
     config = PullTabBenchConfig() if config is None else config
-    models = _load_models(config, segmenter, keypoint_model)
+    backend = Backend.of(backend)
+    in_memory = segmenter is not None or keypoint_model is not None
+    if in_memory and (workers != 1 or backend.name != "local"):
+        raise ValueError(
+            "models in memory run only in this process (workers=1, local backend); "
+            "give segmenter_weights / keypoint_weights: each worker loads them itself"
+        )
+    if isinstance(keypoint_weights, (str, Path)):
+        keypoint_weights = [keypoint_weights]
+    weights = (
+        None if segmenter_weights is None else str(segmenter_weights),
+        tuple(str(path) for path in keypoint_weights or ()),
+    )
+    if in_memory:
+        models = _load_models(config, segmenter, keypoint_model)
+    else:  # also the checks' copy, and the in-process worker's
+        models = _worker_models(config, weights)
     seeds = [scene_seed(seed, i) for i in range(n_scenes)]
     overlap = _trained_scene_seeds(models) & set(seeds)
     if overlap:
@@ -382,26 +430,30 @@ def run_pulltabs(
     from tqdm import tqdm
 
     started = time.perf_counter()
-    panels: list = []
     if out is not None:
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
     bar = tqdm(total=n_scenes, desc="scenes", disable=not progress)
     rows = run_jobs(
-        [(i,) for i in range(n_scenes)],
-        lambda index: _scene_tabs(index, seed, config, models, panels),
+        [(i, seed, config, weights, models if in_memory else None) for i in range(n_scenes)],
+        scene_tab_rows,
         None,
+        workers=workers,
         rows_path=None if out is None else out / "tabs.jsonl",
         resume=resume,
         progress=bar.update,
+        backend=backend,
     )
     bar.close()
+    panels = pick_panels(rows, _PANELS)
     summary = summarize_pulltabs(rows)
     # the tabs that took the extra heights' pairs too (the second look)
     summary["tabs_with_extra_height_poses"] = sum(r.get("poses", 1) > 1 for r in rows)
     summary["run"] = {
         "scenes": n_scenes,
         "seed": seed,
+        "workers": workers,
+        "backend": backend.describe(),
         "scene_seeds": seeds,
         "config": {
             "distance": config.distance,

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from ..perception.cables import MASK_SOURCES, PERCEPTION_MODES, SCAN_MODES
 from ..planning.goals import GOAL_SOURCES
-from .options import add_pulltab_weights_options
+from .options import add_execution_options, add_pulltab_weights_options, backend_from
 
 
 def bench_planning(args: argparse.Namespace) -> int:
@@ -29,6 +29,7 @@ def bench_planning(args: argparse.Namespace) -> int:
         keypoint_weights=args.keypoint_weights,
         resume=args.resume,
         scene_timeout_s=args.scene_timeout,
+        backend=backend_from(args),
     )
     for name, row in summary["planners"].items():
         low, high = row["wilson_95"]
@@ -50,7 +51,14 @@ def bench_perception(args: argparse.Namespace) -> int:
         for masks in args.masks or ["truth"]
     ]
     summary = run_perception(
-        args.scenes, args.seed, configs, out=args.out, progress=not args.quiet, resume=args.resume
+        args.scenes,
+        args.seed,
+        configs,
+        out=args.out,
+        progress=not args.quiet,
+        resume=args.resume,
+        workers=args.workers,
+        backend=backend_from(args),
     )
     for name, row in summary["pipelines"].items():
         timings = row["median_timings_s"]
@@ -84,16 +92,19 @@ def bench_pulltabs(args: argparse.Namespace) -> int:
         max_tabs_per_scene=args.max_tabs_per_scene,
         ports=args.ports,
     )
-    segmenter, keypoint_model = _pulltab_models_from(args)
+    if args.masks == "truth" and args.segmenter_weights is not None:
+        raise ValueError("--segmenter-weights has no use with --masks truth (no segmenter runs)")
     summary = run_pulltabs(
         args.scenes,
         args.seed,
         args.out,
         config,
-        segmenter=segmenter,
-        keypoint_model=keypoint_model,
         progress=not args.quiet,
         resume=args.resume,
+        segmenter_weights=args.segmenter_weights,
+        keypoint_weights=args.keypoint_weights,
+        workers=args.workers,
+        backend=backend_from(args),
     )
     error = summary["error_3d_mm"]
     print(
@@ -104,16 +115,6 @@ def bench_pulltabs(args: argparse.Namespace) -> int:
         f"{summary['time_per_tab_ms']['median']:.0f} ms per tab; results in {args.out}"
     )
     return 0
-
-
-def _pulltab_models_from(args: argparse.Namespace) -> tuple:
-    """The segmenter and key point model of ``--segmenter-weights`` / ``--keypoint-weights``
-    (None: the shipped one)."""
-    from ..perception.pulltab import load_trained_models
-
-    if args.masks == "truth" and args.segmenter_weights is not None:
-        raise ValueError("--segmenter-weights has no use with --masks truth (no segmenter runs)")
-    return load_trained_models(args.segmenter_weights, args.keypoint_weights)
 
 
 def add_commands(commands) -> None:
@@ -129,18 +130,13 @@ def add_commands(commands) -> None:
         action="append",
         help="paper, straight, avoid, tabgrasp or paper+<improvement>...; repeat for several",
     )
-    planning.add_argument("--workers", type=int, default=2)
+    add_execution_options(planning, workers=2, scene_timeout=True)
     planning.add_argument("--out", type=Path, default=Path("results/planning"))
     planning.add_argument("--quiet", action="store_true", help="no progress bar")
     planning.add_argument(
         "--resume",
         action="store_true",
         help="continue the run in --out: keep its scenes.jsonl, run the scenes it lacks",
-    )
-    planning.add_argument(
-        "--scene-timeout",
-        type=float,
-        help="with --workers > 1: record a scene running longer than this (s) as 'timeout'",
     )
     planning.add_argument(
         "--perception",
@@ -180,6 +176,7 @@ def add_commands(commands) -> None:
     perception.add_argument(
         "--resume", action="store_true", help="continue the run in --out where it stopped"
     )
+    add_execution_options(perception, workers=1)
     perception.set_defaults(run=bench_perception)
 
     pulltabs_bench = bench.add_parser("pulltabs", help="pull tab detection against the truth")
@@ -221,6 +218,7 @@ def add_commands(commands) -> None:
     pulltabs_bench.add_argument(
         "--resume", action="store_true", help="continue the run in --out where it stopped"
     )
+    add_execution_options(pulltabs_bench, workers=1)
     pulltabs_bench.set_defaults(run=bench_pulltabs)
 
     compare = bench.add_parser(

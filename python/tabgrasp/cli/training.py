@@ -7,6 +7,8 @@ import math
 import os
 from pathlib import Path
 
+from .options import add_execution_options, backend_from
+
 
 def data_pulltabs(args: argparse.Namespace) -> int:
     from ..datasets import PullTabDataConfig, generate_pulltab_dataset
@@ -27,6 +29,8 @@ def data_pulltabs(args: argparse.Namespace) -> int:
         progress=not args.quiet,
         overwrite=args.overwrite,
         resume=args.resume,
+        workers=args.workers,
+        backend=backend_from(args),
     )
     counts = summary["counts"]
     print(
@@ -186,6 +190,7 @@ def add_commands(commands) -> None:
         "--resume", action="store_true", help="go on with an interrupted generation in --out"
     )
     pulltabs.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_execution_options(pulltabs, workers=1)
     pulltabs.set_defaults(run=data_pulltabs)
 
     train = commands.add_parser("train", help="train the learned models").add_subparsers(

@@ -39,6 +39,7 @@ The files (fields, shards, manifest) are described in :mod:`tabgrasp.datasets.pu
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import math
@@ -49,6 +50,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..execution import Backend, stream_jobs
 from ..perception.prompts import first_prompt
 from ..rig import StereoRig
 from ..switch import crop_origin, port_hinge
@@ -303,6 +305,31 @@ def scene_samples(
     return samples, counts
 
 
+def _scene_job(seed: int, scene_index: int, config: PullTabDataConfig) -> tuple[list, dict]:
+    """:func:`scene_samples` of the data set's scene ``scene_index``: its seed, its pose
+    stream and its first pose index follow from the index alone (so any worker can run it)."""
+    rng = np.random.default_rng([PULLTAB_TAG, seed, scene_index])
+    return scene_samples(
+        training_scene_seed(seed, scene_index), rng, config, scene_index * config.poses_per_scene
+    )
+
+
+def _scenes_in_order(seed: int, first: int, stop: int, config, workers: int, backend):
+    """``(scene_index, samples, counts)`` for scenes ``first, first + 1, ...`` (< ``stop``),
+    in that order however the workers finish; close it to stop the workers."""
+    jobs = ((index, (seed, index, config)) for index in range(first, stop))
+    finished: dict[int, tuple] = {}
+    following = first
+    for index, status, payload in stream_jobs(jobs, _scene_job, workers, backend):
+        if status != "ok":
+            detail = f":\n{payload}" if status == "error" else ": see its output above"
+            raise RuntimeError(f"scene {index} of the data set {status} in a worker{detail}")
+        finished[index] = payload
+        while following in finished:
+            yield (following, *finished.pop(following))
+            following += 1
+
+
 # ====================================================================== the data set
 def generate_pulltab_dataset(
     n: int,
@@ -312,13 +339,17 @@ def generate_pulltab_dataset(
     progress: bool = True,
     overwrite: bool = False,
     resume: bool = False,
+    workers: int = 1,
+    backend: Backend | str | None = None,
 ) -> dict:
     """Render ``n`` pull tab samples into ``out`` (format in the module docstring).
 
-    Scenes ``training_scene_seed(seed, 0), (seed, 1), ...`` are rendered in order until
-    ``n`` samples are collected (the last scene's extra samples are dropped); each scene's
-    poses come from its own stream ``default_rng([PULLTAB_TAG, seed, i])``, so a sample
-    depends on its scene index only.
+    Scenes ``training_scene_seed(seed, 0), (seed, 1), ...`` are taken in order until ``n``
+    samples are collected (the last scene's extra samples are dropped); each scene's poses
+    come from its own stream ``default_rng([PULLTAB_TAG, seed, i])``, so a sample depends on
+    its scene index only. Scenes render in ``workers`` processes or Ray tasks and their
+    samples come back to this process, which writes every shard in scene order: the same
+    files whatever the workers or the backend (and no file system shared with the workers).
 
     Parameters
     ----------
@@ -337,6 +368,10 @@ def generate_pulltab_dataset(
         Go on with an interrupted generation of the same ``n``, ``seed`` and ``config`` in
         ``out``: after every written shard its state is kept in ``progress.json``, and a
         resumed run writes the same data set as one that never stopped.
+    workers : int
+        Scenes rendered at once (1 with the local backend: in this process).
+    backend : tabgrasp.execution.Backend or str, optional
+        Local worker processes (the default) or Ray tasks.
 
     Returns
     -------
@@ -348,6 +383,8 @@ def generate_pulltab_dataset(
     config = PullTabDataConfig() if config is None else config
     if not isinstance(config, PullTabDataConfig):
         raise ValueError("config must be a PullTabDataConfig")
+    workers = _check_int(workers, "workers", 1)
+    backend = Backend.of(backend)
     if overwrite and resume:
         raise ValueError("overwrite and resume exclude each other")
     out = prepare_output(out, overwrite, resume)
@@ -365,16 +402,14 @@ def generate_pulltab_dataset(
         counts, scene_seeds = state["counts"], state["scene_seeds"]
     start = time.perf_counter()
     max_scenes = n + 10  # bound: a scene that yields no sample at all is already odd
-    with tqdm(total=n, desc="pull tabs", unit="sample", disable=not progress) as bar:
+    scenes = _scenes_in_order(seed, first_scene, max_scenes, config, workers, backend)
+    # closed on the way out: the workers stop, and scenes rendered ahead are dropped
+    bar = tqdm(total=n, desc="pull tabs", unit="sample", disable=not progress)
+    with contextlib.closing(scenes), bar:
         bar.update(writer.count)
-        for scene_index in range(first_scene, max_scenes):
-            if writer.count >= n:
-                break
-            scene_seed = training_scene_seed(seed, scene_index)
-            rng = np.random.default_rng([PULLTAB_TAG, seed, scene_index])
+        for scene_index, samples, scene_counts in scenes:
             before = {"counts": dict(counts), "scene_seeds": list(scene_seeds)}
-            samples, scene_counts = scene_samples(scene_seed, rng, config, counts["poses"])
-            scene_seeds.append(scene_seed)
+            scene_seeds.append(training_scene_seed(seed, scene_index))
             counts["scenes"] += 1
             counts["poses"] += config.poses_per_scene
             counts["views"] += scene_counts["views"]
@@ -384,6 +419,8 @@ def generate_pulltab_dataset(
                     _write_progress(out, identity, writer, scene_index, offset + 1, before)
                 bar.update(1)
             skip = 0
+            if writer.count >= n:
+                break
         else:
             raise ValueError(
                 f"only {writer.count} of {n} samples after {max_scenes} scenes: "
