@@ -9,6 +9,7 @@ from pathlib import Path
 from ..perception.cables import MASK_SOURCES, PERCEPTION_MODES, SCAN_MODES
 from ..planning.goals import GOAL_SOURCES
 from .options import add_execution_options, add_pulltab_weights_options, backend_from
+from .reseat import add_reseat_command
 
 
 def bench_planning(args: argparse.Namespace) -> int:
@@ -165,6 +166,7 @@ def add_commands(commands) -> None:
     )
     add_pulltab_weights_options(planning, "with --goals detected: ")
     planning.set_defaults(run=bench_planning)
+    add_reseat_command(bench)
 
     perception = bench.add_parser("perception", help="cable perception against the truth")
     perception.add_argument("--scenes", type=int, default=10)

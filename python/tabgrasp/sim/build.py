@@ -76,6 +76,7 @@ from .layout import Layout, parametric_tab_pose, tab_frame
 from .pulltab import PullTabParams, transform_points
 from .pulltab_meshing import pulltab_collision_boxes, pulltab_mesh
 from .render import GRIPPER_GROUP, OFFSCREEN_SIZE, RIG_CAMERA_NAMES
+from .reseat_build import add_jaws, add_module_body
 
 __all__ = ["CableBuild", "PARK_POSITION", "build_spec"]
 
@@ -178,20 +179,28 @@ def _add_transceiver(
     is_target: bool,
     config: SceneConfig,
     tab: PullTabParams | None = None,
-) -> None:
-    world = spec.worldbody
+) -> tuple[mujoco.MjsBody, np.ndarray]:
+    """The module, its tab and (for the caller's cable boot) the body they are built on
+    with its origin: the world, or under ``config.reseat`` the module's slide body."""
     x = config.column_x(column)
+    centre = np.array([x, -0.5 * config.module_standout, config.top_row_z])
+    if config.reseat is None:
+        world, origin = spec.worldbody, np.zeros(3)
+    else:
+        world, origin = add_module_body(spec, index, centre, config), centre
     _add_box(
         world,
-        [x, -0.5 * config.module_standout, config.top_row_z],
+        centre - origin,
         [0.5 * config.module_width, 0.5 * config.module_standout, 0.5 * config.module_height],
         [0.72, 0.72, 0.75, 1.0],
         contype=_BIT_STATIC,
         name=f"module{index}",
     )
     if tab is not None:
-        _add_parametric_tab(spec, index, parametric_tab_pose(x, config, droop), tab)
-        return
+        pose = parametric_tab_pose(x, config, droop)
+        pose[:3, 3] -= origin
+        _add_parametric_tab(world, spec, index, pose, tab)
+        return world, origin
     pivot, along, normal = tab_frame(x, config, droop)
     quat = [np.cos(0.5 * droop), np.sin(0.5 * droop), 0.0, 0.0]  # rotation about +x
     rgba = _TARGET_TAB_COLOR if is_target else _TAB_COLOR
@@ -227,26 +236,28 @@ def _add_transceiver(
     for name, distance, x_offset, half_width, half_length in pieces:
         _add_box(
             world,
-            centre + distance * along + [x_offset, 0.0, 0.0],
+            centre - origin + distance * along + [x_offset, 0.0, 0.0],
             [half_width, half_length, 0.5 * t],
             rgba,
             quat=quat,
             contype=_BIT_STATIC,
             name=f"tab{index}_{name}",
         )
+    return world, origin
 
 
 def _add_parametric_tab(
-    spec: mujoco.MjSpec, index: int, pose: np.ndarray, tab: PullTabParams
+    body: mujoco.MjsBody, spec: mujoco.MjSpec, index: int, pose: np.ndarray, tab: PullTabParams
 ) -> None:
-    """Visual mesh + hidden contact boxes of one parametric tab, all named ``tab{index}_*``."""
+    """Visual mesh + hidden contact boxes of one parametric tab, all named ``tab{index}_*``,
+    on ``body`` (``pose`` in its frame)."""
     vertices, faces = pulltab_mesh(tab)
     mesh = spec.add_mesh()
     mesh.name = f"tab{index}_mesh"
     mesh.uservert = vertices.ravel()
     mesh.userface = faces.ravel()
     rgba = [*tab.rgb, 1.0]
-    geom = spec.worldbody.add_geom()
+    geom = body.add_geom()
     geom.name = f"tab{index}_mesh"
     geom.type = mujoco.mjtGeom.mjGEOM_MESH
     geom.meshname = mesh.name
@@ -259,7 +270,7 @@ def _add_parametric_tab(
         pulltab_collision_boxes(tab, _TAB_COLLISION_BOXES)
     ):
         box = _add_box(
-            spec.worldbody,
+            body,
             transform_points(pose, centre[None])[0],
             half,
             rgba,
@@ -299,10 +310,12 @@ def _add_cable(
     side: int,
     config: SceneConfig,
     slack: float | None = None,
+    module: tuple[mujoco.MjsBody, np.ndarray] | None = None,
 ) -> tuple[CableBuild, np.ndarray]:
     """Boot + capsule chain of one cable and its hold; returns its names and the built
     joint points. ``slack`` ('faithful' only; default ``config.cable_slack``) is realised
-    exactly: whole capsules and a shorter last one ending at the tie."""
+    exactly: whole capsules and a shorter last one ending at the tie. ``module`` is the
+    body the boot is fixed to and its origin (default: the world)."""
     seg = config.cable_segment_length
     slack = config.cable_slack if slack is None else float(slack)
     boot_dir = np.array([0.0, -1.0, 0.0])
@@ -318,9 +331,10 @@ def _add_cable(
     rgba = _CABLE_COLORS[index % len(_CABLE_COLORS)]
 
     # Boot: a static body at the boot end, x axis along -y; capsules of 1 cm behind it.
-    boot = spec.worldbody.add_body()
+    parent_body, origin = module if module is not None else (spec.worldbody, np.zeros(3))
+    boot = parent_body.add_body()
     boot.name = f"cable{index}_boot"
-    boot.pos = boot_end
+    boot.pos = boot_end - origin
     boot_frame = rotation_x_to(boot_dir)
     boot.quat = quat_wxyz(boot_frame)
     n_boot = max(1, int(round(config.cable_boot_length / seg)))
@@ -441,13 +455,15 @@ def _add_gripper(spec: mujoco.MjSpec, config: SceneConfig) -> None:
         kv = 2.0 * np.sqrt(config.gripper_kp * config.gripper_mass)  # critical damping
         actuator.set_to_position(kp=config.gripper_kp, kv=kv)
     width, length, height = config.gripper_size
+    # The reseat task's gripper also collides with modules, tabs and the panel.
+    conaffinity = _BIT_CABLE | (_BIT_STATIC if config.reseat is not None else 0)
     geom = _add_box(
         body,
         [0.0, -0.5 * length, 0.0],
         [0.5 * width, 0.5 * length, 0.5 * height],
         [0.2, 0.9, 0.3, 0.6],
         contype=_BIT_GRIPPER,
-        conaffinity=_BIT_CABLE,
+        conaffinity=conaffinity,
         name="gripper_box",
     )
     geom.mass = config.gripper_mass
@@ -459,6 +475,8 @@ def _add_gripper(spec: mujoco.MjSpec, config: SceneConfig) -> None:
     # from sinking into the box when the servo presses a taut cable.
     geom.priority = 1
     geom.solref = [config.contact_timeconst, 1.0]
+    if config.reseat is not None:
+        add_jaws(spec, body, config, _BIT_GRIPPER, conaffinity, GRIPPER_GROUP)
 
 
 def _set_options(spec: mujoco.MjSpec, config: SceneConfig) -> None:
@@ -487,7 +505,9 @@ def build_spec(layout: Layout, config: SceneConfig) -> tuple[mujoco.MjSpec, list
     for index, column in enumerate(layout.occupied_ports):
         is_target = column == layout.target_port
         tab = None if layout.tab_params is None else layout.tab_params[index]
-        _add_transceiver(spec, index, column, layout.tab_droop[index], is_target, config, tab)
+        module = _add_transceiver(
+            spec, index, column, layout.tab_droop[index], is_target, config, tab
+        )
         slack = None if layout.cable_slack is None else float(layout.cable_slack[index])
         build, _ = _add_cable(
             spec,
@@ -497,6 +517,7 @@ def build_spec(layout: Layout, config: SceneConfig) -> tuple[mujoco.MjSpec, list
             int(layout.cable_side[index]),
             config,
             slack,
+            module,
         )
         builds.append(build)
     _add_gripper(spec, config)

@@ -17,6 +17,8 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
+from .reseat_config import ReseatConfig
+
 __all__ = ["PHYSICS_MODELS", "SceneConfig"]
 
 PHYSICS_MODELS = ("paper-replication", "faithful")
@@ -216,6 +218,12 @@ class SceneConfig:
         Harm: the smallest allowed bend radius, 25 mm (TIA-568 quotes 25 mm for 2-4 fiber
         cords under no load, 50 mm under load; 20-40 mm is the usual range for 2 mm cords).
         Measured at every joint as segment length / angle between consecutive capsules.
+    reseat : ReseatConfig or None
+        None (default): today's scene, static modules and the plain gripper box, for the
+        planning benchmark. A :class:`ReseatConfig`: the reseat task's scene
+        (:mod:`tabgrasp.sim.reseat`): every module on a latched slide in its cage with its
+        tab and cable boot, and a gripper with two force-limited jaws stowed inside the box;
+        the gripper then collides with modules, tabs and the panel too.
     """
 
     # switch and ports (paper, table)
@@ -289,6 +297,7 @@ class SceneConfig:
     # harm thresholds
     cable_force_limit: float = 5.0
     cable_min_bend_radius: float = 0.025
+    reseat: ReseatConfig | None = None
 
     def __post_init__(self) -> None:
         self._check_integers()
@@ -322,6 +331,10 @@ class SceneConfig:
         if self.tab_model not in ("boxes", "parametric"):
             raise ValueError(
                 f"SceneConfig.tab_model must be 'boxes' or 'parametric', got {self.tab_model!r}"
+            )
+        if self.reseat is not None and not isinstance(self.reseat, ReseatConfig):
+            raise ValueError(
+                f"SceneConfig.reseat must be a ReseatConfig or None, got {self.reseat!r}"
             )
         for name in ("cable_cable_contacts", "cable_static_contacts"):
             if not isinstance(getattr(self, name), bool):

@@ -81,7 +81,9 @@ class Outcome:
         Smallest bend radius of each cable: at each joint (the boot's included) the mean
         length of its two capsules over the angle between their axes.
     modules_moved : int
-        Modules displaced from where they were built (they are static in this model: 0).
+        Modules other than the target that came out of their ports by more than
+        ``ReseatConfig.module_move_tolerance`` (0 without ``SceneConfig.reseat``: the
+        modules are static).
     max_tie_end_offset_m : float
         Largest distance of a held end from where its tie lets it be: from the line along the
         tie axis through its bundle point ('faithful': the slide along it is free within its
@@ -302,7 +304,7 @@ class SceneEvaluation:
         partner = np.where(
             cable >= 0,
             cable + 2,
-            np.where(geoms == self._gripper_geom, _GRIPPER_PARTNER, _STATIC_PARTNER),
+            np.where(np.isin(geoms, self._gripper_geoms), _GRIPPER_PARTNER, _STATIC_PARTNER),
         )
         width = n + 2
         totals = np.zeros(n * width)
@@ -324,10 +326,6 @@ class SceneEvaluation:
         with np.errstate(divide="ignore"):
             radius = np.where(angle > 1e-9, self._bend_lengths / angle, np.inf)
         return np.minimum.reduceat(radius, self._bend_starts)
-
-    def _modules_moved(self) -> int:
-        """Modules away from where they were built (static bodies here: always 0)."""
-        return 0
 
     def _harm_events(self) -> list[str]:
         config = self.config

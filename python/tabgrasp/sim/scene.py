@@ -20,6 +20,7 @@ from .layout import Layout, parametric_tab_pose, sample_layout, tab_keypoints
 from .outcome import Outcome, SceneEvaluation
 from .pulltab import pulltab_keypoints, transform_points
 from .render import RIG_CAMERA_NAMES, SceneRendering
+from .reseat_mechanics import ReseatMechanics
 
 __all__ = ["Outcome", "RIG_CAMERA_NAMES", "Scene", "make_scene", "tab_keypoints"]
 
@@ -28,7 +29,7 @@ _SETTLE_CHECK_EVERY = 10  # steps between settle-velocity checks
 _P0_SEARCH_STEP = 0.0005
 
 
-class Scene(SceneRendering, SceneEvaluation):
+class Scene(SceneRendering, SceneEvaluation, ReseatMechanics):
     """A built, settled scene plus the gripper interface the benchmark drives.
 
     Create it with :func:`make_scene`. Cables are indexed like ``occupied_ports``.
@@ -186,9 +187,6 @@ class Scene(SceneRendering, SceneEvaluation):
         self._gripper_qpos = np.array([model.joint(f"gripper_{a}").qposadr[0] for a in "xyz"])
         self._gripper_qvel = np.array([model.joint(f"gripper_{a}").dofadr[0] for a in "xyz"])
         self._gripper_ctrl = np.array([model.actuator(f"gripper_servo_{a}").id for a in "xyz"])
-        self._cable_dofs = np.setdiff1d(
-            np.arange(model.nv), np.concatenate([self._gripper_qvel, self._tie_dofs])
-        )
         # geom id -> cable index (-1 for geoms that are not part of a cable)
         self._geom_cable = np.full(model.ngeom, -1, dtype=int)
         # geom id -> transceiver index of a pull tab piece (-1 otherwise)
@@ -198,6 +196,9 @@ class Scene(SceneRendering, SceneEvaluation):
             for prefix, table in (("cable", self._geom_cable), ("tab", self._geom_tab)):
                 if name.startswith(prefix) and "_" in name:
                     table[geom_id] = int(name[len(prefix) : name.index("_")])
+        self._index_reseat()
+        not_cable = [self._gripper_qvel, self._tie_dofs, self._module_dofs, self._jaw_dofs]
+        self._cable_dofs = np.setdiff1d(np.arange(model.nv), np.concatenate(not_cable))
 
     def _compute_goals(self) -> None:
         config = self.config
@@ -228,6 +229,7 @@ class Scene(SceneRendering, SceneEvaluation):
         self._max_tie_offset = 0.0
         self._max_tie_slide = 0.0
         self._tie_end_inside = True
+        self._reset_reseat()
         self._record_harm()  # the state the run starts from counts too
 
     def _settle(self) -> int:
@@ -387,7 +389,7 @@ class Scene(SceneRendering, SceneEvaluation):
         return starts, ends
 
     # ------------------------------------------------------------------ motion
-    def move_gripper(self, path: np.ndarray) -> None:
+    def move_gripper(self, path: np.ndarray, hold_time: float | None = None) -> None:
         """Drive the tip along a polyline at ``config.gripper_speed``, physics running.
 
         The servo target starts at the current target (p0 after :meth:`reset`), goes to
@@ -399,6 +401,8 @@ class Scene(SceneRendering, SceneEvaluation):
         ----------
         path : (T, 3) array
             Tip positions, T >= 1, finite; total length <= ``config.max_path_length``.
+        hold_time : float, optional
+            Rest at the end, s (default ``config.hold_time``).
         """
         path = check_path(path)
         polyline = np.vstack([self.data.ctrl[self._gripper_ctrl], path])
@@ -412,7 +416,10 @@ class Scene(SceneRendering, SceneEvaluation):
             )
         step = self.config.gripper_speed * self.model.opt.timestep
         targets = resample_polyline(polyline, step)[1:]
-        hold = int(np.ceil(self.config.hold_time / self.model.opt.timestep))
+        hold_time = self.config.hold_time if hold_time is None else float(hold_time)
+        if not np.isfinite(hold_time) or hold_time < 0.0:
+            raise ValueError(f"hold_time must be finite and >= 0, got {hold_time!r}")
+        hold = int(np.ceil(hold_time / self.model.opt.timestep))
         for target in targets:
             self._step_towards(target)
         for _ in range(hold):
@@ -420,7 +427,7 @@ class Scene(SceneRendering, SceneEvaluation):
 
     def _step_towards(self, target: np.ndarray) -> None:
         self.data.ctrl[self._gripper_ctrl] = target
-        mujoco.mj_step(self.model, self.data)
+        self._mj_step()
         self._steps += 1
         self._record_contacts()
         self._record_harm()
