@@ -21,6 +21,7 @@ import numpy as np
 
 from .._environment import describe_environment
 from ..execution import Backend
+from ..planning.goals import GoalEstimate, SceneWithGoals
 from ..planning.loop import run_strategy
 from ..planning.strategies import strategy
 from ..sim import SceneConfig, make_scene
@@ -51,22 +52,47 @@ def _not_started(record: dict) -> dict:
     return fields
 
 
-def run_reseat_scene(seed: int, planners: Sequence[str], config: SceneConfig) -> list[dict]:
+def goal_offset(seed: int, error: float) -> np.ndarray:
+    """(3,) the error added to the robot's goals in the scene of ``seed``: ``error`` metres
+    in a direction uniform on the sphere, from a stream of its own."""
+    direction = np.random.default_rng([seed, 27]).normal(size=3)
+    return float(error) * direction / np.linalg.norm(direction)
+
+
+def _goals_with_error(scene, offset: np.ndarray):
+    """The scene as the robot sees it when all its key points (and so p_p, p_f) are off by
+    ``offset``; the scene itself where there is no error."""
+    if not offset.any():
+        return scene, None
+    keypoints = scene.keypoints[scene.target_cable] + offset
+    estimate = GoalEstimate(True, keypoints, scene.pp + offset, scene.pf + offset, 0.0, 0)
+    return SceneWithGoals(scene, estimate), estimate
+
+
+def run_reseat_scene(
+    seed: int, planners: Sequence[str], config: SceneConfig, goal_error: float = 0.0
+) -> list[dict]:
     """Every planner on the scene of ``seed``, each plan followed by the reseat; one record
-    per planner (the planning record, ``stage_*`` and ``reseat_*`` fields)."""
+    per planner (the planning record, ``stage_*`` and ``reseat_*`` fields). With a
+    ``goal_error`` (m) the robot plans and grasps on key points moved by
+    :func:`goal_offset`; the stages are read against the truth."""
     started = time.perf_counter()
     scene = make_scene(seed, config)
     build_time = time.perf_counter() - started
+    offset = goal_offset(seed, goal_error)
+    planned, estimate = _goals_with_error(scene, offset)
     records = []
     for name in planners:
         started = time.perf_counter()
-        record = run_strategy(scene, strategy(name), keep_path=True)
+        record = run_strategy(planned, strategy(name), keep_path=True)
         path = record.pop("executed_path", None)
         if path is None:  # no plan, nothing observed: the gripper never moved
             record.update(_not_started(record))
         else:
-            outcome = run_reseat(scene, scene.evaluate(), path)
+            goals = {} if estimate is None else {"pf": estimate.pf, "keypoints": estimate.keypoints}
+            outcome = run_reseat(scene, scene.evaluate(), path, **goals)
             record.update(outcome.to_dict())
+            record["goal_offset_m"] = offset.tolist()  # the pre-grasp check is the truth's
         record.update(
             seed=seed,
             target_port=scene.target_port,
@@ -107,6 +133,7 @@ def run_reseat_bench(
     resume: bool = False,
     scene_timeout_s: float | None = None,
     backend=None,
+    goal_error_mm: float = 0.0,
 ) -> dict:
     """Run the reseat benchmark and return its summary.
 
@@ -133,6 +160,9 @@ def run_reseat_bench(
         A scene running longer is recorded as ``timeout``; a worker that dies as ``crashed``.
     backend : tabgrasp.execution.Backend or str, optional
         Where the jobs run (default: local processes).
+    goal_error_mm : float
+        The robot's key points of the target tab (so p_p, p_f and the grasp height) moved
+        by this many mm in a random direction per scene (:func:`goal_offset`); 0: the truth.
 
     Returns
     -------
@@ -150,7 +180,12 @@ def run_reseat_bench(
         strategy(name)
     config = reseat_config(config, physics)
     backend = Backend.of(backend)
-    jobs = [(scene_seed(seed, i), planners, config) for i in range(int(n_scenes))]
+    if not np.isfinite(goal_error_mm) or goal_error_mm < 0.0:
+        raise ValueError(f"goal_error_mm must be finite and >= 0, got {goal_error_mm!r}")
+    jobs = [
+        (scene_seed(seed, i), planners, config, 1e-3 * float(goal_error_mm))
+        for i in range(int(n_scenes))
+    ]
     bar = _progress_bar(len(jobs), progress)
     started = time.perf_counter()
 
@@ -178,6 +213,7 @@ def run_reseat_bench(
         backend=backend.describe(),
         physics=config.physics,
         tab_model=config.tab_model,
+        goal_error_mm=float(goal_error_mm),
         reseat=dataclasses.asdict(config.reseat),
         wall_time_s=time.perf_counter() - started,
         environment=describe_environment(),

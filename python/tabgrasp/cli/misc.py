@@ -43,12 +43,35 @@ def show(args: argparse.Namespace) -> int:
     from ..planning.strategies import strategy
     from ..sim import make_scene
 
+    if args.video is not None:
+        return _show_video(args)
     scene = make_scene(args.seed)
     before = [p.copy() for p in scene.cable_points()]
     record = run_strategy(scene, strategy(args.planner), keep_path=True)
     after = scene.cable_points()
     plot_scene(scene, before, after, record, record.pop("executed_path", None), Path(args.out))
     print(json.dumps({k: v for k, v in record.items()}, default=str))
+    return 0
+
+
+def _show_video(args: argparse.Namespace) -> int:
+    """The whole trial (push, grasp, pull, reseat, retreat) as a video."""
+    from ..planning.loop import run_strategy
+    from ..planning.strategies import strategy
+    from ..sim import SceneConfig, make_scene
+    from ..sim.reseat import run_reseat
+    from ..sim.reseat_config import ReseatConfig
+    from ..sim.video import TrialVideo
+
+    scene = make_scene(args.seed, SceneConfig(reseat=ReseatConfig(), physics=args.physics))
+    scene.reset()
+    with TrialVideo(scene, args.video, fps=args.fps) as video:
+        record = run_strategy(scene, strategy(args.planner), keep_path=True)
+        path = record.pop("executed_path", None)
+        if path is not None:
+            record.update(run_reseat(scene, scene.evaluate(), path).to_dict())
+    stages = {k: v for k, v in record.items() if k.startswith("stage_")}
+    print(json.dumps({"frames": video.frames, "video": str(args.video), **stages}))
     return 0
 
 
@@ -64,4 +87,13 @@ def add_commands(commands) -> None:
     show_parser.add_argument("--seed", type=int, required=True, help="scene seed")
     show_parser.add_argument("--planner", default="tabgrasp")
     show_parser.add_argument("--out", type=Path, default=Path("scene.png"))
+    show_parser.add_argument(
+        "--video",
+        type=Path,
+        help="instead of the picture: a video (.mp4 or .gif) of the whole reseat trial",
+    )
+    show_parser.add_argument("--fps", type=float, default=25.0, help="video frames per sim second")
+    show_parser.add_argument(
+        "--physics", choices=["faithful", "paper-replication"], default="paper-replication"
+    )
     show_parser.set_defaults(run=show)

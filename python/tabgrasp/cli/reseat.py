@@ -24,6 +24,7 @@ def bench_reseat(args: argparse.Namespace) -> int:
         resume=args.resume,
         scene_timeout_s=args.scene_timeout,
         backend=backend_from(args),
+        goal_error_mm=args.goal_error_mm,
     )
     for name, row in summary["planners"].items():
         low, high = row["wilson_95"]
@@ -60,5 +61,12 @@ def add_reseat_command(bench) -> None:
         choices=["faithful", "paper-replication"],
         default="paper-replication",
         help="scene physics (as bench planning's)",
+    )
+    reseat.add_argument(
+        "--goal-error-mm",
+        type=float,
+        default=0.0,
+        help="move the robot's key points of the target tab (so p_p, p_f) by this many mm in "
+        "a random direction per scene: the tolerance the job has (stages judged on the truth)",
     )
     reseat.set_defaults(run=bench_reseat)

@@ -35,6 +35,9 @@ __all__ = [
 
 JAW_SIDES = ("left", "right")  # -x, +x
 _LATCH_SOLIMP = (0.99, 0.999, 0.001, 0.5, 2.0)  # as stiff as the faithful tie's hold
+# A soft friction loss creeps at v = f (1 - d) / (d m b): at MuJoCo's default d = 0.9 a
+# 20 g module slid 45 mm/s under 9 N against a 15 N connector; at 0.9999, 0.04 mm/s.
+_FRICTION_SOLIMP = (0.9999, 0.9999, 0.001, 0.5, 2.0)
 _MODULE_DAMPING = 1.0  # N s/m along the slide (0.05 N at 5 cm/s)
 _CARRIAGE_MASS = 0.005  # kg, each pad too
 _LIFT_KP = 500.0  # N/m: sqrt(kp / m) = 180 rad/s, well resolved at a 1 ms step
@@ -71,6 +74,7 @@ def add_module_body(
     timeconst = 2.0 * config.timestep
     joint.solref_limit = [timeconst, 1.0]
     joint.solref_friction = [timeconst, 1.0]
+    joint.solimp_friction = list(_FRICTION_SOLIMP)
     joint.damping = [_MODULE_DAMPING, 0.0, 0.0]
     latch = spec.add_equality()
     latch.name = f"module{index}_latch"

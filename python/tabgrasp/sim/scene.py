@@ -100,6 +100,9 @@ class Scene(SceneRendering, SceneEvaluation, ReseatMechanics):
     ) -> None:
         self.seed = seed
         self.config = config
+        #: called with the scene after every step of a motion (e.g. a
+        #: :class:`tabgrasp.sim.video.TrialVideo`); None: nothing
+        self.step_observer = None
         self.model = model
         self.data = mujoco.MjData(model)
         self.target_port = layout.target_port
@@ -431,6 +434,8 @@ class Scene(SceneRendering, SceneEvaluation, ReseatMechanics):
         self._steps += 1
         self._record_contacts()
         self._record_harm()
+        if self.step_observer is not None:
+            self.step_observer(self)
 
     def _record_contacts(self) -> None:
         """Update peak gripper-obstacle force and deepest gripper contact of this step."""
