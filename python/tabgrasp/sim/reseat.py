@@ -83,6 +83,10 @@ class ReseatOutcome:
     target_penetration_m : float
         Deepest the gripper or a pad pressed into the target's own cable (not checked: see
         :func:`_trial_sanity`).
+    min_bend_radius_m, max_cable_force_n : list of float
+        Per cable, over the whole trial (the plan's push included): the smallest bend radius
+        and the largest contact force from one object (as :class:`tabgrasp.sim.Outcome`),
+        so that other harm limits can be read from a run.
     stage_time_s : dict of str to float
         Simulated time of each phase.
     """
@@ -103,6 +107,8 @@ class ReseatOutcome:
     target_harm_events: list[str] = field(default_factory=list)
     physically_sane: bool = True
     target_penetration_m: float = 0.0
+    min_bend_radius_m: list[float] = field(default_factory=list)
+    max_cable_force_n: list[float] = field(default_factory=list)
     stage_time_s: dict[str, float] = field(default_factory=dict)
 
     def to_dict(self) -> dict:
@@ -332,6 +338,8 @@ def run_reseat(
         target_harm_events=[e for e in events if e in mine],
         physically_sane=sane,
         target_penetration_m=target_penetration,
+        min_bend_radius_m=scene._min_bend_radius.tolist(),
+        max_cable_force_n=scene._max_cable_force.tolist(),
         stage_time_s=trial.times,
     )
 
