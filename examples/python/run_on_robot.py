@@ -1,5 +1,6 @@
 """The robot's job through the library: look at the target tab, perceive the cables, plan the
-push, move, look again, move to the final estimate. No import of ``tabgrasp.bench``.
+push, move, look again, move to the final estimate, grasp the tab, pull the module out and
+seat it again. No import of ``tabgrasp.bench``.
 
 Here the robot is the simulator (:class:`tabgrasp.sim.SimulatedRobot` gives its cameras as a
 ``capture(T_world_rig) -> views`` callable); on hardware, pass your own capture and gripper.
@@ -30,8 +31,10 @@ def main() -> int:
     segmenter = CableSegmenter.load()
 
     from tabgrasp.sim import SceneConfig, SimulatedRobot, loop_appearance, make_scene
+    from tabgrasp.sim.reseat import run_reseat
+    from tabgrasp.sim.reseat_config import ReseatConfig
 
-    scene = make_scene(args.seed, SceneConfig(tab_model="parametric"))
+    scene = make_scene(args.seed, SceneConfig(tab_model="parametric", reseat=ReseatConfig()))
     robot = SimulatedRobot(scene, appearance=loop_appearance(scene))
     hinge = port_hinge(scene, scene.target_port)  # the switch model: where the port is
 
@@ -46,9 +49,11 @@ def main() -> int:
         capture_for=lambda planned: SimulatedRobot(planned, show_gripper=False).capture,
         segmenter=segmenter,
     )
+    planned = SceneWithGoals(scene, estimate)  # the planner sees the estimates, not the truth
     record = run_strategy(
-        SceneWithGoals(scene, estimate),  # the planner sees the estimates, not the truth
+        planned,
         strategy(args.planner),
+        keep_path=True,
         observer=cables,
         final_goal=goals.final_goal_hook(robot.capture, hinge, scene.config.pregrasp_drop),
         plan_correction_above=PLANNED_CORRECTION_ABOVE,  # a longer correction is planned
@@ -58,6 +63,18 @@ def main() -> int:
         f"{record.get('final_look_correction_mm', 0.0):.2f} mm; the simulator's check: "
         f"{'success' if record['success'] else record['reason']}"
     )
+    if "executed_path" not in record:
+        return 1
+    # to p_f, grasp at the final look's key points, pull out, push back, retreat
+    reseat = run_reseat(
+        scene,
+        scene.evaluate(),
+        record["executed_path"],
+        pf=planned.pf,
+        keypoints=planned.estimate.keypoints,
+    )
+    stages = ", ".join(f"{name} {'yes' if ok else 'no'}" for name, ok in reseat.stages.items())
+    print(f"reseat: {stages}; the module came out {1e3 * reseat.module_max_out_m:.1f} mm")
     return 0
 
 

@@ -19,7 +19,7 @@ def test_the_robot_example_imports_nothing_from_the_benchmarks():
 
 
 @pytest.mark.slow
-def test_the_robot_example_perceives_plans_and_succeeds():
+def test_the_robot_example_perceives_plans_and_reseats():
     # seed 3: the first look finds the tab and the simulator's check passes (checked by hand)
     run = subprocess.run(
         [sys.executable, str(EXAMPLE), "--seed", "3"], capture_output=True, text=True, timeout=600
@@ -27,3 +27,4 @@ def test_the_robot_example_perceives_plans_and_succeeds():
     assert run.returncode == 0, run.stderr[-2000:]
     assert "first look: p_p" in run.stdout
     assert "the simulator's check: success" in run.stdout
+    assert "disconnected yes, reseated yes" in run.stdout  # the module went out and back
