@@ -53,7 +53,7 @@ def hinge_point(switch, x: float) -> np.ndarray:
     return np.array([x, -switch.module_standout, module_top])
 
 
-def port_hinge(scene, column: int) -> np.ndarray:
+def port_hinge(scene, column: int, T_world_switch=None) -> np.ndarray:
     """What the switch model says: the centre of the module's top front edge of a port.
 
     Parameters
@@ -62,9 +62,23 @@ def port_hinge(scene, column: int) -> np.ndarray:
         Its ``config`` holds the switch geometry.
     column : int
         Top-row column of the port.
+    T_world_switch : (4, 4) array, optional
+        The switch pose the robot estimated (the rig file's, ``docs/calibration.md``); the
+        model's hinge is moved by it. None: the switch at its nominal pose (the identity).
+
+    Returns
+    -------
+    (3,) array
+        The hinge, m, world.
     """
     config = scene.config
-    return hinge_point(config, config.column_x(column))
+    hinge = hinge_point(config, config.column_x(column))
+    if T_world_switch is None:
+        return hinge
+    T = np.asarray(T_world_switch, dtype=float)
+    if T.shape != (4, 4) or not np.isfinite(T).all():
+        raise ValueError(f"T_world_switch must be a finite (4, 4) pose, got shape {T.shape}")
+    return T[:3, :3] @ hinge + T[:3, 3]
 
 
 def crop_origin(box: np.ndarray, crop: int, width: int, height: int) -> np.ndarray | None:

@@ -74,6 +74,7 @@ def _scenes():
             config=SimpleNamespace(cable_radius=float(data["cable_radius"][i])),
             keypoints=keypoints,
             target_cable=0,
+            target_tip=k5,
         )
         reference = {
             name: (trajectories[i], str(status[i]))

@@ -347,11 +347,11 @@ def perceive(
 class PerceptionObserver:
     """The planner's eyes in perception mode: traced cables from rendered views.
 
-    Called with the scene the loop plans on (its ``keypoints``, ``target_cable``, ``config``
-    are what the robot believes), it scans with the cameras ``capture_for(scene)`` gives.
-    The same state (``scene.seed`` and ``scene.data.qpos``) is perceived once (planners that
-    start from the same reset scene share it); a state the gripper has changed is perceived
-    again.
+    Called with the scene the loop plans on (its ``target_tip``, the scan's centre, and
+    ``config`` are what the robot believes), it scans with the cameras ``capture_for(scene)``
+    gives. The same state (the scene's ``observation_key()`` where it has one, else
+    ``scene.seed`` and ``scene.data.qpos``) is perceived once (planners that start from the
+    same reset scene share it); a state the gripper has changed is perceived again.
 
     Parameters
     ----------
@@ -370,11 +370,14 @@ class PerceptionObserver:
         self.last: Perceived | None = None
 
     def perceived(self, scene) -> Perceived:
-        key = (scene.seed, scene.data.qpos.tobytes())  # observers serve many scenes
+        if hasattr(scene, "observation_key"):  # a robot's scene has no simulator state
+            key = scene.observation_key()
+        else:
+            key = (scene.seed, scene.data.qpos.tobytes())  # observers serve many scenes
         if key not in self._cache:
             if len(self._cache) > 8:  # bounded: closed-loop runs perceive many states
                 self._cache.clear()
-            k5 = scene.keypoints[scene.target_cable][4]
+            k5 = scene.target_tip
             capture = self.capture_for(scene)
             self._cache[key] = perceive(capture, k5, scene.config, self.config, self.segmenter)
         self.last = self._cache[key]

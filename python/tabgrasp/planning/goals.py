@@ -254,8 +254,10 @@ class DetectedGoals:
 
 
 class SceneWithGoals:
-    """A scene seen through detected goals: ``pp``, ``pf``, the target's key points and the
-    crop centre are the robot's estimates; everything else is the scene's."""
+    """A scene seen through detected goals: ``pp``, ``pf``, the target's tip ``target_tip``
+    (the scan's centre and the target cable's choice) and the crop centre are the robot's
+    estimates; everything else is the scene's (a
+    :class:`tabgrasp.sim.truth_guard.TruthGuardedScene` refuses the truth)."""
 
     def __init__(self, scene, estimate: GoalEstimate) -> None:
         self._scene = scene
@@ -276,14 +278,20 @@ class SceneWithGoals:
         """
         if not estimate.found:
             raise ValueError("SceneWithGoals needs a found GoalEstimate")
-        scene = self._scene
         self.estimate = estimate
         self.pp = estimate.pp
         self.pf = estimate.pf
-        keypoints = np.array(scene.keypoints, dtype=float)
-        keypoints[scene.target_cable] = estimate.keypoints
-        self.keypoints = keypoints
-        self.crop_center = estimate.pp + np.asarray(scene.config.crop_center_offset, dtype=float)
+        self.target_tip = np.asarray(estimate.keypoints[4], dtype=float)
+        offset = np.asarray(self._scene.config.crop_center_offset, dtype=float)
+        self.crop_center = estimate.pp + offset
+
+    @property
+    def keypoints(self) -> np.ndarray:
+        """(C, 5, 3) the scene's key points with the target's replaced by the estimate, m
+        (a record's; the loop reads ``target_tip``, and a guarded scene refuses this)."""
+        keypoints = np.array(self._scene.keypoints, dtype=float)
+        keypoints[self._scene.target_cable] = self.estimate.keypoints
+        return keypoints
 
     def __getattr__(self, name: str):
         # Only called for names not found on self; before __init__ (a copy, an unpickling)

@@ -31,11 +31,13 @@ class NothingObserved(RuntimeError):
 
 
 def observe(scene, strategy_: Strategy, observer=SIMULATOR) -> tuple[np.ndarray, np.ndarray, int]:
-    """Target and obstacle points from the cable clouds, the target chosen as in the paper."""
+    """Target and obstacle points from the cable clouds, the target chosen as in the paper:
+    the cloud nearest the target tab's tip ``scene.target_tip`` (the detected one on a
+    :class:`~tabgrasp.planning.goals.SceneWithGoals`)."""
     clouds, extra = observer(scene)
     if not clouds:
         raise NothingObserved("no cable was observed")
-    target = select_target_cable(clouds, scene.keypoints[scene.target_cable, 4])
+    target = select_target_cable(clouds, scene.target_tip)
     if strategy_.densify:
         clouds = [densify_polyline(cloud, strategy_.densify) for cloud in clouds]
     obstacles = [cloud for index, cloud in enumerate(clouds) if index != target] + [extra]

@@ -79,7 +79,11 @@ def random_switch_pose(seed: int) -> np.ndarray:
 
 
 def simulate_calibration(
-    seed: int = 0, boards: int = 20, lens: Lens | None = None, rig: StereoRig | None = None
+    seed: int = 0,
+    boards: int = 20,
+    lens: Lens | None = None,
+    rig: StereoRig | None = None,
+    T_world_switch: np.ndarray | None = None,
 ) -> tuple[RigCalibration, dict]:
     """Render, calibrate and measure one rig.
 
@@ -92,6 +96,9 @@ def simulate_calibration(
     lens : Lens, optional
         The simulated optics; ``Lens.ideal()`` for a noiseless pinhole.
     rig : StereoRig, optional
+    T_world_switch : (4, 4) array, optional
+        The true switch pose (None: :func:`random_switch_pose` of ``seed``); the task scenes'
+        switch stands at the identity.
 
     Returns
     -------
@@ -102,7 +109,9 @@ def simulate_calibration(
     """
     if boards < 3:
         raise ValueError(f"simulate_calibration: boards must be at least 3, got {boards}")
-    scene = CalibrationScene(random_switch_pose(seed), rig=rig, lens=lens, seed=seed)
+    if T_world_switch is None:
+        T_world_switch = random_switch_pose(seed)
+    scene = CalibrationScene(T_world_switch, rig=rig, lens=lens, seed=seed)
     try:
         T_board_rig = gantry_pose(BOARD_GANTRY_TARGET, distance=0.2)
         board_images = []

@@ -26,7 +26,7 @@ from ..calibration.solve import ideal_pixels
 from ..rig import StereoRig
 from .render import RIG_CAMERA_NAMES, mujoco_camera_quat, new_renderer
 
-__all__ = ["CalibrationScene", "Lens"]
+__all__ = ["CalibrationScene", "Lens", "apply_lens", "lens_map", "lens_render_size"]
 
 _PIXELS_PER_METRE = 8000  # board and marker prints: 8 texture pixels per mm, ~3 per image pixel
 _PLANE = mujoco.mjtGeom.mjGEOM_PLANE
@@ -98,8 +98,8 @@ class CalibrationScene:
         self.model = self._build().compile()
         self.data = mujoco.MjData(self.model)
         self._board_body = self.model.body("board_holder").mocapid[0]
-        self._size = self._render_size()
-        self._maps = [self._lens_map(side) for side in (0, 1)]
+        self._size = lens_render_size(self.rig, self.lens)
+        self._maps = [lens_map(self.rig, self.lens, side, self._size) for side in (0, 1)]
         self._renderer = None
         self.hide_board()
 
@@ -142,12 +142,7 @@ class CalibrationScene:
             mujoco.mj_camlight(self.model, self.data)
             self._renderer.update_scene(self.data, camera=camera)
             pinhole = self._renderer.render()
-            map_x, map_y = self._maps[side]
-            image = cv2.remap(pinhole, map_x, map_y, cv2.INTER_LINEAR, cv2.BORDER_REPLICATE)
-            if self.lens.noise_std > 0:
-                noise = self._rng.normal(0.0, self.lens.noise_std, image.shape)
-                image = np.clip(image + noise, 0, 255).astype(np.uint8)
-            images.append(image)
+            images.append(apply_lens(pinhole, self._maps[side], self.lens.noise_std, self._rng))
         return images[0], images[1]
 
     def close(self) -> None:
@@ -156,29 +151,6 @@ class CalibrationScene:
             self._renderer = None
 
     # ------------------------------------------------------------------ internals
-    def _render_size(self) -> tuple[int, int, int]:
-        """(width, height, margin) of the pinhole render: the image plus a border wide enough
-        for the distortion and the principal point offsets."""
-        rig = self.rig
-        reach = 0.0
-        for side in (0, 1):
-            grid = _pixel_grid(rig.width, rig.height, step=8)
-            ideal = ideal_pixels(grid, self.true_K(side), self.lens.dist[side])
-            centred = np.abs(ideal - self.true_K(side)[:2, 2])
-            reach = max(reach, np.max(centred - [0.5 * rig.width, 0.5 * rig.height]))
-        margin = int(np.ceil(max(reach, 0.0))) + 4
-        return rig.width + 2 * margin, rig.height + 2 * margin, margin
-
-    def _lens_map(self, side: int) -> tuple[np.ndarray, np.ndarray]:
-        rig = self.rig
-        render_w, render_h, _ = self._size
-        grid = _pixel_grid(rig.width, rig.height)
-        ideal = ideal_pixels(grid, self.true_K(side), self.lens.dist[side])
-        # The render's principal point is its centre; the ideal pixel is relative to the true K.
-        shift = np.array([0.5 * (render_w - 1), 0.5 * (render_h - 1)]) - self.true_K(side)[:2, 2]
-        source = (ideal + shift).reshape(rig.height, rig.width, 2).astype(np.float32)
-        return np.ascontiguousarray(source[..., 0]), np.ascontiguousarray(source[..., 1])
-
     def _build(self) -> mujoco.MjSpec:
         spec = mujoco.MjSpec()
         spec.visual.global_.offwidth, spec.visual.global_.offheight = 1280, 960
@@ -242,6 +214,46 @@ class CalibrationScene:
                 contype=0,
                 conaffinity=0,
             )
+
+
+def lens_render_size(rig: StereoRig, lens: Lens) -> tuple[int, int, int]:
+    """(width, height, margin) px of the pinhole render a lensed image is sampled from: the
+    image plus a border wide enough for the distortion and the principal point offsets."""
+    reach = 0.0
+    for side in (0, 1):
+        grid = _pixel_grid(rig.width, rig.height, step=8)
+        ideal = ideal_pixels(grid, lens.K(rig, side), lens.dist[side])
+        centred = np.abs(ideal - lens.K(rig, side)[:2, 2])
+        reach = max(reach, np.max(centred - [0.5 * rig.width, 0.5 * rig.height]))
+    margin = int(np.ceil(max(reach, 0.0))) + 4
+    return rig.width + 2 * margin, rig.height + 2 * margin, margin
+
+
+def lens_map(
+    rig: StereoRig, lens: Lens, side: int, size: tuple[int, int, int]
+) -> tuple[np.ndarray, np.ndarray]:
+    """``cv2.remap`` maps, (H, W) float32 each, from the captured image of camera ``side`` to
+    the pinhole render of ``size`` (:func:`lens_render_size`, principal point at its centre)."""
+    render_w, render_h, _ = size
+    grid = _pixel_grid(rig.width, rig.height)
+    K = lens.K(rig, side)
+    ideal = ideal_pixels(grid, K, lens.dist[side])
+    # The render's principal point is its centre; the ideal pixel is relative to the true K.
+    shift = np.array([0.5 * (render_w - 1), 0.5 * (render_h - 1)]) - K[:2, 2]
+    source = (ideal + shift).reshape(rig.height, rig.width, 2).astype(np.float32)
+    return np.ascontiguousarray(source[..., 0]), np.ascontiguousarray(source[..., 1])
+
+
+def apply_lens(
+    pinhole: np.ndarray, maps: tuple[np.ndarray, np.ndarray], noise_std: float, rng
+) -> np.ndarray:
+    """The captured (H, W, 3) uint8 image: the pinhole render sampled through the lens
+    ``maps`` (:func:`lens_map`), plus Gaussian noise of ``noise_std`` grey levels."""
+    image = cv2.remap(pinhole, maps[0], maps[1], cv2.INTER_LINEAR, cv2.BORDER_REPLICATE)
+    if noise_std > 0:
+        noise = rng.normal(0.0, noise_std, image.shape)
+        image = np.clip(image + noise, 0, 255).astype(np.uint8)
+    return image
 
 
 def _texture(spec: mujoco.MjSpec, name: str, grey: np.ndarray) -> None:

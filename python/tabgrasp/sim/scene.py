@@ -283,6 +283,11 @@ class Scene(SceneRendering, SceneEvaluation, ReseatMechanics):
         return len(self.occupied_ports)
 
     @property
+    def target_tip(self) -> np.ndarray:
+        """(3,) the target tab's true tip k5, m (what the loop aims the scan at)."""
+        return self.keypoints[self.target_cable, 4]
+
+    @property
     def gripper_tip(self) -> np.ndarray:
         """(3,) current simulated tip position."""
         return self.data.qpos[self._gripper_qpos].copy()
