@@ -5,12 +5,8 @@ and hung tasks recorded, and clear errors for a bad backend."""
 import json
 import os
 import secrets
-import signal
-import socket
-import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -29,50 +25,30 @@ from test_runner import (
 from tabgrasp.bench.runner import read_rows, run_jobs
 from tabgrasp.cli import main
 from tabgrasp.execution import Backend
+from tabgrasp.execution.ray_tasks import start_node, stop_node
 
 # The jobs of test_runner, sent by value: Ray's workers cannot import a test module.
 ray.cloudpickle.register_pickle_by_value(test_runner)
 
 
-def _free_port() -> int:
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        return probe.getsockname()[1]
-
-
 @pytest.fixture(scope="module")
 def ray_cluster(tmp_path_factory):
-    """A one-node cluster (2 CPUs) started with `ray start --head` on 127.0.0.1, its files
-    under the test's temporary folder, stopped after the module (its own processes only:
-    `ray start --block` takes them down when it gets SIGTERM)."""
+    """A one-node cluster (2 CPUs), `ray start --head` on 127.0.0.1 with its files under the
+    test's temporary folder, stopped after the module (its own processes only)."""
     folder = tmp_path_factory.mktemp("ray")  # short: Ray's socket paths stay under 108 bytes
-    token = folder / "token"  # Ray 2.5x+ wants a token; a file of our own, not ~/.ray
+    token = folder / "token"  # Ray 2.5x+ wants a token: a file of our own, not ~/.ray's
     token.write_text(secrets.token_hex(32))
     saved = {key: os.environ.get(key) for key in ("RAY_AUTH_TOKEN_PATH", "RAY_ADDRESS")}
     os.environ["RAY_AUTH_TOKEN_PATH"] = str(token)
     os.environ.pop("RAY_ADDRESS", None)
-    port = _free_port()
-    log = folder / "head.log"
-    command = [str(Path(sys.executable).with_name("ray")), "start", "--head", "--block"]
-    command += ["--port", str(port), "--node-ip-address", "127.0.0.1", "--num-cpus", "2"]
-    command += ["--temp-dir", str(folder), "--include-dashboard=false", "--disable-usage-stats"]
-    with log.open("w") as stream:
-        head = subprocess.Popen(command, stdout=stream, stderr=subprocess.STDOUT)
+    head = None
     try:
-        deadline = time.monotonic() + 90
-        while "will now block" not in log.read_text():
-            assert head.poll() is None, f"ray start exited:\n{log.read_text()}"
-            assert time.monotonic() < deadline, f"ray start is not up:\n{log.read_text()}"
-            time.sleep(0.3)
-        yield f"127.0.0.1:{port}"
+        head, address = start_node(folder, cpus=2)
+        yield address
     finally:
         ray.shutdown()  # this process's connection
-        head.send_signal(signal.SIGTERM)
-        try:
-            head.wait(timeout=60)
-        except subprocess.TimeoutExpired:
-            head.kill()
-            head.wait()
+        if head is not None:
+            stop_node(head)
         for key, value in saved.items():
             if value is None:
                 os.environ.pop(key, None)

@@ -173,6 +173,7 @@ def run_perception(
     from tqdm import tqdm
 
     backend = Backend.of(backend)
+    cluster = backend.describe()  # as the run starts (a node may leave during it)
     configs = tuple(configs)
     if out is not None:
         out = Path(out)
@@ -198,7 +199,7 @@ def run_perception(
         n_scenes=int(n_scenes),
         seed=int(seed),
         workers=int(workers),
-        backend=backend.describe(),
+        backend=cluster,
         cable_segmenter=describe_cable_segmenter(_segmenter_for(configs)),
         environment=describe_environment(torch_threads()),
     )

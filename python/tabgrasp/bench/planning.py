@@ -329,8 +329,9 @@ def run_planning(
         for i in range(int(n_scenes))
     ]
     started = time.perf_counter()
-    # Described where the scenes run: with workers, this process stays free of torch.
     backend = Backend.of(backend)
+    cluster = backend.describe()  # as the run starts (a node may leave during it)
+    # Described where the scenes run: with workers, this process stays free of torch.
     description = run_jobs(
         [(goals, weights, perception)],
         _describe_models_rows,
@@ -366,7 +367,7 @@ def run_planning(
         n_scenes=int(n_scenes),
         seed=int(seed),
         workers=int(workers),
-        backend=backend.describe(),
+        backend=cluster,
         perception=perception,
         goals=goals,
         goal_looks=looks,

@@ -430,6 +430,7 @@ def run_pulltabs(
     from tqdm import tqdm
 
     started = time.perf_counter()
+    cluster = backend.describe()  # as the run starts (a node may leave during it)
     if out is not None:
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
@@ -453,7 +454,7 @@ def run_pulltabs(
         "scenes": n_scenes,
         "seed": seed,
         "workers": workers,
-        "backend": backend.describe(),
+        "backend": cluster,
         "scene_seeds": seeds,
         "config": {
             "distance": config.distance,

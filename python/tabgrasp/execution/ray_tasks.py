@@ -22,7 +22,7 @@ from collections.abc import Callable, Iterator
 
 from .._runtime import one_torch_thread
 
-__all__ = ["connect", "describe_cluster", "in_ray"]
+__all__ = ["connect", "describe_cluster", "in_ray", "start_node", "stop_node"]
 
 #: Ray's own retries of a task whose worker or node died (not of one that raised).
 TASK_RETRIES = 1
@@ -134,3 +134,80 @@ def in_ray(
     finally:
         for ref in running:
             ray.cancel(ref, force=True)
+
+
+def start_node(
+    folder, cpus: int, head: str | None = None, resources: dict | None = None, port: int = 0
+):
+    """Start a Ray node of this machine on 127.0.0.1 (the tests' cluster, the two-node
+    simulation of ``benchmarks/bench_ray.py``); :func:`stop_node` stops it and only it.
+
+    ``ray start --block`` runs in the returned process and takes its node's processes down
+    when it gets SIGTERM (``ray stop`` would stop every Ray node of the machine). Token
+    authentication (on by default since Ray 2.5x) needs ``RAY_AUTH_TOKEN_PATH`` set in this
+    process to a token file, which the node and every driver read.
+
+    Parameters
+    ----------
+    folder : path
+        Ray's temporary folder (sessions, logs, sockets); keep its path short, as Unix
+        socket paths under it must stay below 108 bytes.
+    cpus : int
+        CPUs the node offers.
+    head : str, optional
+        ``host:port`` of the head to join (None: start a head on ``port``).
+    resources : dict, optional
+        Custom resources of the node (``{"second_node": 1}``).
+    port : int
+        The head's port (0: a free one).
+
+    Returns
+    -------
+    node : subprocess.Popen
+    address : str
+        The head's ``127.0.0.1:port``.
+    """
+    import json
+    import socket
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    folder = Path(folder).resolve()  # ray start wants an absolute one
+    folder.mkdir(parents=True, exist_ok=True)
+    if head is None and port == 0:
+        with socket.socket() as probe:
+            probe.bind(("127.0.0.1", 0))
+            port = probe.getsockname()[1]
+    command = [str(Path(sys.executable).with_name("ray")), "start", "--block"]
+    command += ["--num-cpus", str(int(cpus)), "--temp-dir", str(folder), "--disable-usage-stats"]
+    if resources:
+        command += ["--resources", json.dumps(resources)]
+    if head is None:
+        command += ["--head", "--port", str(port), "--node-ip-address", "127.0.0.1"]
+        command += ["--include-dashboard=false"]
+    else:
+        command += ["--address", head]
+    log = folder / f"node-{port or 'worker'}-{time.time_ns()}.log"
+    with log.open("w") as stream:
+        node = subprocess.Popen(command, stdout=stream, stderr=subprocess.STDOUT)
+    deadline = time.monotonic() + 90
+    while "will now block" not in log.read_text():
+        if node.poll() is not None or time.monotonic() > deadline:
+            node.kill()
+            raise RuntimeError(f"ray start did not come up:\n{log.read_text()}")
+        time.sleep(0.3)
+    return node, head or f"127.0.0.1:{port}"
+
+
+def stop_node(node, timeout_s: float = 60.0) -> None:
+    """Stop a node of :func:`start_node` (SIGTERM: it takes its processes down; SIGKILL if it
+    has not within ``timeout_s``)."""
+    import subprocess
+
+    node.terminate()
+    try:
+        node.wait(timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        node.kill()
+        node.wait()
