@@ -8,13 +8,13 @@ from __future__ import annotations
 import argparse
 import sys
 
-from . import bench, calibrate, misc, training
+from . import bench, calibrate, misc, run, training
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="tabgrasp", description=__doc__)
     commands = parser.add_subparsers(dest="command", required=True)
-    for group in (misc, calibrate, bench, training):
+    for group in (misc, calibrate, run, bench, training):
         group.add_commands(commands)
     args = parser.parse_args(argv)
     try:

@@ -1,0 +1,59 @@
+"""``tabgrasp run``: the integrated job's records, summary and files.
+
+Truths: the funnel's own definition (each stage counts the trials that passed it and every
+stage before), checked on hand-made records; one scene end to end through the CLI.
+"""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from tabgrasp.bench.integrated import INTEGRATED_STAGES, _failed_record, summarize_integrated
+from tabgrasp.cli import main
+from tabgrasp.sim.reseat import STAGES
+
+try:  # before any render (see load_pulltab_models); the model tests skip without torch
+    import torchvision  # noqa: F401
+except ImportError:
+    torchvision = None
+
+
+def _passed(seed: int, port: int) -> dict:
+    record = _failed_record("tabgrasp", "success", seed)
+    record.update({f"stage_{stage}": True for stage in STAGES}, stage_tab_found=True)
+    record.update(success=True, reseat_success=True, reseat_first_failure=None)
+    record.update(target_port=port, target_chosen_right=True, hinge_error_mm=0.2)
+    record.update(first_look_error_mm=[0.5] * 5, final_error_mm=[0.4] * 5, pp_error_mm=0.3)
+    record["timings_s"] = {"first_look": 1.0, "reseat": 2.0}
+    return record
+
+
+def test_the_funnel_puts_the_tab_first_and_counts_each_stage_cumulatively():
+    lost = _failed_record("tabgrasp", "tab_not_found", 1)
+    lost["target_port"] = 4
+    records = [_passed(0, 3), lost, _passed(2, 4)]
+    row = summarize_integrated(records, "tabgrasp")["planners"]["tabgrasp"]
+    assert list(row["funnel"]) == list(INTEGRATED_STAGES)
+    assert [row["funnel"][s]["reached"] for s in INTEGRATED_STAGES] == [2] * len(INTEGRATED_STAGES)
+    assert row["successes"] == 2 and row["target_chosen_right"]["count"] == 2
+    low, high = row["target_chosen_right"]["wilson_95"]
+    assert low < 2 / 3 < high
+    assert row["errors_mm"]["final_k5"]["median"] == pytest.approx(0.4)
+    assert row["median_stage_time_s"]["reseat"]["median"] == pytest.approx(2.0)
+    assert row["success_per_port"] == {"3": 1.0, "4": 0.5}
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(torchvision is None, reason="the pull tab models need torch")
+def test_tabgrasp_run_writes_the_records_the_summary_and_the_funnel(tmp_path):
+    assert (
+        main(["run", "--scenes", "1", "--seed", "0", "--out", str(tmp_path), "--no-progress"]) == 0
+    )
+    for name in ("rig.json", "rig.errors.json", "scenes.jsonl", "summary.json", "funnel.png"):
+        assert (tmp_path / name).exists(), name
+    (record,) = [json.loads(line) for line in (tmp_path / "scenes.jsonl").read_text().splitlines()]
+    assert record["stage_tab_found"] and record["hinge_error_mm"] < 0.5
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["stages"] == list(INTEGRATED_STAGES)
