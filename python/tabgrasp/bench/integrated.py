@@ -20,6 +20,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from .._environment import describe_environment
+from ..execution import Backend
 from ..perception.cables import PerceptionConfig, PerceptionObserver
 from ..planning.goals import PLANNED_CORRECTION_ABOVE, DetectedGoals, SceneWithGoals
 from ..planning.loop import run_strategy
@@ -226,6 +227,7 @@ def run_integrated(
     progress: bool = True,
     resume: bool = False,
     scene_timeout_s: float | None = None,
+    backend=None,
 ) -> dict:
     """Run the integrated job over ``n_scenes`` and return its summary.
 
@@ -245,11 +247,14 @@ def run_integrated(
     workers : int
     progress, resume : bool
     scene_timeout_s : float, optional
+    backend : tabgrasp.execution.Backend or str, optional
+        Where the scenes run (default: local processes; ``ray``: docs/cluster.md).
     """
     if isinstance(n_scenes, bool) or int(n_scenes) != n_scenes or n_scenes < 1:
         raise ValueError(f"n_scenes must be a positive integer, got {n_scenes!r}")
     PerceptionConfig(scan=scan)  # validates the name
     strategy(planner)
+    backend = Backend.of(backend)
     if rig is None:
         if out is None:
             raise ValueError("run_integrated needs out or rig: where the rig file lives")
@@ -271,6 +276,7 @@ def run_integrated(
         resume=resume,
         timeout_s=scene_timeout_s,
         progress=bar.update,
+        backend=backend,
     )
     bar.close()
     summary = summarize_integrated(
@@ -279,6 +285,7 @@ def run_integrated(
         n_scenes=int(n_scenes),
         seed=int(seed),
         workers=int(workers),
+        backend=backend.describe(),
         scan=scan,
         rig=rig_path,
         calibrate_s=calibrate_s,

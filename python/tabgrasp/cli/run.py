@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from .options import add_execution_options, backend_from
+
 
 def run(args: argparse.Namespace) -> int:
     from ..bench.integrated import run_integrated
@@ -20,6 +22,7 @@ def run(args: argparse.Namespace) -> int:
         progress=not args.no_progress,
         resume=args.resume,
         scene_timeout_s=args.scene_timeout,
+        backend=backend_from(args),
     )
     row = summary["planners"][args.planner]
     funnel = ", ".join(f"{stage} {s['reached']}" for stage, s in row["funnel"].items())
@@ -40,14 +43,15 @@ def add_commands(commands) -> None:
     )
     parser.add_argument("--scenes", type=int, default=10, help="number of scenes")
     parser.add_argument("--seed", type=int, default=0, help="run seed (scenes and the rig)")
-    parser.add_argument("--out", type=Path, default=Path("runs/integrated"), help="output folder")
+    parser.add_argument(
+        "--out", type=Path, default=Path("results/integrated"), help="output folder"
+    )
     parser.add_argument(
         "--rig", type=Path, help="the rig file (default OUT/rig.json, calibrated if missing)"
     )
     parser.add_argument("--scan", choices=("local", "global"), default="local")
     parser.add_argument("--planner", default="tabgrasp")
-    parser.add_argument("--workers", type=int, default=1)
+    add_execution_options(parser, workers=1, scene_timeout=True)
     parser.add_argument("--resume", action="store_true", help="continue OUT/scenes.jsonl")
-    parser.add_argument("--scene-timeout", type=float, help="seconds before a scene is cut off")
     parser.add_argument("--no-progress", action="store_true")
     parser.set_defaults(run=run)
