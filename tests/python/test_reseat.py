@@ -197,3 +197,17 @@ def test_bench_reseat_writes_rows_funnel_and_resumes(tmp_path):
     assert len(read_rows(tmp_path / "scenes.jsonl")) == 2  # nothing run twice
     assert again["planners"]["straight"]["funnel"] == row["funnel"]
     assert json.loads((tmp_path / "summary.json").read_text())["stages"] == list(STAGES)
+
+
+def test_pregrasp_stage_is_the_papers_check_without_harm():
+    """Under 'faithful' a bent target cable makes the pre-grasp outcome 'harm'; the reseat's
+    first stage is the paper's check alone (harm is judged once, on obstacles, by no_harm)."""
+    from tabgrasp.sim.outcome import Outcome
+
+    scene = make_scene(1, SceneConfig(n_occupied=1, reseat=RESEAT))
+    record = run_strategy(scene, strategy("straight"), keep_path=True)
+    outcome = scene.evaluate()
+    fields = {k: getattr(outcome, k) for k in Outcome.__dataclass_fields__}
+    harmed = Outcome(**{**fields, "success": False, "reason": "harm", "harm": True})
+    trial = run_reseat(scene, harmed, record["executed_path"])
+    assert trial.stages["reached_pregrasp"] and trial.success

@@ -5,7 +5,8 @@ where the planned path left the gripper (at p_p) and reads every stage from the 
 state:
 
 ``reached_pregrasp``
-    The paper's check at p_p (:meth:`tabgrasp.sim.Scene.evaluate`).
+    The paper's check at p_p (:meth:`tabgrasp.sim.Scene.evaluate`): sane, the tip within
+    1 mm, no obstacle cable above the gripper (harm is left to ``no_harm``).
 ``reached_grasp``
     After a straight move to p_f, the tip within 1 mm of the true p_f.
 ``grasped``
@@ -247,7 +248,13 @@ def run_reseat(
     if path.ndim != 2 or path.shape[1] != 3 or len(path) < 1 or not np.isfinite(path).all():
         raise ValueError("executed_path must be a finite (P, 3) array with P >= 1")
     stages = dict.fromkeys(STAGES, False)
-    stages["reached_pregrasp"] = bool(pregrasp.success)
+    # the paper's proxy alone: harm (under 'faithful' a failure reason of the pre-grasp
+    # outcome, the target's own cable included) is judged once, by no_harm, on obstacles
+    stages["reached_pregrasp"] = bool(
+        pregrasp.physically_sane
+        and pregrasp.tip_error < _REACH_TOLERANCE
+        and not pregrasp.obstacles_above
+    )
     if not pregrasp.physically_sane:
         return ReseatOutcome(stages, "unstable", False, physically_sane=False)
     trial, reseat, target = _Trial(scene), scene.config.reseat, scene.target_cable
