@@ -189,7 +189,7 @@ def test_bench_reseat_writes_rows_funnel_and_resumes(tmp_path):
     row = summary["planners"]["straight"]
     funnel = [row["funnel"][stage]["reached"] for stage in STAGES]
     assert funnel == sorted(funnel, reverse=True)  # a funnel only narrows
-    assert row["successes"] == sum(r["reseat_success"] for r in rows)
+    assert row["successes"] == sum(r["reseat_success"] for r in rows) <= row["job_done"]
     assert summary["run"]["reseat"]["pull_distance"] == RESEAT.pull_distance
     again = run_reseat_bench(
         2, 3, ["straight"], config=config, out=tmp_path, progress=False, resume=True

@@ -31,6 +31,8 @@ from .planning import _progress_bar, scene_seed
 from .runner import jsonable, run_jobs
 from .stats import wilson_interval
 
+_PHYSICAL = ("grasped", "disconnected", "reseated", "no_harm")
+
 __all__ = ["reseat_config", "run_reseat_bench", "run_reseat_scene", "summarize_reseat"]
 
 
@@ -258,6 +260,9 @@ def summarize_reseat(records: list[dict], planners: Sequence[str], **run: object
             "success_rate": successes / n if n else float("nan"),
             "wilson_95": list(wilson_interval(successes, n)),
             "funnel": funnel,
+            # the job done whatever the 1 mm reach checks say (with a goal error they fail
+            # by construction): grasped, out, back in, no harm
+            "job_done": sum(all(r[f"stage_{stage}"] for stage in _PHYSICAL) for r in rows),
             "first_failures": dict(
                 Counter(r["reseat_first_failure"] for r in rows if not r["reseat_success"])
             ),
