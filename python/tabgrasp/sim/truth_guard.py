@@ -25,7 +25,7 @@ import hashlib
 
 import numpy as np
 
-from .. import switch
+from ..switch import port_hinge
 from .robot import CapturedView, SimulatedRobot, TruthLeak, loop_appearance
 
 __all__ = ["ALLOWED", "GUARDED", "CapturedView", "TruthGuardedScene", "TruthLeak"]
@@ -121,7 +121,7 @@ class TruthGuardedScene:
 
     def port_hinge(self, column: int) -> np.ndarray:
         """(3,) a port's hinge by the switch model at the estimated switch pose, m."""
-        return switch.port_hinge(self._scene, column, self.T_world_switch)
+        return port_hinge(self._scene, column, self.T_world_switch)
 
     def capture(self, T_world_rig: np.ndarray) -> list:
         """Both cameras at a gantry pose (4, 4): :class:`CapturedView` each, the gripper
