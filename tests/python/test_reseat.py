@@ -100,6 +100,19 @@ def test_trial_without_obstacle_cables_passes_every_stage():
     assert record_fields["stage_reseated"] and "reseat_first_failure" in record_fields
 
 
+def test_a_grip_too_weak_to_pull_neither_disconnects_nor_reseats():
+    """6 N per pad hold 12 N along the tab, below the 20 N the latch needs: the pads slip,
+    the module stays seated, and a seated module is not 'reseated'."""
+    weak = RESEAT.replace(grip_force=6.0)
+    scene = make_scene(1, SceneConfig(n_occupied=1, reseat=weak))
+    record = run_strategy(scene, strategy("straight"), keep_path=True)
+    outcome = run_reseat(scene, scene.evaluate(), record["executed_path"])
+    assert outcome.stages["grasped"]
+    assert outcome.module_max_out_m < RESEAT.connector_travel
+    assert not outcome.stages["disconnected"] and not outcome.stages["reseated"]
+    assert outcome.first_failure == "disconnected"
+
+
 def test_cable_between_the_jaws_is_pinched():
     """Open jaws placed astride an obstacle cable (6 mm beside the box centre, at the pads'
     height): closing them catches it, and the trial says so."""

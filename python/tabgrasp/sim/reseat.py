@@ -18,7 +18,7 @@ state:
     force drop), so the servo's stored force does not throw the module to its stop.
 ``reseated``
     The gripper pushes back until the latch engages (the push then stops the same way):
-    within ``seated_tolerance`` of the seat and latched.
+    out of the connector before, and now within ``seated_tolerance`` of the seat, latched.
 ``no_harm``
     Over the whole trial (the approach, the grasp, the retreat along the path reversed): no
     obstacle cable over ``cable_force_limit`` or bent under its minimum radius, no other
@@ -303,8 +303,12 @@ def run_reseat(
 
         bound = out + reseat.max_pull_force / scene.config.gripper_kp
         push_force = trial.ramp_y(1.0, latched, bound + _RAMP_MARGIN)
+        # back in: it must have left the connector first (a module that never moved is not
+        # reseated, however seated and latched it is)
         stages["reseated"] = bool(
-            scene.module_out()[target] <= reseat.seated_tolerance and scene.module_latched()[target]
+            scene._module_max_out[target] > reseat.connector_travel
+            and scene.module_out()[target] <= reseat.seated_tolerance
+            and scene.module_latched()[target]
         )
         pinched |= set(scene.jaws_touched_cables()) - before
         trial.mark("push")
