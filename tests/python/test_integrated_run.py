@@ -57,3 +57,19 @@ def test_tabgrasp_run_writes_the_records_the_summary_and_the_funnel(tmp_path):
     assert record["stage_tab_found"] and record["hinge_error_mm"] < 0.5
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["stages"] == list(INTEGRATED_STAGES)
+
+
+def test_target_choice_with_nothing_observed_is_not_right():
+    """A scan that traced no cable chose nothing (select_target_cable refuses empty clouds:
+    the run once died here)."""
+    import numpy as np
+
+    from tabgrasp.bench.integrated import target_chosen_right
+
+    k5 = np.array([0.0, -0.05, 0.01])
+    assert target_chosen_right(None, k5, 0) is False
+    assert target_chosen_right(([], []), k5, 0) is False
+    near = np.array([[0.0, -0.05, 0.0], [0.0, -0.04, 0.0]])
+    far = near + [0.05, 0.0, 0.0]
+    assert target_chosen_right(([far, near], [3, 5]), k5, 5) is True
+    assert target_chosen_right(([far, near], [3, 5]), k5, 3) is False

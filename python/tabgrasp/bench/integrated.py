@@ -102,6 +102,25 @@ class _ScoredObserver(PerceptionObserver):
         return perceived
 
 
+def target_chosen_right(first, k5: np.ndarray, target: int) -> bool:
+    """Whether the loop's first choice of target cable was the true one.
+
+    Parameters
+    ----------
+    first : tuple or None
+        ``(clouds, owners)`` of the first perception: the traced clouds and the true cable
+        behind each (None, or no cloud: nothing was observed, so nothing chosen right).
+    k5 : (3,) array
+        The detected tab tip the choice is made from, m.
+    target : int
+        The true target cable.
+    """
+    if first is None or not len(first[0]):
+        return False
+    clouds, owners = first
+    return bool(owners[select_target_cable(clouds, k5)] == target)
+
+
 def run_integrated_scene(
     seed: int, rig_path: str, config: SceneConfig, scan: str, planner: str
 ) -> list[dict]:
@@ -147,12 +166,9 @@ def run_integrated_scene(
     record.update(run)
     timings.update({f"cables_{k}": v for k, v in observer.timings_s.items()})
     timings.update(planning=run["planning_time_s"], final_look=run.get("final_look_s", 0.0))
-    if observer.first is not None:
-        clouds, owners = observer.first
-        chosen = select_target_cable(clouds, estimate.keypoints[4])  # the loop's first choice
-        record["target_chosen_right"] = owners[chosen] == scene.target_cable
-    else:
-        record["target_chosen_right"] = False
+    record["target_chosen_right"] = target_chosen_right(
+        observer.first, estimate.keypoints[4], scene.target_cable
+    )
     final = planned.estimate
     record["final_error_mm"] = (1e3 * np.linalg.norm(final.keypoints - truth, axis=1)).tolist()
     record["pp_error_mm"] = 1e3 * float(np.linalg.norm(final.pp - scene.pp))
