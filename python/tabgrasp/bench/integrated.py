@@ -32,7 +32,7 @@ from ..sim.reseat_config import ReseatConfig
 from ..sim.truth_guard import TruthGuardedScene
 from ..switch import port_hinge
 from .planning import _progress_bar, scene_seed
-from .reseat import _not_started, summarize_reseat
+from .reseat import _not_started, summarize_reseat, write_reseat_summary
 from .runner import jsonable, run_jobs
 from .stats import wilson_interval
 
@@ -142,7 +142,7 @@ def run_integrated_scene(
     truth = scene.keypoints[scene.target_cable]
     if not estimate.found:
         record.update(success=False, reason="tab_not_found", plan_status="tab_not_found")
-        record.update(_not_started(record), target_chosen_right=False, planning_time_s=0.0)
+        record.update(_not_started(), target_chosen_right=False, planning_time_s=0.0)
         record.update(timings_s=timings, wall_time_s=time.perf_counter() - started)
         return [record]
     first_error = np.linalg.norm(estimate.keypoints - truth, axis=1)
@@ -173,7 +173,7 @@ def run_integrated_scene(
     record["final_error_mm"] = (1e3 * np.linalg.norm(final.keypoints - truth, axis=1)).tolist()
     record["pp_error_mm"] = 1e3 * float(np.linalg.norm(final.pp - scene.pp))
     if path is None:
-        record.update(_not_started(record))
+        record.update(_not_started())
     else:
         reseat_started = time.perf_counter()
         outcome = run_reseat(scene, scene.evaluate(), path, pf=final.pf, keypoints=final.keypoints)
@@ -188,7 +188,7 @@ def _failed_record(planner: str, reason: str, seed: int) -> dict:
     record = {"planner": planner, "seed": seed, "target_port": None, "success": False}
     record.update(reason=reason, plan_status=reason, planning_time_s=0.0, build_time_s=0.0)
     record.update(wall_time_s=0.0, stage_tab_found=False, target_chosen_right=False)
-    record.update(_not_started(record))
+    record.update(_not_started())
     record["reseat_first_failure"] = reason
     return record
 
@@ -309,8 +309,5 @@ def run_integrated(
         environment=describe_environment(),
     )
     if out is not None:
-        (Path(out) / "summary.json").write_text(json.dumps(summary, indent=2, default=jsonable))
-        from .reseat_plots import plot_funnel
-
-        plot_funnel(summary, Path(out) / "funnel.png")
+        write_reseat_summary(Path(out), summary)
     return summary

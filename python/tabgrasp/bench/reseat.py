@@ -33,7 +33,13 @@ from .stats import wilson_interval
 
 _PHYSICAL = ("grasped", "disconnected", "reseated", "no_harm")
 
-__all__ = ["reseat_config", "run_reseat_bench", "run_reseat_scene", "summarize_reseat"]
+__all__ = [
+    "reseat_config",
+    "run_reseat_bench",
+    "run_reseat_scene",
+    "summarize_reseat",
+    "write_reseat_summary",
+]
 
 
 def reseat_config(config: SceneConfig | None = None, physics: str | None = None) -> SceneConfig:
@@ -46,7 +52,7 @@ def reseat_config(config: SceneConfig | None = None, physics: str | None = None)
     return config.replace(**changes)
 
 
-def _not_started(record: dict) -> dict:
+def _not_started() -> dict:
     """Stage fields of a run whose plan failed: the robot never reached p_p."""
     fields = {f"stage_{name}": False for name in STAGES}
     fields["reseat_first_failure"] = "reached_pregrasp"
@@ -89,7 +95,7 @@ def run_reseat_scene(
         record = run_strategy(planned, strategy(name), keep_path=True)
         path = record.pop("executed_path", None)
         if path is None:  # no plan, nothing observed: the gripper never moved
-            record.update(_not_started(record))
+            record.update(_not_started())
         else:
             goals = {} if estimate is None else {"pf": estimate.pf, "keypoints": estimate.keypoints}
             outcome = run_reseat(scene, scene.evaluate(), path, **goals)
@@ -221,7 +227,7 @@ def run_reseat_bench(
         environment=describe_environment(),
     )
     if out is not None:
-        _write(Path(out), summary)
+        write_reseat_summary(Path(out), summary)
     return summary
 
 
@@ -307,7 +313,8 @@ def summarize_reseat(records: list[dict], planners: Sequence[str], **run: object
     return result
 
 
-def _write(out: Path, summary: dict) -> None:
+def write_reseat_summary(out: Path, summary: dict) -> None:
+    """``summary.json`` and ``funnel.png`` of a run with the reseat funnel in ``out``."""
     out.mkdir(parents=True, exist_ok=True)
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=jsonable))
     from .reseat_plots import plot_funnel

@@ -176,8 +176,16 @@ class SceneEvaluation:
                 above.append(index)
         return above
 
-    def is_physically_sane(self) -> bool:
-        """See :class:`Outcome` ``physically_sane``."""
+    def is_physically_sane(self, exempt_cable: int | None = None) -> bool:
+        """See :class:`Outcome` ``physically_sane``.
+
+        Parameters
+        ----------
+        exempt_cable : int, optional
+            A cable whose penetration by the gripper (box or pads) is not checked (the reseat
+            trial's target, :func:`tabgrasp.sim.reseat.run_reseat`); the others are checked
+            per cable.
+        """
         data = self.data
         if not (np.isfinite(data.qpos).all() and np.isfinite(data.qvel).all()):
             return False
@@ -185,9 +193,18 @@ class SceneEvaluation:
             return False
         if np.abs(data.qvel[self._cable_dofs]).max(initial=0.0) > _UNSTABLE_SPEED:
             return False
-        if self._min_gripper_contact_dist < -self.config.cable_radius:
+        if exempt_cable is None:
+            deepest = self._min_gripper_contact_dist
+            polylines = self.cable_points()
+        else:
+            deepest = np.delete(self.cable_gripper_distance(), exempt_cable).min(initial=np.inf)
+            polylines = [p for i, p in enumerate(self.cable_points()) if i != exempt_cable]
+        if deepest < -self.config.cable_radius:
             return False
-        starts, ends = self._all_segments()
+        if not polylines:  # the exempt cable was the only one
+            return True
+        starts = np.vstack([p[:-1] for p in polylines])
+        ends = np.vstack([p[1:] for p in polylines])
         low, high = self.gripper_box()
         return not segments_inside_box(starts, ends, low, high, tolerance=1e-6).any()
 

@@ -34,7 +34,6 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
 
-import mujoco
 import numpy as np
 
 from .geometry import check_point, segments_inside_box
@@ -45,7 +44,6 @@ __all__ = ["STAGES", "ReseatOutcome", "run_reseat"]
 STAGES = ("reached_pregrasp", "reached_grasp", "grasped", "disconnected", "reseated", "no_harm")
 _REACH_TOLERANCE = 1e-3  # m: the paper's 1 mm, at p_f as at p_p
 _RAMP_MARGIN = 0.002  # m of extra travel a pull or push may take beyond its bound
-_UNSTABLE_SPEED = 50.0  # m/s or rad/s, as the planning benchmark's check (sim/outcome.py)
 
 
 @dataclass
@@ -359,28 +357,10 @@ def _trial_sanity(scene) -> tuple[bool, float]:
     """Whether the trial stayed physical, and how deep the gripper pressed into the target's
     own cable (m).
 
-    As :meth:`tabgrasp.sim.Scene.is_physically_sane`, but the target's cable may be pressed
-    deeper than its radius: sliding to p_f under it, the box top presses its first capsules
-    against the rigid boot, and on so light a capsule the stiffest usable contact gives a
-    millimetre or two at a few newtons (its force is recorded in the harm fields)."""
-    data = scene.data
+    :meth:`tabgrasp.sim.Scene.is_physically_sane` with the target's cable exempt: sliding to
+    p_f under it, the box top presses its first capsules against the rigid boot, and on so
+    light a capsule the stiffest usable contact gives a millimetre or two at a few newtons
+    (its force is recorded in the harm fields)."""
     target = scene.target_cable
-    depth = -scene.cable_gripper_distance()
-    target_penetration = float(max(depth[target], 0.0))
-    depth[target] = -np.inf
-    radius = scene.config.cable_radius
-    sane = (
-        bool(np.isfinite(data.qpos).all() and np.isfinite(data.qvel).all())
-        and data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number == 0
-        and float(np.abs(data.qvel[scene._cable_dofs]).max(initial=0.0)) <= _UNSTABLE_SPEED
-        and float(depth.max(initial=-np.inf)) <= radius
-    )
-    if sane:
-        low, high = scene.gripper_box()
-        for index, points in enumerate(scene.cable_points()):
-            if (
-                index != target
-                and segments_inside_box(points[:-1], points[1:], low, high, tolerance=1e-6).any()
-            ):
-                return False, target_penetration
-    return sane, target_penetration
+    target_penetration = float(max(-scene.cable_gripper_distance()[target], 0.0))
+    return scene.is_physically_sane(exempt_cable=target), target_penetration

@@ -15,7 +15,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from .reseat_build import JAW_SIDES, jaw_stowed_x
+from .reseat_build import JAW_SIDES
 
 __all__ = ["ReseatMechanics"]
 
@@ -202,13 +202,6 @@ class ReseatMechanics:
     def pad_exit_lift(self) -> float:
         """Lift at which the pads' bottoms clear the gripper box top."""
         return 0.5 * self.config.gripper_height + 0.5 * self.config.reseat.pad_size[2] + 1e-4
-
-    def stowed_pad_x(self) -> float:
-        return jaw_stowed_x(self.config)
-
-    def servo_error(self) -> np.ndarray:
-        """(3,) servo target minus tip, m."""
-        return self.data.ctrl[self._gripper_ctrl] - self.gripper_tip
 
     def _mj_step(self) -> None:
         if self.config.reseat is not None:
