@@ -1,6 +1,6 @@
-"""The robot's job through the library: look at the target tab, perceive the cables, plan the
-push, move, look again, move to the final estimate, grasp the tab, pull the module out and
-seat it again. No import of ``tabgrasp.bench``.
+"""The robot's job through the library: look at the target tab, perceive the cables, choose a
+start in front of the cables seen, plan the push, move, look again, move to the final estimate,
+grasp the tab, pull the module out and seat it again. No import of ``tabgrasp.bench``.
 
 Here the robot is the simulator (:class:`tabgrasp.sim.SimulatedRobot` gives its cameras as a
 ``capture(T_world_rig) -> views`` callable); on hardware, pass your own capture and gripper.
@@ -14,7 +14,7 @@ import argparse
 
 from tabgrasp.perception.cables import PerceptionConfig, PerceptionObserver
 from tabgrasp.planning.goals import PLANNED_CORRECTION_ABOVE, DetectedGoals, SceneWithGoals
-from tabgrasp.planning.loop import run_strategy
+from tabgrasp.planning.loop import perceived_start, run_strategy
 from tabgrasp.planning.strategies import strategy
 from tabgrasp.switch import port_hinge
 
@@ -50,6 +50,9 @@ def main() -> int:
         segmenter=segmenter,
     )
     planned = SceneWithGoals(scene, estimate)  # the planner sees the estimates, not the truth
+    start, free = perceived_start(planned, cables)  # in front of the cables the scan saw
+    scene.set_start(start)  # on hardware: move the gripper there through free space
+    print(f"start p_0 {start.round(4)} m ({'free' if free else 'no free start seen'})")
     record = run_strategy(
         planned,
         strategy(args.planner),

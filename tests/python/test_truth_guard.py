@@ -12,7 +12,7 @@ import pytest
 from tabgrasp.camera import Camera
 from tabgrasp.perception.cables import PerceptionConfig, PerceptionObserver
 from tabgrasp.planning.goals import PLANNED_CORRECTION_ABOVE, DetectedGoals, SceneWithGoals
-from tabgrasp.planning.loop import observe, run_strategy
+from tabgrasp.planning.loop import observe, perceived_start, run_strategy
 from tabgrasp.planning.strategies import strategy
 from tabgrasp.rig import StereoRig, gantry_pose
 from tabgrasp.sim import SceneConfig, make_scene
@@ -71,6 +71,25 @@ def test_a_robots_inputs_pass(guarded, scene):
     assert guarded.observation_key() == before
 
 
+def test_the_start_is_the_robots_own_once_it_has_chosen_one(scene, rig):
+    guarded = TruthGuardedScene(scene, rig)
+    true_start = scene.p0.copy()
+    with pytest.raises(TruthLeak, match="p0"):
+        _ = guarded.p0  # the scene's start is chosen from the true cables
+    chosen = true_start + np.array([0.0, -0.004, 0.002])
+    try:
+        guarded.set_start(chosen)
+        np.testing.assert_array_equal(guarded.p0, chosen)
+        guarded.reset()
+        np.testing.assert_allclose(guarded.gripper_tip, chosen, atol=1e-12)
+        with pytest.raises(ValueError, match="finite"):
+            guarded.set_start([np.nan, 0.0, 0.0])
+        np.testing.assert_array_equal(guarded.p0, chosen)  # a refused start changes nothing
+    finally:
+        scene.set_start(true_start)
+        scene.reset()
+
+
 def test_the_hinge_comes_from_the_estimated_switch_pose(guarded, scene, rig):
     port = guarded.target_port
     estimated = guarded.port_hinge(port)
@@ -110,8 +129,15 @@ def test_a_planted_truth_read_fails(guarded):
 
     with pytest.raises(TruthLeak, match="target_tip"):
         observe(guarded, strategy("tabgrasp"), observer)
-    with pytest.raises(TruthLeak, match="cable_points"):
-        run_strategy(guarded, strategy("tabgrasp"))  # the default observer is the simulator
+    with pytest.raises(TruthLeak, match="p0"):
+        run_strategy(guarded, strategy("tabgrasp"))  # the start the scene chose from truth
+    true_start = guarded.unguarded().p0.copy()
+    try:
+        guarded.set_start(true_start)
+        with pytest.raises(TruthLeak, match="cable_points"):
+            run_strategy(guarded, strategy("tabgrasp"))  # the default observer: the simulator
+    finally:
+        guarded.unguarded().set_start(true_start)
 
 
 @pytest.mark.slow
@@ -131,6 +157,9 @@ def test_the_detected_goal_loop_runs_on_estimates_only(scene, rig):
         segmenter=CableSegmenter.load(),
     )
     planned = SceneWithGoals(guarded, estimate)
+    true_start = scene.p0.copy()
+    p0, _ = perceived_start(planned, cables)  # the robot's own start, from its scan
+    guarded.set_start(p0)
     record = run_strategy(
         planned,
         strategy("tabgrasp"),
@@ -138,6 +167,7 @@ def test_the_detected_goal_loop_runs_on_estimates_only(scene, rig):
         final_goal=goals.final_goal_hook(guarded.capture, hinge, drop),
         plan_correction_above=PLANNED_CORRECTION_ABOVE,
     )
+    scene.set_start(true_start)  # the module's scene, as the other tests expect it
     # Scored against the truth only now, outside the guard.
     truth = scene.keypoints[scene.target_cable]
     error_mm = 1e3 * np.linalg.norm(planned.estimate.keypoints - truth, axis=1)

@@ -23,10 +23,11 @@ from .._environment import describe_environment
 from ..execution import Backend
 from ..perception.cables import PerceptionConfig, PerceptionObserver
 from ..planning.goals import PLANNED_CORRECTION_ABOVE, DetectedGoals, SceneWithGoals
-from ..planning.loop import run_strategy
+from ..planning.loop import perceived_start, run_strategy
 from ..planning.pregrasp import select_target_cable
 from ..planning.strategies import strategy
 from ..sim import SceneConfig, make_scene
+from ..sim.geometry import segments_inside_box
 from ..sim.reseat import STAGES, run_reseat
 from ..sim.reseat_config import ReseatConfig
 from ..sim.truth_guard import TruthGuardedScene
@@ -36,7 +37,13 @@ from .reseat import _not_started, summarize_reseat, write_reseat_summary
 from .runner import jsonable, run_jobs
 from .stats import wilson_interval
 
-__all__ = ["INTEGRATED_STAGES", "calibrated_rig", "run_integrated", "run_integrated_scene"]
+__all__ = [
+    "INTEGRATED_STAGES",
+    "calibrated_rig",
+    "run_integrated",
+    "run_integrated_scene",
+    "start_in_cable",
+]
 
 #: The funnel: the tab found by the first look, then the reseat benchmark's stages.
 INTEGRATED_STAGES = ("tab_found", *STAGES)
@@ -102,6 +109,16 @@ class _ScoredObserver(PerceptionObserver):
         return perceived
 
 
+def start_in_cable(scene, p0: np.ndarray) -> bool:
+    """Whether the gripper box at ``p0`` overlaps a true cable now (scoring only)."""
+    low, high = scene.gripper_box(p0)
+    r = scene.config.cable_radius
+    for line in scene.cable_points():
+        if segments_inside_box(line[:-1], line[1:], low - r, high + r).any():
+            return True
+    return False
+
+
 def target_chosen_right(first, k5: np.ndarray, target: int) -> bool:
     """Whether the loop's first choice of target cable was the true one.
 
@@ -154,6 +171,11 @@ def run_integrated_scene(
         truth=scene,
     )
     planned = SceneWithGoals(guarded, estimate)
+    true_start = scene.p0.copy()
+    p0, record["start_free"] = perceived_start(planned, observer)  # the first scan, cached
+    guarded.set_start(p0)
+    record["p0_error_mm"] = 1e3 * float(np.linalg.norm(p0 - true_start))
+    record["start_in_cable"] = start_in_cable(scene, p0)
     run = run_strategy(
         planned,
         strategy(planner),
@@ -216,9 +238,14 @@ def summarize_integrated(records: list[dict], planner: str, **run: object) -> di
     row["funnel"].update(reseat_funnel)
     right = sum(bool(r.get("target_chosen_right")) for r in records)
     row["target_chosen_right"] = {"count": right, "wilson_95": list(wilson_interval(right, n))}
+    row["start"] = {
+        "free": sum(bool(r.get("start_free")) for r in records),
+        "in_cable": sum(bool(r.get("start_in_cable")) for r in records),
+    }
     row["errors_mm"] = {
         "hinge": _percentiles([r.get("hinge_error_mm") for r in records]),
         "pp": _percentiles([r.get("pp_error_mm") for r in records]),
+        "p0": _percentiles([r.get("p0_error_mm") for r in records]),
     }
     for look in ("first_look", "final"):
         rows = [r[f"{look}_error_mm"] for r in records if f"{look}_error_mm" in r]

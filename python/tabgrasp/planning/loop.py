@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..start_pose import StartRule, choose_start
 from .pregrasp import Plan, densify_polyline, plan_straight, select_target_cable, straight_line
 from .strategies import Strategy
 
@@ -42,6 +43,21 @@ def observe(scene, strategy_: Strategy, observer=SIMULATOR) -> tuple[np.ndarray,
         clouds = [densify_polyline(cloud, strategy_.densify) for cloud in clouds]
     obstacles = [cloud for index, cloud in enumerate(clouds) if index != target] + [extra]
     return clouds[target], np.vstack(obstacles), target
+
+
+def perceived_start(scene, observer=SIMULATOR) -> tuple[np.ndarray, bool]:
+    """The start p_0 a robot chooses: :func:`tabgrasp.start_pose.choose_start` on the cables
+    it observes (the traced clouds and the untraced points) around the scene's p_p and crop.
+
+    Returns
+    -------
+    p0 : (3,) array, m
+    free : bool
+        Whether the observed cables leave a free start (see ``choose_start``).
+    """
+    clouds, extra = observer(scene)
+    rule = StartRule.from_config(scene.config)
+    return choose_start(scene.pp, scene.crop_center, scene.crop_size, clouds, rule, points=extra)
 
 
 def plan_once(

@@ -13,9 +13,10 @@ import numbers
 import mujoco
 import numpy as np
 
+from ..start_pose import StartRule, choose_start, gripper_box
 from .build import PARK_POSITION, CableBuild, build_spec
 from .config import SceneConfig
-from .geometry import check_path, check_point, resample_polyline, segments_inside_box
+from .geometry import check_path, check_point, resample_polyline
 from .layout import Layout, parametric_tab_pose, sample_layout, tab_keypoints
 from .outcome import Outcome, SceneEvaluation
 from .pulltab import pulltab_keypoints, transform_points
@@ -26,7 +27,6 @@ __all__ = ["Outcome", "RIG_CAMERA_NAMES", "Scene", "make_scene", "tab_keypoints"
 
 _MIN_SETTLE_TIME = 0.2  # s; settling never stops earlier (slow chain modes)
 _SETTLE_CHECK_EVERY = 10  # steps between settle-velocity checks
-_P0_SEARCH_STEP = 0.0005
 
 
 class Scene(SceneRendering, SceneEvaluation, ReseatMechanics):
@@ -56,17 +56,9 @@ class Scene(SceneRendering, SceneEvaluation, ReseatMechanics):
         T_world_tab of each parametric tab (its hinge frame); None for the box tabs.
     pp, pf, p0 : (3,) arrays
         Pre-grasp goal k5 - (0, 0, pregrasp_drop); final grasp (midpoint of k1, k2 in x, y,
-        with z = pp.z); start. p0 = (pp.x, y0, pp.z + start_height), where y0 is the
-        largest y (0.5 mm steps) between the crop's front bound + 2 mm and pp.y such that
-        the gripper box at p0 overlaps no capsule and every cable centre-line point (1 mm
-        resampled) inside the crop, with |x - pp.x| < width / 2 + start_clearance_x and z
-        between the box bottom at pp and the box top at p0, lies more than a cable radius
-        beyond y0 (the gripper starts in front of every cable it could meet on its way
-        down and in to pp). If no y0 works, the same search is repeated 4, 8, ... mm
-        higher while the box stays inside the crop, then without the lane rule (only no
-        overlap), first at x = pp.x and then shifted sideways by up to 1 cm; if that fails
-        too, p0 = (pp.x, crop front + 2 mm, pp.z + start_height) and ``p0_is_free`` is
-        False.
+        with z = pp.z); start, chosen from the settled true cables by
+        :func:`tabgrasp.start_pose.choose_start` (:meth:`set_start` replaces it with the
+        robot's own choice).
     p0_is_free : bool
         Whether p0 was found free of cables.
     crop_center, crop_size : (3,) arrays
@@ -140,7 +132,13 @@ class Scene(SceneRendering, SceneEvaluation, ReseatMechanics):
         self._settled_state = self._get_state()
         self._settled_points = [p.copy() for p in self.cable_points()]
         self._settled_bend_radius = self._bend_radii()
-        self.p0 = self._choose_start()
+        self.p0, self.p0_is_free = choose_start(
+            self.pp,
+            self.crop_center,
+            self.crop_size,
+            self.cable_points(),
+            StartRule.from_config(config),
+        )
         self.reset()
 
     # ------------------------------------------------------------------ indexing
@@ -317,84 +315,20 @@ class Scene(SceneRendering, SceneEvaluation, ReseatMechanics):
 
     def gripper_box(self, tip: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Corners (min, max), each (3,), of the gripper box with its tip at ``tip``."""
-        tip = self.gripper_tip if tip is None else tip
-        width, length, height = self.gripper_size
-        low = tip + np.array([-0.5 * width, -length, -0.5 * height])
-        high = tip + np.array([0.5 * width, 0.0, 0.5 * height])
-        return low, high
+        return gripper_box(self.gripper_tip if tip is None else tip, self.gripper_size)
 
     # ------------------------------------------------------------------ start pose
-    def _choose_start(self) -> np.ndarray:
-        """p0 by the rule in the class docstring, with bounded fallbacks.
+    def set_start(self, p0: np.ndarray) -> None:
+        """Park the gripper at ``p0`` (3,), m, from the next :meth:`reset` on: the start the
+        robot chose from what it perceived (:func:`tabgrasp.start_pose.choose_start`)
+        instead of the one chosen from the true cables.
 
-        Heights pp.z + start_height, then 4 mm higher steps while the box stays in the
-        crop. First pass: the lane rule and no overlap; then no overlap only, at x = pp.x
-        and then shifted sideways by 2, 4, ... 10 mm (nearest first); last resort:
-        (pp.x, crop front + 2 mm, pp.z + start_height), flagged by ``p0_is_free = False``.
+        Raises
+        ------
+        ValueError
+            If ``p0`` is not a finite (3,) point.
         """
-        config = self.config
-        height = self.gripper_size[2]
-        crop_top = (self.crop_center + 0.5 * self.crop_size)[2]
-        heights = np.arange(self.pp[2] + config.start_height, crop_top - 0.5 * height + 1e-9, 0.004)
-        heights = heights if heights.size else np.array([self.pp[2] + config.start_height])
-        points = np.vstack([resample_polyline(p, 0.001) for p in self.cable_points()])
-        starts, ends = self._all_segments()
-        shifts = [0.0]
-        for shift in np.arange(0.002, 0.0101, 0.002):  # sideways, nearest first
-            shifts += [shift, -shift]
-        passes = [(True, 0.0)] + [(False, shift) for shift in shifts]
-        for use_lane, shift in passes:
-            for z0 in heights:
-                tip = self._start_at_height(z0, shift, points, starts, ends, use_lane)
-                if tip is not None:
-                    self.p0_is_free = True
-                    return tip
-        self.p0_is_free = False
-        y_front = (self.crop_center - 0.5 * self.crop_size)[1] + 0.002
-        return np.array([self.pp[0], y_front, self.pp[2] + config.start_height])
-
-    def _start_at_height(
-        self,
-        z0: float,
-        shift: float,
-        points: np.ndarray,
-        starts: np.ndarray,
-        ends: np.ndarray,
-        use_lane: bool,
-    ) -> np.ndarray | None:
-        """Largest free y0 at x = pp.x + shift, height z0 (0.5 mm steps, pp.y to front)."""
-        config = self.config
-        width, _, height = self.gripper_size
-        r = config.cable_radius
-        crop_low = self.crop_center - 0.5 * self.crop_size
-        crop_high = self.crop_center + 0.5 * self.crop_size
-        # The lane: cable points the gripper could meet on its way from p0 down and in to
-        # pp (x within the widened footprint, z between the box bottom at pp and the box
-        # top at p0); the gripper must start in front of all of them.
-        in_lane = (
-            np.all((points >= crop_low) & (points <= crop_high), axis=1)
-            & (np.abs(points[:, 0] - self.pp[0]) < 0.5 * width + config.start_clearance_x)
-            & (points[:, 2] >= self.pp[2] - 0.5 * height)
-            & (points[:, 2] <= z0 + 0.5 * height)
-        )
-        lane_front = points[in_lane, 1].min() if use_lane and in_lane.any() else np.inf
-        y_front = crop_low[1] + 0.002
-        n_candidates = int(np.floor((self.pp[1] - y_front) / _P0_SEARCH_STEP)) + 1
-        for k in range(max(n_candidates, 0)):
-            tip = np.array([self.pp[0] + shift, self.pp[1] - k * _P0_SEARCH_STEP, z0])
-            if lane_front <= tip[1] + r:
-                continue
-            low, high = self.gripper_box(tip)
-            if not segments_inside_box(starts, ends, low - r, high + r).any():
-                return tip
-        return None
-
-    def _all_segments(self) -> tuple[np.ndarray, np.ndarray]:
-        """(S, 3) start and end points of every capsule of every cable."""
-        polylines = self.cable_points()
-        starts = np.vstack([p[:-1] for p in polylines])
-        ends = np.vstack([p[1:] for p in polylines])
-        return starts, ends
+        self.p0 = check_point(p0, "p0")
 
     # ------------------------------------------------------------------ motion
     def move_gripper(self, path: np.ndarray, hold_time: float | None = None) -> None:

@@ -3,8 +3,9 @@
 :class:`TruthGuardedScene` wraps a :class:`~tabgrasp.sim.Scene` for the integrated mode
 (issue 28): perception and planning get only what a robot has,
 
-* the gripper: ``reset``, ``move_gripper``, ``gripper_tip``, its parked pose ``p0``, its
-  size ``gripper_size``;
+* the gripper: ``reset``, ``move_gripper``, ``gripper_tip``, its size ``gripper_size``, and
+  the start ``p0`` once the robot has chosen it (:meth:`~TruthGuardedScene.set_start`; the
+  scene's own start is chosen from the true cables);
 * the cameras: :meth:`~TruthGuardedScene.capture`, lensed renders undistorted with the rig
   file and paired with its cameras (:class:`~tabgrasp.sim.robot.CapturedView`);
 * the switch model: ``config`` (geometry, crop and planner settings, no per-scene truth),
@@ -31,7 +32,7 @@ from .robot import CapturedView, SimulatedRobot, TruthLeak, loop_appearance
 __all__ = ["ALLOWED", "GUARDED", "CapturedView", "TruthGuardedScene", "TruthLeak"]
 
 #: The scene's attributes a robot has, passed through unchanged.
-ALLOWED = frozenset({"config", "seed", "target_port", "p0", "gripper_size", "crop_size"})
+ALLOWED = frozenset({"config", "seed", "target_port", "gripper_size", "crop_size"})
 #: Truth accessors with the reason each one is refused (any other name is refused too).
 GUARDED = {
     "cable_points": "the simulated cables' joints (perceive them: PerceptionObserver)",
@@ -52,6 +53,9 @@ GUARDED = {
     "data": "the simulator's state",
     "model": "the simulator's model",
     "place_gripper": "a teleport, not a robot command",
+    "p0": "the start chosen free of the true cables (choose one from the perceived cables "
+    "with tabgrasp.start_pose.choose_start and set_start it)",
+    "p0_is_free": "whether the true cables leave the scene's start free",
 }
 
 
@@ -87,6 +91,7 @@ class TruthGuardedScene:
         object.__setattr__(self, "_robot", robot)
         object.__setattr__(self, "_scan_robot", scan)
         object.__setattr__(self, "_commands", hashlib.sha1(b"reset"))
+        object.__setattr__(self, "_start", None)
 
     # ------------------------------------------------------------------ what a robot has
     @property
@@ -104,8 +109,26 @@ class TruthGuardedScene:
         """(3,) the gripper's tip, m (its own encoders)."""
         return self._scene.gripper_tip
 
+    @property
+    def p0(self) -> np.ndarray:
+        """(3,) the start the robot chose (:meth:`set_start`), m."""
+        if self._start is None:
+            raise TruthLeak(f"TruthGuardedScene.p0: {GUARDED['p0']}")
+        return self._start.copy()
+
+    def set_start(self, p0: np.ndarray) -> None:
+        """Park the gripper at ``p0`` (3,), m, from the next :meth:`reset` on.
+
+        Raises
+        ------
+        ValueError
+            If ``p0`` is not a finite (3,) point.
+        """
+        self._scene.set_start(p0)
+        object.__setattr__(self, "_start", self._scene.p0.copy())
+
     def reset(self) -> None:
-        """Back to the settled scene with the gripper parked at ``p0``."""
+        """Back to the settled scene with the gripper parked at its start."""
         self._scene.reset()
         object.__setattr__(self, "_commands", hashlib.sha1(b"reset"))
 
