@@ -118,4 +118,3 @@ def resample_polyline(points: np.ndarray, step: float) -> np.ndarray:
     n_steps = int(np.ceil(total / step))
     samples = np.minimum(np.arange(n_steps + 1) * step, total)
     return np.column_stack([np.interp(samples, arc, points[:, axis]) for axis in range(3)])
-
