@@ -1,7 +1,8 @@
 # One entry point for newcomers and CI. Every target installs what it needs by itself.
 #   make test    - Debian headers, venv, editable install, C++ tests, C++ consumer, the build
 #                  without the Debian headers (test-packaging), pytest
-#   make demo    - the main job: the planning benchmark on a short run (see README)
+#   make demo    - the main job: `tabgrasp run`, the robot's whole job on a few scenes (README)
+#   make demo-planning - the planning benchmark on a short run, the paper's planner against ours
 #   make bench   - the kernel benchmarks (Google Benchmark + the Python comparison)
 #   make stubs   - regenerate python/tabgrasp/_core.pyi from the compiled module (after binding changes)
 #   make lint    - ruff, clang-format and the import layers (import-linter, pyproject.toml)
@@ -24,7 +25,7 @@ TORCH ?= torch==2.14.1 torchvision==0.29.1
 SCENES ?= 50
 WORKERS ?= 2
 
-.PHONY: deps venv test test-cpp test-packaging test-python demo bench stubs lint clean \
+.PHONY: deps venv test test-cpp test-packaging test-python demo demo-planning bench stubs lint clean \
   test-sanitize fuzz fuzz-smoke fuzz-build
 
 deps:
@@ -69,7 +70,12 @@ test-python: venv
 test-fast: venv
 	$(PY) -m pytest -q -m "not slow" tests/python
 
+# The robot's whole job, everything perceived: calibrate, look, scan, plan, push, grasp, reseat.
+DEMO_SCENES ?= 10
 demo: venv
+	$(VENV)/bin/tabgrasp run --scenes $(DEMO_SCENES) --seed 0 --workers $(WORKERS) --out results/run
+
+demo-planning: venv
 	$(VENV)/bin/tabgrasp bench planning --scenes $(SCENES) --seed 0 --planner paper --planner tabgrasp \
 	  --workers $(WORKERS) --out results/planning
 

@@ -73,3 +73,52 @@ def test_target_choice_with_nothing_observed_is_not_right():
     far = near + [0.05, 0.0, 0.0]
     assert target_chosen_right(([far, near], [3, 5]), k5, 5) is True
     assert target_chosen_right(([far, near], [3, 5]), k5, 3) is False
+
+
+def test_truth_input_names_are_checked():
+    from tabgrasp.bench.truth_inputs import check_truth_inputs
+
+    assert check_truth_inputs(["keypoints", "cables", "keypoints"]) == ("cables", "keypoints")
+    with pytest.raises(ValueError, match="truth inputs"):
+        check_truth_inputs(["switch"])
+
+
+def test_the_true_rig_projects_like_the_simulated_cameras():
+    import numpy as np
+
+    from tabgrasp.camera import Camera
+    from tabgrasp.rig import StereoRig, gantry_pose
+    from tabgrasp.sim.calibration_run import true_rig
+    from tabgrasp.sim.calibration_scene import Lens
+
+    pose = gantry_pose(np.array([0.02, -0.03, 0.0]), 0.2, (0.0, 0.03))
+    points = np.array([[0.02, -0.03, 0.0], [0.0, -0.06, 0.01], [0.05, -0.02, -0.01]])
+    simulated = [
+        Camera(Lens().K(StereoRig(), side), T, 640, 480)
+        for side, T in enumerate(StereoRig().camera_poses(pose))
+    ]
+    for ours, theirs in zip(true_rig().pinhole_cameras(pose), simulated):
+        np.testing.assert_allclose(ours.project(points), theirs.project(points), atol=1e-9)
+
+
+@pytest.mark.slow
+def test_with_every_input_true_the_run_is_the_reseat_benchmark():
+    """Cameras, cables and key points all from the simulator: the integrated scene must give
+    the reseat benchmark's stages on the same scene (truth goals, the scene's own start)."""
+    from tabgrasp.bench.integrated import run_integrated_scene
+    from tabgrasp.bench.planning import scene_seed
+    from tabgrasp.bench.reseat import run_reseat_scene
+    from tabgrasp.sim import SceneConfig
+    from tabgrasp.sim.reseat_config import ReseatConfig
+
+    config = SceneConfig(tab_model="parametric", reseat=ReseatConfig())
+    seed = scene_seed(0, 1)
+    truths = ("cameras", "cables", "keypoints")
+    (ours,) = run_integrated_scene(seed, "unused.json", config, "local", "tabgrasp", truths)
+    (reference,) = run_reseat_scene(seed, ["tabgrasp"], config)
+    assert ours["target_chosen_right"] and ours["hinge_error_mm"] == 0.0
+    assert ours["pp_error_mm"] < 1e-9 and ours["p0_error_mm"] < 1e-9
+    stages = [key for key in reference if key.startswith("stage_")]
+    assert stages and {k: ours[k] for k in stages} == {k: reference[k] for k in stages}
+    assert ours["reseat_first_failure"] == reference["reseat_first_failure"]
+    assert ours["success"] == reference["success"]

@@ -36,6 +36,7 @@ from .planning import _progress_bar, scene_seed
 from .reseat import _not_started, summarize_reseat, write_reseat_summary
 from .runner import jsonable, run_jobs
 from .stats import wilson_interval
+from .truth_inputs import TrueCables, check_truth_inputs, true_goal_estimate
 
 __all__ = [
     "INTEGRATED_STAGES",
@@ -68,7 +69,12 @@ def calibrated_rig(path: str | Path, seed: int = 0, boards: int = 25) -> Path:
     return path
 
 
-def _loaded(rig_path: str):
+def _loaded(rig_path: str, true_cameras: bool = False):
+    if true_cameras:
+        from ..sim.calibration_run import true_rig
+
+        rig_path = "truth"
+        _PER_PROCESS.setdefault(rig_path, true_rig())
     if "goals" not in _PER_PROCESS:
         from ..models import CableSegmenter
 
@@ -139,10 +145,18 @@ def target_chosen_right(first, k5: np.ndarray, target: int) -> bool:
 
 
 def run_integrated_scene(
-    seed: int, rig_path: str, config: SceneConfig, scan: str, planner: str
+    seed: int,
+    rig_path: str,
+    config: SceneConfig,
+    scan: str,
+    planner: str,
+    truth_inputs: tuple[str, ...] = (),
 ) -> list[dict]:
-    """The whole job on the scene of ``seed``; one record (see the module docstring)."""
-    goals, segmenter, rig = _loaded(rig_path)
+    """The whole job on the scene of ``seed``; one record (see the module docstring), with
+    the inputs named in ``truth_inputs`` taken from the simulator
+    (:mod:`tabgrasp.bench.truth_inputs`)."""
+    truth_inputs = check_truth_inputs(truth_inputs)
+    goals, segmenter, rig = _loaded(rig_path, "cameras" in truth_inputs)
     started = time.perf_counter()
     scene = make_scene(seed, config)
     record = {"planner": planner, "seed": seed, "target_port": scene.target_port}
@@ -153,7 +167,10 @@ def run_integrated_scene(
     hinge = guarded.port_hinge(guarded.target_port)
     true_hinge = port_hinge(scene, scene.target_port)
     record["hinge_error_mm"] = 1e3 * float(np.linalg.norm(hinge - true_hinge))
-    estimate = goals.first_look(guarded.capture, hinge, drop)
+    if "keypoints" in truth_inputs:
+        estimate = true_goal_estimate(scene)
+    else:
+        estimate = goals.first_look(guarded.capture, hinge, drop)
     timings = {"first_look": estimate.seconds}
     record["stage_tab_found"] = bool(estimate.found)
     truth = scene.keypoints[scene.target_cable]
@@ -164,12 +181,18 @@ def run_integrated_scene(
         return [record]
     first_error = np.linalg.norm(estimate.keypoints - truth, axis=1)
     record["first_look_error_mm"] = (1e3 * first_error).tolist()
-    observer = _ScoredObserver(
-        PerceptionConfig(scan=scan, masks="learned"),
-        capture_for=lambda planned: planned.scan_capture,
-        segmenter=segmenter,
-        truth=scene,
-    )
+    if "cables" in truth_inputs:
+        observer = TrueCables(scene)
+    else:
+        observer = _ScoredObserver(
+            PerceptionConfig(scan=scan, masks="learned"),
+            capture_for=lambda planned: planned.scan_capture,
+            segmenter=segmenter,
+            truth=scene,
+        )
+    final_goal = None
+    if "keypoints" not in truth_inputs:
+        final_goal = goals.final_goal_hook(guarded.capture, hinge, drop)
     planned = SceneWithGoals(guarded, estimate)
     true_start = scene.p0.copy()
     p0, record["start_free"] = perceived_start(planned, observer)  # the first scan, cached
@@ -181,7 +204,7 @@ def run_integrated_scene(
         strategy(planner),
         keep_path=True,
         observer=observer,
-        final_goal=goals.final_goal_hook(guarded.capture, hinge, drop),
+        final_goal=final_goal,
         plan_correction_above=PLANNED_CORRECTION_ABOVE,
     )
     path = run.pop("executed_path", None)
@@ -271,6 +294,7 @@ def run_integrated(
     resume: bool = False,
     scene_timeout_s: float | None = None,
     backend=None,
+    truth_inputs=(),
 ) -> dict:
     """Run the integrated job over ``n_scenes`` and return its summary.
 
@@ -292,10 +316,15 @@ def run_integrated(
     scene_timeout_s : float, optional
     backend : tabgrasp.execution.Backend or str, optional
         Where the scenes run (default: local processes; ``ray``: docs/cluster.md).
+    truth_inputs : sequence of str
+        Perceived inputs replaced by the simulator's truth, from
+        :data:`tabgrasp.bench.truth_inputs.TRUTH_INPUTS` (default none: everything
+        perceived); the summary records them.
     """
     if isinstance(n_scenes, bool) or int(n_scenes) != n_scenes or n_scenes < 1:
         raise ValueError(f"n_scenes must be a positive integer, got {n_scenes!r}")
     PerceptionConfig(scan=scan)  # validates the name
+    truth_inputs = check_truth_inputs(truth_inputs)
     strategy(planner)
     backend = Backend.of(backend)
     if rig is None:
@@ -308,7 +337,10 @@ def run_integrated(
     rig_path = str(calibrated_rig(rig, seed))
     calibrate_s = time.perf_counter() - started
     config = SceneConfig(tab_model="parametric", reseat=ReseatConfig())
-    jobs = [(scene_seed(seed, i), rig_path, config, scan, planner) for i in range(int(n_scenes))]
+    jobs = [
+        (scene_seed(seed, i), rig_path, config, scan, planner, truth_inputs)
+        for i in range(int(n_scenes))
+    ]
     bar = _progress_bar(len(jobs), progress)
     records = run_jobs(
         jobs,
@@ -330,6 +362,7 @@ def run_integrated(
         workers=int(workers),
         backend=backend.describe(),
         scan=scan,
+        truth_inputs=list(truth_inputs),
         rig=rig_path,
         calibrate_s=calibrate_s,
         wall_time_s=time.perf_counter() - started,

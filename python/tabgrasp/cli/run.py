@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from ..bench.truth_inputs import TRUTH_INPUTS
 from .options import add_execution_options, backend_from
 
 
@@ -23,6 +24,7 @@ def run(args: argparse.Namespace) -> int:
         resume=args.resume,
         scene_timeout_s=args.scene_timeout,
         backend=backend_from(args),
+        truth_inputs=args.truth or (),
     )
     row = summary["planners"][args.planner]
     funnel = ", ".join(f"{stage} {s['reached']}" for stage, s in row["funnel"].items())
@@ -51,6 +53,13 @@ def add_commands(commands) -> None:
     )
     parser.add_argument("--scan", choices=("local", "global"), default="local")
     parser.add_argument("--planner", default="tabgrasp")
+    parser.add_argument(
+        "--truth",
+        action="append",
+        choices=TRUTH_INPUTS,
+        help="replace this perceived input by the simulator's truth (repeat for several): "
+        "what each perceived input costs",
+    )
     add_execution_options(parser, workers=1, scene_timeout=True)
     parser.add_argument("--resume", action="store_true", help="continue OUT/scenes.jsonl")
     parser.add_argument("--no-progress", action="store_true")

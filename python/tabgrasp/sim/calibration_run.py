@@ -11,13 +11,20 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from ..calibration import ChArUcoBoard, RigCalibration, calibrate_rig
+from ..calibration import CalibratedCamera, ChArUcoBoard, RigCalibration, calibrate_rig
+from ..calibration.procedure import CAMERA_NAMES
 from ..calibration.solve import ideal_pixels
 from ..camera import Camera
 from ..rig import StereoRig, gantry_pose
 from .calibration_scene import CalibrationScene, Lens, _pixel_grid
 
-__all__ = ["board_poses", "calibration_errors", "simulate_calibration", "switch_gantry_poses"]
+__all__ = [
+    "board_poses",
+    "calibration_errors",
+    "simulate_calibration",
+    "switch_gantry_poses",
+    "true_rig",
+]
 
 # Where the gantry stands while the board is shown: above the switch, looking in (+y), so
 # the background is empty and the board is the only thing in view.
@@ -125,6 +132,27 @@ def simulate_calibration(
     info = {"simulated": True, "seed": int(seed), "boards": int(boards)}
     calibrated = calibrate_rig(board_images, scene.board, switch_images, scene.markers, info)
     return calibrated, calibration_errors(calibrated, scene)
+
+
+def true_rig(
+    lens: Lens | None = None, rig: StereoRig | None = None, T_world_switch: np.ndarray | None = None
+) -> RigCalibration:
+    """The rig file a perfect calibration would write: the simulated cameras' own K,
+    distortion and mounting, and the true switch pose (default: the task scenes' identity).
+
+    For measuring what calibration error costs (``tabgrasp run --truth cameras``); every
+    RMS is 0.
+    """
+    lens = Lens() if lens is None else lens
+    rig = StereoRig() if rig is None else rig
+    cameras = tuple(
+        CalibratedCamera(
+            name, lens.K(rig, side), np.array(lens.dist[side], float), rig.width, rig.height, T, 0.0
+        )
+        for side, (name, T) in enumerate(zip(CAMERA_NAMES, rig.camera_poses(np.eye(4))))
+    )
+    switch = np.eye(4) if T_world_switch is None else np.asarray(T_world_switch, dtype=float)
+    return RigCalibration(cameras, 0.0, switch, 0.0, info={"simulated": True, "truth": True})
 
 
 def calibration_errors(rig: RigCalibration, scene: CalibrationScene) -> dict:
