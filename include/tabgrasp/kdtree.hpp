@@ -63,6 +63,13 @@ class KDTree {
   KDTree(const KDTree&) = delete;
   KDTree& operator=(const KDTree&) = delete;
 
+  /// The largest coordinate magnitude of a point or query; larger ones are refused
+  /// (std::invalid_argument). Every answer compares squared distances, and beyond this bound
+  /// (detail::maxSquarableCoordinate, 3.35e153 m in double) one can overflow to inf, which
+  /// nanoflann never admits (its initial worst distance is max()): knn would then report
+  /// slots it never filled. A radius whose square overflows holds every point.
+  static Scalar maxCoordinate() { return detail::maxSquarableCoordinate<Scalar>(); }
+
   Eigen::Index size() const { return points_.rows(); }
   const PointsView& points() const { return points_; }
 
@@ -71,7 +78,7 @@ class KDTree {
               std::vector<Scalar>* squared_distances) const {
     detail::require(radius >= Scalar(0) && std::isfinite(radius),
                     "radius must be finite and non-negative");
-    detail::requireFinite(query, "query");
+    detail::requireSquarable(query, "query");
     std::vector<nanoflann_compat::RadiusMatch<Index, Scalar>> matches;
     // nanoflann keeps d^2 < r^2 strictly; the next float up makes it d^2 <= r^2, as SciPy does.
     const Scalar inclusive =
@@ -85,8 +92,12 @@ class KDTree {
     }
   }
 
-  /// Whether any point lies within `radius` of `query`, without collecting them.
+  /// Whether any point lies within `radius` of `query` (distance <= radius, as in radius()),
+  /// without collecting them. A negative or non-finite radius is refused like radius() does.
   bool anyWithin(const Vector3<Scalar>& query, Scalar radius) const {
+    detail::require(radius >= Scalar(0) && std::isfinite(radius),
+                    "radius must be finite and non-negative");
+    detail::requireSquarable(query, "query");
     Index index;
     Scalar squared;
     nanoflann::KNNResultSet<Scalar, Index> nearest(1);
@@ -96,7 +107,7 @@ class KDTree {
   }
 
   NeighborLists<Scalar> radiusBatch(const ConstPointsRef& queries, Scalar radius) const {
-    detail::requireFinite(queries, "queries");
+    detail::requireSquarable(queries, "queries");
     NeighborLists<Scalar> lists;
     lists.offsets.reserve(queries.rows() + 1);
     lists.offsets.push_back(0);
@@ -116,7 +127,7 @@ class KDTree {
            RowMatrix<Scalar>* squared_distances) const {
     detail::require(k >= 1, "k must be at least 1");
     detail::require(k <= size(), "k must not exceed the number of points in the tree");
-    detail::requireFinite(queries, "queries");
+    detail::requireSquarable(queries, "queries");
     indices->resize(queries.rows(), k);
     squared_distances->resize(queries.rows(), k);
     std::vector<Index> row_indices(k);
@@ -153,7 +164,7 @@ class KDTree {
     detail::require(data != nullptr && rows > 0, "points is empty");
     detail::require(rows < static_cast<Eigen::Index>(UINT32_MAX),
                     "too many points for a 32-bit index");
-    detail::requireFinite(PointsView(data, rows, 3), "points");
+    detail::requireSquarable(PointsView(data, rows, 3), "points");
     return data;
   }
 

@@ -130,8 +130,13 @@ class CubicSpline3 {
 
   /// Closest point of the curve to `query`: a dense sample brackets the minimum, then a
   /// golden-section search refines it, so far-apart local minima cannot trap it.
+  ///
+  /// The query and the control points must lie within detail::maxSquarableCoordinate()
+  /// (3.35e153 m in double) on every axis, else std::invalid_argument: the search compares
+  /// squared distances, which overflow to inf beyond it (every sample would then tie).
   CurveProjection<Scalar> project(const Vector3<Scalar>& query) const {
-    detail::requireFinite(query, "query");
+    detail::requireSquarable(query, "query");
+    detail::requireSquarable(control_, "control points (for project)");
     const int count = samplesForProjection();
     int best = 0;
     Scalar best_squared = std::numeric_limits<Scalar>::infinity();

@@ -227,6 +227,11 @@ TriangulationResult<Scalar> triangulate(const std::vector<PinholeCamera<Scalar>>
 }
 
 /// triangulateRobust's result: the consensus views of each point beside the usual fields.
+///
+/// status[i] describes the solve from point i's inlier views: kOk means the point lies in
+/// front of each of them, not of every view. A view left out may see the point behind its
+/// image plane, which is one way a wrong observation disagrees; its reprojection_error is
+/// then NaN (projectPoint has no pixel there) and it is never an inlier.
 template <typename Scalar>
 struct RobustTriangulationResult : TriangulationResult<Scalar> {
   /// (N, V): the views point i was triangulated from; none when no two views agree.

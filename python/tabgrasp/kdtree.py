@@ -20,6 +20,12 @@ class KDTree:
     points : array_like, shape (N, 3)
     leaf_size : int
         Maximum number of points in a leaf.
+
+    Raises
+    ------
+    ValueError
+        For points or queries with NaN / inf or a coordinate beyond about 3.35e153 m
+        (``sqrt(float max) / 4``), where squared distances overflow.
     """
 
     def __init__(self, points: ArrayLike, leaf_size: int = 10) -> None:

@@ -118,6 +118,12 @@ class CubicSpline3:
         distances : numpy.ndarray, shape (N,)
         parameters : numpy.ndarray, shape (N,)
         closest : numpy.ndarray, shape (N, 3)
+
+        Raises
+        ------
+        ValueError
+            For a query or control point with a coordinate beyond about 3.35e153 m, where
+            the squared distances the search compares overflow.
         """
         array = np.asarray(points, dtype=float)
         points = as_points(array[None, :] if array.ndim == 1 else array)

@@ -1,7 +1,9 @@
 // Fuzzes KDTree (kdtree.hpp): build over points with duplicates and extreme values, then radius,
 // radiusBatch, knn and anyWithin queries. Invariants: each answer equals brute force over the
 // same squared distances (radius: exactly the set with d^2 <= r^2, nearest first; knn: the k
-// smallest d^2; anyWithin: whether that set is empty).
+// smallest d^2; anyWithin: whether that set is empty); the exact comparison holds because the
+// tree refuses coordinates beyond maxCoordinate(), where d^2 could overflow, and a negative
+// radius.
 #include <algorithm>
 
 #include "fuzz_common.hpp"
@@ -34,6 +36,9 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* bytes, std::size_t siz
   }
   const Eigen::Index n = points.rows();
   FUZZ_CHECK(tree->size() == n, "size");
+  // Beyond maxCoordinate squared distances overflow: the tree must have refused such points.
+  const double bound = tabgrasp::KDTree<double>::maxCoordinate();
+  FUZZ_CHECK(fz::largestMagnitude(points) <= bound, "accepted a point beyond %g", bound);
   const int n_queries = data.ConsumeIntegralInRange<int>(1, 8);
   for (int q = 0; q < n_queries; ++q) {
     const Vector3<double> query =
@@ -47,6 +52,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* bytes, std::size_t siz
       std::vector<std::uint32_t> indices;
       std::vector<double> squared;
       if (!fz::acceptsInput([&] { tree->radius(query, radius, &indices, &squared); })) continue;
+      FUZZ_CHECK(query.cwiseAbs().maxCoeff() <= bound, "radius: accepted a query beyond %g", bound);
       std::vector<std::uint32_t> expected;
       for (Eigen::Index i = 0; i < n; ++i) {
         if (squaredDistance(points, i, query) <= radius * radius) expected.push_back(i);
@@ -76,6 +82,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* bytes, std::size_t siz
       tabgrasp::RowMatrix<std::int64_t> indices;
       tabgrasp::RowMatrix<double> squared;
       if (!fz::acceptsInput([&] { tree->knn(one, k, &indices, &squared); })) continue;
+      FUZZ_CHECK(query.cwiseAbs().maxCoeff() <= bound, "knn: accepted a query beyond %g", bound);
       std::vector<double> all(n);
       for (Eigen::Index i = 0; i < n; ++i) all[i] = squaredDistance(points, i, query);
       std::sort(all.begin(), all.end());
@@ -89,6 +96,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* bytes, std::size_t siz
     } else {  // anyWithin
       bool any = false;
       if (!fz::acceptsInput([&] { any = tree->anyWithin(query, radius); })) continue;
+      FUZZ_CHECK(radius >= 0 && query.cwiseAbs().maxCoeff() <= bound,
+                 "anyWithin: accepted radius %g or a query beyond %g", radius, bound);
       bool expected = false;
       for (Eigen::Index i = 0; i < n && !expected; ++i) {
         expected = squaredDistance(points, i, query) <= radius * radius;

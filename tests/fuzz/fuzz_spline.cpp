@@ -2,8 +2,9 @@
 // n_control and smoothing, and the constructor over raw knots. Invariants: a spline that was
 // made has clamped, non-decreasing knots over [0, 1] (fit) and finite control points;
 // evaluation clamps its parameter to the knot domain, is finite, and rejects NaN with
-// std::invalid_argument; project finds a point no farther than the sampled curve's nearest
-// and the ends; the fit's parameters run from 0 to 1, increasing.
+// std::invalid_argument; project refuses exactly the coordinates beyond
+// maxSquarableCoordinate and otherwise finds a finite distance no farther than the sampled
+// curve's nearest; the fit's parameters run from 0 to 1, increasing.
 #include <algorithm>
 
 #include "fuzz_common.hpp"
@@ -51,7 +52,15 @@ void checkSpline(const CubicSpline3<double>& spline, double magnitude, FuzzedDat
     const Points3<double> samples = spline.sample(data.ConsumeIntegralInRange<int>(2, 50));
     FUZZ_CHECK(samples.allFinite(), "samples not finite");
     const Vector3<double> query = fz::pickVector(data, 2.0 * (magnitude + 1));
-    const tabgrasp::CurveProjection<double> projection = spline.project(query);
+    tabgrasp::CurveProjection<double> projection;
+    // project refuses coordinates whose squared distances may overflow, and only those.
+    const double bound = tabgrasp::detail::maxSquarableCoordinate<double>();
+    const bool in_domain = query.allFinite() && query.cwiseAbs().maxCoeff() <= bound &&
+                           spline.controlPoints().cwiseAbs().maxCoeff() <= bound;
+    const bool accepted = fz::acceptsInput([&] { projection = spline.project(query); });
+    FUZZ_CHECK(accepted == in_domain, "project: accepted %d, query and curve in its domain %d",
+               int(accepted), int(in_domain));
+    if (!accepted) return;
     FUZZ_CHECK(std::isfinite(projection.distance) && projection.distance >= 0, "distance");
     FUZZ_CHECK(projection.parameter >= 0 && projection.parameter <= 1, "parameter %g",
                projection.parameter);

@@ -1,6 +1,7 @@
 // Fuzzes triangulate and triangulateRobust (triangulation.hpp): N points seen in V views.
 // Invariants: the result has the documented shapes; a point reported OK is finite, lies in
-// front of every view and reprojects with exactly the reported error; a robust OK point is
+// front of every view (triangulateRobust: of every inlier view; one behind a left-out view has
+// a NaN error there) and reprojects with exactly the reported error; a robust OK point is
 // agreed on by at least two views, each within inlier_px.
 #include "fuzz_common.hpp"
 #include "tabgrasp/triangulation.hpp"
@@ -11,6 +12,17 @@ using tabgrasp::Vector3;
 namespace fz = tabgrasp::fuzz;
 
 namespace {
+
+// Which views a result's OK point must lie in front of: every view for triangulate, the
+// inlier views for triangulateRobust (status describes the solve from those; a view it left
+// out may see the point behind it, see RobustTriangulationResult).
+bool mustSee(const tabgrasp::TriangulationResult<double>&, Eigen::Index, Eigen::Index) {
+  return true;
+}
+bool mustSee(const tabgrasp::RobustTriangulationResult<double>& result, Eigen::Index i,
+             Eigen::Index v) {
+  return result.inliers(i, v);
+}
 
 template <typename Result>
 void checkResult(const std::vector<tabgrasp::PinholeCamera<double>>& cameras,
@@ -26,8 +38,11 @@ void checkResult(const std::vector<tabgrasp::PinholeCamera<double>>& cameras,
     const Vector3<double> point = result.points.row(i).transpose();
     FUZZ_CHECK(point.allFinite(), "point %ld is OK but not finite", long(i));
     for (Eigen::Index v = 0; v < n_views; ++v) {
-      FUZZ_CHECK(cameras[v].toCamera(point).z() > 0, "OK point %ld behind view %ld", long(i),
+      const bool in_front = cameras[v].toCamera(point).z() > 0;
+      FUZZ_CHECK(in_front || !mustSee(result, i, v), "OK point %ld behind view %ld", long(i),
                  long(v));
+      FUZZ_CHECK(in_front || std::isnan(result.reprojection_error(i, v)),
+                 "point %ld behind view %ld has a finite reprojection error", long(i), long(v));
       const double error =
           (cameras[v].projectPoint(point) - pixels.row(v * n + i).transpose()).norm();
       const double reported = result.reprojection_error(i, v);

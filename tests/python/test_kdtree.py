@@ -59,3 +59,23 @@ def test_bad_queries_raise(rng):
         tree.radius([0, 0, 0], -1.0)
     with pytest.raises(ValueError, match="NaN"):
         tree.radius([[np.nan, 0, 0]], 0.1)
+
+
+def test_coordinates_whose_squared_distances_overflow_raise():
+    # Beyond sqrt(max) / 4 a squared distance can overflow to inf, which nanoflann never
+    # admits: knn once answered such a query with slots it had not filled (fuzz_kdtree).
+    with pytest.raises(ValueError, match="beyond"):
+        tabgrasp.KDTree([[0.0, 1e200, 0.0], [0.0, 0.0, 0.0]])
+    points = np.array([[0.0, 0.0, 0.0], [1.0, 2.0, 3.0]])
+    tree = tabgrasp.KDTree(points)
+    with pytest.raises(ValueError, match="beyond"):
+        tree.knn([1e12, 0.0, np.finfo(float).max], 1)
+    with pytest.raises(ValueError, match="beyond"):
+        tree.radius([1e300, 0.0, 0.0], 1.0)
+    # Large but inside the bound: the answers are SciPy's.
+    large = np.array([[0.0, 0.0, 0.0], [1e150, 1e149, -3e149]])
+    query = np.array([[1e150, 0.0, 1.0]])
+    distances, indices = tabgrasp.KDTree(large).knn(query, 2)
+    expected_distances, expected_indices = cKDTree(large).query(query, 2)
+    assert indices.tolist() == expected_indices.tolist()
+    np.testing.assert_allclose(distances, expected_distances, rtol=1e-15)

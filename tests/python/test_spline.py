@@ -73,3 +73,16 @@ def test_unclamped_knots_and_repeated_points_raise():
     points = [[0, 0, 0], [0, 0, 0], [0, 0, 0], [1, 0, 0], [2, 0, 1]]
     with pytest.raises(ValueError, match="distinct"):
         tabgrasp.CubicSpline3.fit(points, n_control=5)
+
+
+def test_projection_of_far_queries():
+    # The segment 0 -> 1 on x. A query whose squared distance overflows is refused (project
+    # once answered inf, fuzz_spline); a large one inside the bound gets its exact distance.
+    third = 1.0 / 3.0
+    line = tabgrasp.CubicSpline3(
+        [0, 0, 0, 0, 1, 1, 1, 1], [[0, 0, 0], [third, 0, 0], [2 * third, 0, 0], [1, 0, 0]]
+    )
+    with pytest.raises(ValueError, match="beyond"):
+        line.project([1e300, 0.0, 0.0])
+    distances, _, _ = line.project([[0.5, 0.0, 1e150], [0.5, 0.25, 0.0]])
+    np.testing.assert_allclose(distances, [1e150, 0.25], rtol=1e-12)
