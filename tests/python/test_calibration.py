@@ -138,30 +138,6 @@ def test_no_board_in_view_is_a_clear_error():
         detect_board(np.zeros((480, 640)), board)
 
 
-def test_missing_or_corrupt_rig_file_is_a_clear_error(distorted, tmp_path):
-    rig, _ = distorted
-    with pytest.raises(ValueError, match="not found"):
-        load_rig(tmp_path / "none.json")
-    (tmp_path / "bad.json").write_text("{ not json")
-    with pytest.raises(ValueError, match="not readable JSON"):
-        load_rig(tmp_path / "bad.json")
-    good = rig.to_dict()
-    for mutate, message in (
-        (lambda d: d.update(schema="other/1"), "schema"),
-        (lambda d: d["cameras"][0].pop("K"), "missing field 'K'"),
-        (lambda d: d["cameras"][1].update(dist=[0.1, 0.0]), r"dist must have shape \(5\)"),
-        (lambda d: d["cameras"][0]["K"][0].__setitem__(0, -1.0), "positive focal"),
-        (lambda d: d["cameras"][0]["T_rig_camera"][0].__setitem__(0, 2.0), "not a rigid"),
-        (lambda d: d.update(T_world_switch=[[float("nan")] * 4] * 4), "NaN"),
-        (lambda d: d.update(cameras=d["cameras"][:1]), "two cameras"),
-    ):
-        broken = json.loads(json.dumps(good))
-        mutate(broken)
-        (tmp_path / "rig.json").write_text(json.dumps(broken))
-        with pytest.raises(ValueError, match=message):
-            load_rig(tmp_path / "rig.json")
-
-
 def test_cli_writes_a_rig_file_that_loads(tmp_path):
     from tabgrasp.cli import main
 

@@ -161,9 +161,11 @@ def load_rig(path) -> RigCalibration:
     Raises
     ------
     ValueError
-        The file is missing, not JSON, of another schema, or has a missing or wrong field
-        (shape, non-finite value, non-positive focal length, a T_rig_camera that is not a
-        rigid transform); the message names the file and the field.
+        The file is missing, not JSON, of another schema (``SCHEMA`` is the only version
+        read), or has a missing or wrong field (type, shape, non-finite value, a negative
+        RMS, image sizes that are not positive integers, non-positive focal length, a
+        T_rig_camera that is not a rigid transform); the message names the file and the
+        field by its path (``cameras[1].dist``).
     """
     path = Path(path)
     try:
@@ -176,49 +178,76 @@ def load_rig(path) -> RigCalibration:
         raise ValueError(f"rig file {path}: not readable JSON ({error})") from None
     try:
         return _from_dict(raw)
-    except (KeyError, TypeError, ValueError) as error:
-        message = f"missing field {error}" if isinstance(error, KeyError) else str(error)
-        raise ValueError(f"rig file {path}: {message}") from None
+    except ValueError as error:
+        raise ValueError(f"rig file {path}: {error}") from None
 
 
 def _from_dict(raw: dict) -> RigCalibration:
-    if not isinstance(raw, dict) or raw.get("schema") != SCHEMA:
-        got = raw.get("schema") if isinstance(raw, dict) else type(raw).__name__
-        raise ValueError(f"schema must be {SCHEMA!r}, got {got!r}")
-    if not isinstance(raw["cameras"], list) or len(raw["cameras"]) != 2:
+    if not isinstance(raw, dict):
+        raise ValueError(f"the top level must be a JSON object, got {type(raw).__name__}")
+    if raw.get("schema") != SCHEMA:
+        raise ValueError(f"schema must be {SCHEMA!r}, got {raw.get('schema')!r}")
+    cameras = _field(raw, "cameras", "")
+    if not isinstance(cameras, list) or len(cameras) != 2:
         raise ValueError("cameras must be a list of two cameras (left, right)")
-    cameras = tuple(_camera(c, i) for i, c in enumerate(raw["cameras"]))
-    switch = raw["T_world_switch"]
+    cameras = tuple(_camera(c, i) for i, c in enumerate(cameras))
+    switch = _field(raw, "T_world_switch", "")
     if switch is not None:
         switch = _rigid(switch, "T_world_switch")
-    switch_rms = raw["switch_rms_px"]
+    switch_rms = _field(raw, "switch_rms_px", "")
+    info = raw.get("info") or {}
+    if not isinstance(info, dict):
+        raise ValueError(f"info must be a JSON object, got {type(info).__name__}")
     return RigCalibration(
         cameras=cameras,
-        stereo_rms_px=_number(raw["stereo_rms_px"], "stereo_rms_px"),
+        stereo_rms_px=_rms(_field(raw, "stereo_rms_px", ""), "stereo_rms_px"),
         T_world_switch=switch,
-        switch_rms_px=None if switch_rms is None else _number(switch_rms, "switch_rms_px"),
-        opencv_version=str(raw["opencv_version"]),
-        info=dict(raw.get("info") or {}),
+        switch_rms_px=None if switch_rms is None else _rms(switch_rms, "switch_rms_px"),
+        opencv_version=_text(_field(raw, "opencv_version", ""), "opencv_version"),
+        info=dict(info),
     )
 
 
-def _camera(raw: dict, index: int) -> CalibratedCamera:
+def _camera(raw, index: int) -> CalibratedCamera:
     where = f"cameras[{index}]"
-    width, height = (int(v) for v in raw["image_size"])
-    if width <= 0 or height <= 0:
-        raise ValueError(f"{where}.image_size must be positive, got {raw['image_size']}")
-    K = as_array(raw["K"], f"{where}.K", shape=(3, 3))
+    if not isinstance(raw, dict):
+        raise ValueError(f"{where} must be a JSON object, got {type(raw).__name__}")
+    size = _field(raw, "image_size", where)
+    # Whole numbers only: int() would truncate 640.5 and fail on inf with OverflowError.
+    if (
+        not isinstance(size, list)
+        or len(size) != 2
+        or not all(isinstance(v, int) and not isinstance(v, bool) and v > 0 for v in size)
+    ):
+        raise ValueError(
+            f"{where}.image_size must be [width, height], positive integers, got {size!r}"
+        )
+    width, height = size
+    K = as_array(_field(raw, "K", where), f"{where}.K", shape=(3, 3))
     if not (K[0, 0] > 0 and K[1, 1] > 0) or not np.allclose(K[2], [0, 0, 1]):
         raise ValueError(f"{where}.K must have positive focal lengths and last row (0, 0, 1)")
     return CalibratedCamera(
-        name=str(raw["name"]),
+        name=_text(_field(raw, "name", where), f"{where}.name"),
         K=K,
-        dist=as_array(raw["dist"], f"{where}.dist", shape=(5,)),
+        dist=as_array(_field(raw, "dist", where), f"{where}.dist", shape=(5,)),
         width=width,
         height=height,
-        T_rig_camera=_rigid(raw["T_rig_camera"], f"{where}.T_rig_camera"),
-        rms_px=_number(raw["rms_px"], f"{where}.rms_px"),
+        T_rig_camera=_rigid(_field(raw, "T_rig_camera", where), f"{where}.T_rig_camera"),
+        rms_px=_rms(_field(raw, "rms_px", where), f"{where}.rms_px"),
     )
+
+
+def _field(raw: dict, key: str, where: str):
+    """raw[key], or a ValueError naming the missing field by its path in the file."""
+    if key not in raw:
+        raise ValueError(f"missing field {where + '.' if where else ''}{key}")
+    return raw[key]
+
+
+def _text(value, name: str) -> str:
+    if not isinstance(value, str):
+        raise ValueError(f"{name} must be a string, got {value!r}")
+    return value
 
 
 def _rigid(value, name: str) -> np.ndarray:
@@ -231,7 +260,13 @@ def _rigid(value, name: str) -> np.ndarray:
     return T
 
 
-def _number(value, name: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value):
-        raise ValueError(f"{name} must be a finite number, got {value!r}")
+def _rms(value, name: str) -> float:
+    """A reprojection RMS: a finite number >= 0, px."""
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, (int, float))
+        or not np.isfinite(value)
+        or value < 0
+    ):
+        raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
     return float(value)
