@@ -363,6 +363,7 @@ def run_integrated(
         backend=backend.describe(),
         scan=scan,
         truth_inputs=list(truth_inputs),
+        scene_config=config.changes(),
         rig=rig_path,
         calibrate_s=calibrate_s,
         wall_time_s=time.perf_counter() - started,

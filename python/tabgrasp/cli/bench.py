@@ -8,7 +8,12 @@ from pathlib import Path
 
 from ..perception.cables import MASK_SOURCES, PERCEPTION_MODES, SCAN_MODES
 from ..planning.goals import GOAL_SOURCES
-from .options import add_execution_options, add_pulltab_weights_options, backend_from
+from .options import (
+    add_execution_options,
+    add_pulltab_weights_options,
+    add_rest_shape_option,
+    backend_from,
+)
 from .reseat import add_reseat_command
 
 
@@ -21,7 +26,9 @@ def bench_planning(args: argparse.Namespace) -> int:
         args.seed,
         args.planner or ["paper"],
         args.workers,
-        config=SceneConfig(tab_model=args.tabs, physics=args.physics),
+        config=SceneConfig(
+            tab_model=args.tabs, physics=args.physics, cable_rest_shape=args.rest_shape
+        ),
         out=args.out,
         progress=not args.quiet,
         perception=args.perception,
@@ -60,8 +67,13 @@ def bench_perception(args: argparse.Namespace) -> int:
         resume=args.resume,
         workers=args.workers,
         backend=backend_from(args),
+        scene_timeout_s=args.scene_timeout,
     )
     for name, row in summary["pipelines"].items():
+        failed = f"; {row['crashed']} scenes crashed, {row['timeout']} timed out"
+        if not row["scenes"]:  # every scene crashed or timed out: no median to print
+            print(f"{name:>16}: no scene evaluated{failed}")
+            continue
         timings = row["median_timings_s"]
         print(
             f"{name:>16}: Chamfer {row['median_chamfer_mm']:.2f} mm, completeness "
@@ -69,7 +81,7 @@ def bench_perception(args: argparse.Namespace) -> int:
             f"{100 * (row['median_completeness_near'] or 0):.1f} %), purity "
             f"{100 * (row['mean_purity'] or 0):.1f} %, mask IoU {row['mean_mask_iou']:.3f}, "
             f"ray casting {1e3 * timings['ray_casting']:.0f} ms, trace "
-            f"{1e3 * timings['trace']:.0f} ms"
+            f"{1e3 * timings['trace']:.0f} ms" + (failed if row["crashed"] + row["timeout"] else "")
         )
     print(f"results in {args.out}")
     return 0
@@ -106,7 +118,15 @@ def bench_pulltabs(args: argparse.Namespace) -> int:
         keypoint_weights=args.keypoint_weights,
         workers=args.workers,
         backend=backend_from(args),
+        scene_timeout_s=args.scene_timeout,
     )
+    failed = summary["failed_scenes"]
+    if failed:
+        reasons = ", ".join(f"scene {f['scene_index']} {f['reason']}" for f in failed)
+        print(f"{len(failed)} of {args.scenes} scenes not evaluated: {reasons}")
+    if not summary["found"]:
+        print(f"0/{summary['tabs']} tabs found; results in {args.out}")
+        return 0
     error = summary["error_3d_mm"]
     print(
         f"{summary['found']}/{summary['tabs']} tabs found, "
@@ -164,6 +184,7 @@ def add_commands(commands) -> None:
         help="scene physics: physical ties and sampled slack, or the model of the published "
         "figures (soft end holds; the default, docs/decisions/0019)",
     )
+    add_rest_shape_option(planning)
     add_pulltab_weights_options(planning, "with --goals detected: ")
     planning.set_defaults(run=bench_planning)
     add_reseat_command(bench)
@@ -178,7 +199,7 @@ def add_commands(commands) -> None:
     perception.add_argument(
         "--resume", action="store_true", help="continue the run in --out where it stopped"
     )
-    add_execution_options(perception, workers=1)
+    add_execution_options(perception, workers=1, scene_timeout=True)
     perception.set_defaults(run=bench_perception)
 
     pulltabs_bench = bench.add_parser("pulltabs", help="pull tab detection against the truth")
@@ -220,7 +241,7 @@ def add_commands(commands) -> None:
     pulltabs_bench.add_argument(
         "--resume", action="store_true", help="continue the run in --out where it stopped"
     )
-    add_execution_options(pulltabs_bench, workers=1)
+    add_execution_options(pulltabs_bench, workers=1, scene_timeout=True)
     pulltabs_bench.set_defaults(run=bench_pulltabs)
 
     compare = bench.add_parser(

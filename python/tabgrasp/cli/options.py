@@ -21,6 +21,19 @@ def add_pulltab_weights_options(parser: argparse.ArgumentParser, when: str = "")
     )
 
 
+def add_rest_shape_option(parser: argparse.ArgumentParser) -> None:
+    """``--rest-shape``: the cables' stress-free shape (``SceneConfig.cable_rest_shape``)."""
+    from ..sim.config import REST_SHAPES
+
+    parser.add_argument(
+        "--rest-shape",
+        choices=REST_SHAPES,
+        default="routing",
+        help="the cables' stress-free shape: the routing they are built along (default) or "
+        "a straight cord's",
+    )
+
+
 def add_execution_options(
     parser: argparse.ArgumentParser, workers: int = 1, scene_timeout: bool = False
 ) -> None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from .options import add_execution_options, backend_from
+from .options import add_execution_options, add_rest_shape_option, backend_from
 
 
 def bench_reseat(args: argparse.Namespace) -> int:
@@ -17,7 +17,7 @@ def bench_reseat(args: argparse.Namespace) -> int:
         args.seed,
         args.planner or ["tabgrasp"],
         args.workers,
-        config=SceneConfig(tab_model=args.tabs),
+        config=SceneConfig(tab_model=args.tabs, cable_rest_shape=args.rest_shape),
         physics=args.physics,
         out=args.out,
         progress=not args.quiet,
@@ -62,6 +62,7 @@ def add_reseat_command(bench) -> None:
         default="paper-replication",
         help="scene physics (as bench planning's)",
     )
+    add_rest_shape_option(reseat)
     reseat.add_argument(
         "--goal-error-mm",
         type=float,

@@ -19,9 +19,10 @@ from dataclasses import dataclass
 
 from .reseat_config import ReseatConfig
 
-__all__ = ["PHYSICS_MODELS", "SceneConfig"]
+__all__ = ["PHYSICS_MODELS", "REST_SHAPES", "SceneConfig"]
 
 PHYSICS_MODELS = ("paper-replication", "faithful")
+REST_SHAPES = ("routing", "straight")
 
 
 @dataclass(frozen=True)
@@ -90,6 +91,12 @@ class SceneConfig:
         step; armature slows the oscillation without changing any equilibrium shape, and
         the cable stays quasi-static anyway because its joints are overdamped). At the
         defaults this is 2e-7 kg m^2; below about 7 steps per period the chains explode.
+    cable_rest_shape : str
+        The cables' stress-free shape: 'routing' (default; the spline each cable is built
+        along, so a pushed cable springs back to its routing) or 'straight' (a real cord's:
+        every ball joint's spring reference is the straight chain, and the routing spline is
+        only the initial pose, from which the cable settles between its boot and its tie;
+        :mod:`tabgrasp.sim.rest_shape`).
     cable_slack : float
         Extra cable length relative to the spline's arc length, 2 % (choice: real cables
         are never taut); the capsule count is then rounded up to a whole number and the
@@ -253,6 +260,7 @@ class SceneConfig:
     cable_bending_stiffness: float = 1e-4
     cable_damping_time: float = 0.02
     cable_joint_period_steps: float = 14.0
+    cable_rest_shape: str = "routing"
     cable_slack: float = 0.02
     cable_friction: float = 0.5
     # bundles (paper, choice)
@@ -327,6 +335,11 @@ class SceneConfig:
         if self.physics not in PHYSICS_MODELS:
             raise ValueError(
                 f"SceneConfig.physics must be one of {PHYSICS_MODELS}, got {self.physics!r}"
+            )
+        if self.cable_rest_shape not in REST_SHAPES:
+            raise ValueError(
+                f"SceneConfig.cable_rest_shape must be one of {REST_SHAPES}, "
+                f"got {self.cable_rest_shape!r}"
             )
         if self.tab_model not in ("boxes", "parametric"):
             raise ValueError(
@@ -439,6 +452,19 @@ class SceneConfig:
     def replace(self, **changes: object) -> SceneConfig:
         """Return a copy with some fields changed (validated again)."""
         return dataclasses.replace(self, **changes)
+
+    def changes(self) -> dict:
+        """The fields that differ from the default configuration, JSON-ready (what a run's
+        summary records, so that any variant shows in it)."""
+        default = SceneConfig()
+        out = {}
+        for field in dataclasses.fields(self):
+            value, base = getattr(self, field.name), getattr(default, field.name)
+            if value != base:
+                if dataclasses.is_dataclass(value):
+                    value = dataclasses.asdict(value)
+                out[field.name] = list(value) if isinstance(value, tuple) else value
+        return out
 
     @classmethod
     def paper_replication(cls, **changes: object) -> SceneConfig:

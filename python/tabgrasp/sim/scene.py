@@ -22,6 +22,7 @@ from .outcome import Outcome, SceneEvaluation
 from .pulltab import pulltab_keypoints, transform_points
 from .render import RIG_CAMERA_NAMES, SceneRendering
 from .reseat_mechanics import ReseatMechanics
+from .rest_shape import straighten_rest_shape
 
 __all__ = ["Outcome", "RIG_CAMERA_NAMES", "Scene", "make_scene", "tab_keypoints"]
 
@@ -438,4 +439,6 @@ def make_scene(seed: int, config: SceneConfig | None = None) -> Scene:
     layout = sample_layout(seed, config)
     spec, builds = build_spec(layout, config)
     model = spec.compile()
+    if config.cable_rest_shape == "straight":
+        straighten_rest_shape(model, [build.body_names for build in builds])
     return Scene(seed, config, layout, model, builds)

@@ -1,0 +1,45 @@
+"""The straight stress-free cable (``SceneConfig(cable_rest_shape="straight")``).
+
+Truths: closed form. At the springs' reference pose every cable is the straight chain out of
+its boot (capsule joints 1 cm apart along -y); under 'routing' the reference is the built
+routing itself.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+from tabgrasp.sim import SceneConfig, make_scene
+
+
+def _joint_points_at(scene, qpos: np.ndarray) -> list[np.ndarray]:
+    data = mujoco.MjData(scene.model)
+    data.qpos[:] = qpos
+    mujoco.mj_kinematics(scene.model, data)
+    return [data.xpos[bodies].copy() for bodies in scene._cable_bodies]
+
+
+@pytest.mark.parametrize("physics", ["paper-replication", "faithful"])
+def test_the_spring_reference_is_the_straight_chain(physics):
+    config = SceneConfig(physics=physics, cable_rest_shape="straight")
+    scene = make_scene(4, config)
+    seg = config.cable_segment_length
+    for boot, points in zip(scene._boot_points, _joint_points_at(scene, scene.model.qpos_spring)):
+        start = boot[-1] + seg * np.array([0.0, -1.0, 0.0])  # the boot's end
+        along = start + seg * np.arange(len(points))[:, None] * np.array([0.0, -1.0, 0.0])
+        np.testing.assert_allclose(points, along, atol=1e-9)
+
+
+def test_routing_keeps_the_built_shape_as_its_reference():
+    scene = make_scene(4, SceneConfig())
+    reference = _joint_points_at(scene, scene.model.qpos0)
+    straight = _joint_points_at(scene, scene.model.qpos_spring)
+    for a, b in zip(reference, straight):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_an_unknown_rest_shape_is_refused():
+    with pytest.raises(ValueError, match="cable_rest_shape"):
+        SceneConfig(cable_rest_shape="coiled")
