@@ -315,3 +315,73 @@ def test_a_killed_generation_resumes_to_the_data_of_a_whole_one(tmp_path):
     manifests = [json.loads((f / "manifest.json").read_text()) for f in (killed, whole)]
     assert manifests[0]["counts"] == manifests[1]["counts"]
     assert manifests[0]["scene_seeds"] == manifests[1]["scene_seeds"]
+
+
+def _oldest_worker(pid: int, timeout_s: float) -> int | None:
+    """The first worker process the run ``pid`` started (the one given scene 0), once there."""
+    import time
+    from pathlib import Path
+
+    deadline = time.monotonic() + timeout_s
+    children = Path(f"/proc/{pid}/task/{pid}/children")
+    while time.monotonic() < deadline and children.exists():
+        pids = [int(p) for p in children.read_text().split()]
+        workers = [p for p in pids if "resource_tracker" not in _cmdline(p)]
+        if workers:  # field 22 of stat: the start time, in clock ticks since boot
+            return min(workers, key=lambda p: int(_stat(p).rsplit(")", 1)[1].split()[19]))
+        time.sleep(0.02)
+    return None
+
+
+def _cmdline(pid: int) -> str:
+    try:
+        with open(f"/proc/{pid}/cmdline", "rb") as handle:
+            return handle.read().decode(errors="replace")
+    except OSError:
+        return ""
+
+
+def _stat(pid: int) -> str:
+    with open(f"/proc/{pid}/stat") as handle:
+        return handle.read()
+
+
+@pytest.mark.slow
+def test_a_worker_killed_mid_scene_is_recorded_and_the_generation_goes_on(tmp_path):
+    """SIGKILL the worker rendering scene 0 of ``tabgrasp data pulltabs --workers 2``: the run
+    ends normally, the manifest names scene 0 as crashed, and the data set holds exactly the
+    samples of an uninterrupted run without scene 0's (its place filled by the next scenes)."""
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    from tabgrasp.datasets import training_scene_seed
+
+    out = tmp_path / "killed"
+    command = [sys.executable, "-c", "import sys; from tabgrasp.cli import main; sys.exit(main())"]
+    command += ["data", "pulltabs", "--n", str(N), "--seed", str(SEED), "--out", str(out)]
+    run = subprocess.Popen([*command, "--poses-per-scene", "1", "--workers", "2", "--quiet"])
+    try:
+        worker = _oldest_worker(run.pid, timeout_s=120)
+        assert worker is not None, "the run started no worker"
+        os.kill(worker, signal.SIGKILL)
+        assert run.wait(timeout=600) == 0
+    finally:
+        if run.poll() is None:
+            run.kill()
+    manifest = read_manifest(out)
+    crashed_seed = training_scene_seed(SEED, 0)
+    assert manifest["failed_scenes"] == [
+        {"scene_index": 0, "seed": crashed_seed, "reason": "crashed"}
+    ]
+    assert crashed_seed not in manifest["scene_seeds"]
+    # The truth: a whole run long enough to hold scene 0's samples (at most 18) and N more.
+    config = PullTabDataConfig(**{**manifest["generator"], "shard_size": 500})
+    whole = tmp_path / "whole"
+    generate_pulltab_dataset(N + 18, SEED, whole, config, progress=False)
+    killed, reference = all_arrays(out), all_arrays(whole)
+    keep = np.flatnonzero(reference["scene_seed"] != crashed_seed)[:N]
+    assert len(keep) == N
+    for name in FIELDS:
+        np.testing.assert_array_equal(killed[name], reference[name][keep], err_msg=name)

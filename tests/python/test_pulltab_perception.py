@@ -555,6 +555,12 @@ def test_benchmark_runs_and_summarises(tmp_path):
     placed = [dict(rows[0], port=p) for p in (0, 2, 3, 14, 15, 17)]
     by_place = summarize_pulltabs(placed)["groups"]
     assert (by_place["edge_ports"]["tabs"], by_place["middle_ports"]["tabs"]) == (4, 2)
+    # A scene whose worker crashed is listed, and counted nowhere else.
+    crashed = {"scene_index": 1, "scene_seed": 99, "reason": "crashed"}
+    with_crash = summarize_pulltabs([*rows, {**crashed, "index": 1}])
+    assert with_crash.pop("failed_scenes") == [crashed]
+    without = summarize_pulltabs(rows)
+    assert without.pop("failed_scenes") == [] and with_crash == without
     truth = run_pulltabs(
         1,
         BENCH_SEED + 1,

@@ -157,6 +157,7 @@ def run_perception(
     resume: bool = False,
     workers: int = 1,
     backend: Backend | str | None = None,
+    scene_timeout_s: float | None = None,
 ) -> dict:
     """Run the perception benchmark and return its summary (medians per pipeline).
 
@@ -164,9 +165,12 @@ def run_perception(
     same seed, nor a training scene of the segmenter (its seeds are drawn separately). The
     rows go to ``out / "scenes.jsonl"`` as each scene finishes; ``resume`` keeps those of a
     killed run and runs the scenes they lack (:func:`tabgrasp.bench.runner.run_jobs`).
-    Scenes run in ``workers`` local processes (1: this one) or Ray tasks (``backend``,
-    :class:`tabgrasp.execution.Backend`), each loading the segmenter once; a scene whose
-    worker dies or hangs stops the run.
+    Scenes run in ``workers`` local processes (1: this one, with no guard against a crash)
+    or Ray tasks (``backend``, :class:`tabgrasp.execution.Backend`), each loading the
+    segmenter once. A scene whose worker dies (a segfault, an OOM kill), or runs past
+    ``scene_timeout_s``, gets one row per pipeline ``{"seed", "pipeline", "reason":
+    "crashed" | "timeout"}`` and the run goes on; the summary counts them per pipeline
+    (``crashed``, ``timeout``) and leaves them out of every median.
     """
     if isinstance(n_scenes, bool) or int(n_scenes) != n_scenes or n_scenes < 1:
         raise ValueError(f"n_scenes must be a positive integer, got {n_scenes!r}")
@@ -179,13 +183,20 @@ def run_perception(
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
     bar = tqdm(total=int(n_scenes), unit="scene", disable=not progress)
+    from .planning import scene_seed  # planning imports this module for its observers
+
+    def on_failure(index: int, reason: str) -> list[dict]:
+        seed_of_scene = scene_seed(seed + 1000, index)
+        return [{"seed": seed_of_scene, "pipeline": c.name, "reason": reason} for c in configs]
+
     records = run_jobs(
         [(seed, i, configs, out is not None and i == 0) for i in range(int(n_scenes))],
         scene_records,
-        None,
+        on_failure,
         workers=workers,
         rows_path=None if out is None else out / "scenes.jsonl",
         resume=resume,
+        timeout_s=scene_timeout_s,
         progress=bar.update,
         backend=backend,
     )
@@ -212,7 +223,10 @@ def summarize_perception(records: list[dict], configs, **run) -> dict:
     result = {"run": run, "pipelines": {}}
     for config in configs:
         rows = [r for r in records if r["pipeline"] == config.name]
+        failed = [r["reason"] for r in rows if "reason" in r]
+        rows = [r for r in rows if "reason" not in r]
         row = {"scenes": len(rows), "config": _config_dict(config)}
+        row.update(crashed=failed.count("crashed"), timeout=failed.count("timeout"))
         for key in ("chamfer_mm", "accuracy_median_mm", "completeness", "completeness_near"):
             row[f"median_{key}"] = _median([r.get(key) for r in rows])
         row["median_purity"] = _median([r["purity"] for r in rows])

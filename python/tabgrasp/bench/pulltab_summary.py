@@ -74,7 +74,15 @@ def _per_axis(found: list[dict]) -> dict:
 
 
 def summarize_pulltabs(rows: list[dict]) -> dict:
-    """The summary of per-tab records (see the module docstring)."""
+    """The summary of per-tab records (see the module docstring); the rows of scenes whose
+    worker crashed or timed out (they carry a ``reason``) are listed under ``failed_scenes``
+    and counted nowhere else."""
+    failed = [
+        {key: r[key] for key in ("scene_index", "scene_seed", "reason")}
+        for r in rows
+        if "reason" in r
+    ]
+    rows = [r for r in rows if "reason" not in r]
     found = [r for r in rows if r["found"]]
     accepted = np.array([r["ok"] for r in found], dtype=bool).reshape(-1, 5)
     seconds = np.array([r["seconds"] for r in rows])
@@ -114,6 +122,7 @@ def summarize_pulltabs(rows: list[dict]) -> dict:
             "edge_ports": _group([r for r in rows if is_edge_port(r["port"])]),
             "middle_ports": _group([r for r in rows if not is_edge_port(r["port"])]),
         },
+        "failed_scenes": failed,
     }
 
 

@@ -37,20 +37,20 @@ import dataclasses
 import functools
 import json
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from .._environment import describe_environment, torch_threads
 from ..execution import Backend
-from ..perception.pulltab import DetectionConfig, describe_model
-from ..perception.pulltab.look import LookConfig, look_and_detect, look_poses
-from ..sim import SceneConfig, SimulatedRobot, StereoRig, make_scene, random_appearance
-from ..sim.render import TAB_COLORS
+from ..perception.pulltab import describe_model
+from ..perception.pulltab.look import look_and_detect, look_poses
+from ..sim import SceneConfig, SimulatedRobot, make_scene, random_appearance
 from ..switch import port_hinge
 from .planning import scene_seed
 from .plots import detection_panel, pick_panels, plot_detections
+from .pulltab_config import PullTabBenchConfig, TruthSegmenter
+from .pulltab_records import tab_record, truth_crop_masks
 from .pulltab_summary import read_tab_rows, summarize_pulltabs
 from .runner import run_jobs
 
@@ -64,177 +64,8 @@ __all__ = [
     "summarize_pulltabs",
 ]
 
-STRONG_BEND_DEG = 20.0
 _APPEARANCE_TAG = 0x62746162  # "btab"
 _PANELS = 12
-
-
-@dataclass(frozen=True)
-class PullTabBenchConfig:
-    """How the benchmark looks at the tabs.
-
-    Attributes
-    ----------
-    distance : float
-        Working distance of the rig from the nominal tip, m.
-    height : float
-        Rig above the nominal tip, m (the rig looks straight in; from above it sees the
-        tab's upper face).
-    extra_heights : tuple of float
-        More rig poses at the same distance and these heights (m); each pose's stereo pair is
-        detected on its own and merged with the first (4 views for one extra pose): a
-        vertical baseline next to the rig's horizontal one, at the cost of one more render
-        and detection.
-    second_look_below : float or None
-        Take the ``extra_heights`` poses only when the first pose's detection is unsure: no
-        tab, or a confidence of k1, k2 or k5 below this (None: always take them).
-    masks : str
-        ``"learned"`` (the segmenter) or ``"truth"`` (the simulator's tab mask as the
-        segmentation: isolates the key point error).
-    max_tabs_per_scene : int or None
-        Look at only the first tabs of each scene (None: all; for quick checks).
-    ports : str
-        ``"all"`` (every tab of each scene) or ``"target"`` (only the scene's target tab, the
-        one the planning loop reaches for: the protocol routes neighbouring cables over it,
-        so it is seen worse than the average tab). A target is seen exactly as in the
-        ``"all"`` run of the same seed (the same appearance), so the two pair up tab by tab.
-    flip_average : bool
-        The key point model averages each crop with its mirror image (the shipped default;
-        False halves its work).
-    detection : DetectionConfig
-    rig : StereoRig
-    """
-
-    distance: float = 0.2
-    height: float = 0.03
-    extra_heights: tuple[float, ...] = ()
-    second_look_below: float | None = None
-    masks: str = "learned"
-    max_tabs_per_scene: int | None = None
-    ports: str = "all"
-    flip_average: bool = True
-    detection: DetectionConfig = dataclasses.field(default_factory=DetectionConfig)
-    rig: StereoRig = dataclasses.field(default_factory=StereoRig)
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "extra_heights", self.look.extra_heights)  # checks the look
-        if self.masks not in ("learned", "truth"):
-            raise ValueError("PullTabBenchConfig.masks must be 'learned' or 'truth'")
-        tabs = self.max_tabs_per_scene
-        if tabs is not None and (isinstance(tabs, bool) or not isinstance(tabs, int) or tabs < 1):
-            raise ValueError("PullTabBenchConfig.max_tabs_per_scene must be an int >= 1 or None")
-        if self.ports not in ("all", "target"):
-            raise ValueError("PullTabBenchConfig.ports must be 'all' or 'target'")
-        if self.ports == "target" and tabs is not None:
-            raise ValueError(
-                "PullTabBenchConfig: max_tabs_per_scene has no use with ports='target'"
-            )
-
-    @property
-    def look(self) -> LookConfig:
-        """The robot's side of these settings."""
-        return LookConfig(
-            self.distance, self.height, self.extra_heights, self.second_look_below, self.detection
-        )
-
-
-class TruthSegmenter:
-    """A 'segmenter' that answers every prompt with the true tab masks of the current crops.
-
-    The benchmark sets the crop masks (:meth:`set_crops`, in view order) before each
-    detection; the key points then see a perfect segmentation.
-    """
-
-    def __init__(self) -> None:
-        self.crop_masks: np.ndarray | None = None
-
-    def set_crops(self, crop_masks: np.ndarray) -> None:
-        self.crop_masks = crop_masks
-
-    def segment_batch(self, images, boxes, points, labels) -> np.ndarray:
-        if self.crop_masks is None or len(self.crop_masks) != len(images):
-            raise ValueError("TruthSegmenter: set_crops() first, one mask per crop")
-        return self.crop_masks.copy()
-
-
-def _is_black(rgb) -> bool:
-    black = np.array(TAB_COLORS["black"])
-    return bool(np.abs(np.asarray(rgb) - black).max() < 0.05)
-
-
-def _mask_iou(predicted: np.ndarray, truth: np.ndarray) -> float:
-    union = np.count_nonzero(predicted | truth)
-    return float(np.count_nonzero(predicted & truth) / union) if union else 1.0
-
-
-def _triangulated_error(cameras, pixels: np.ndarray, truth: np.ndarray) -> np.ndarray:
-    """(5,) mm error of the points triangulated from (V, 5, 2) pixels."""
-    from ..triangulation import triangulate
-
-    if not np.isfinite(pixels).all():
-        return np.full(5, np.nan)
-    result = triangulate(cameras, pixels)
-    return 1e3 * np.linalg.norm(np.asarray(result.points) - truth, axis=1)
-
-
-def _truth_crop_masks(views, tab: int, hinge, crop_size: int) -> np.ndarray | None:
-    from ..perception.prompts import first_prompt
-    from ..switch import crop_origin
-
-    masks = []
-    for view in views:
-        camera = view.camera
-        origin = crop_origin(
-            first_prompt(camera, hinge).box, crop_size, camera.width, camera.height
-        )
-        if origin is None:
-            return None
-        u0, v0 = int(origin[0]), int(origin[1])
-        masks.append(view.tab_ids[v0 : v0 + crop_size, u0 : u0 + crop_size] == tab)
-    return np.array(masks)
-
-
-def _tab_record(scene, tab: int, views, detection, seconds: float) -> dict:
-    """Every number the summary needs for one tab."""
-    truth = scene.keypoints[tab]
-    cameras = [view.camera for view in views]
-    projected = np.stack([camera.project(truth) for camera in cameras])
-    params = scene.tab_params[tab]
-    record = {
-        "tab_index": tab,
-        "port": int(scene.occupied_ports[tab]),
-        "style": params.style,
-        "black": _is_black(params.rgb),
-        "bend_deg": float(params.bend_deg),
-        "strong_bend": abs(params.bend_deg) >= STRONG_BEND_DEG,
-        "found": bool(detection.found),
-        "failure": detection.failure,
-        "seconds": seconds,
-        "truth_mask_pixels": [int(np.count_nonzero(v.tab_ids == tab)) for v in views],
-    }
-    if not np.isfinite(detection.first_keypoints_2d).all():
-        return record
-    first_2d = np.linalg.norm(detection.first_keypoints_2d - projected, axis=-1)
-    refined_2d = np.linalg.norm(detection.keypoints_2d - projected, axis=-1)
-    record.update(
-        error_2d_first_px=first_2d.round(4).tolist(),
-        error_2d_refined_px=refined_2d.round(4).tolist(),
-        iou_first=[_mask_iou(m, v.tab_ids == tab) for m, v in zip(detection.first_masks, views)],
-        iou_refined=[_mask_iou(m, v.tab_ids == tab) for m, v in zip(detection.masks, views)],
-        error_3d_first_mm=_triangulated_error(cameras, detection.first_keypoints_2d, truth)
-        .round(5)
-        .tolist(),
-    )
-    if detection.found:
-        error_xyz = 1e3 * (detection.keypoints - truth)
-        record.update(
-            error_3d_mm=np.linalg.norm(error_xyz, axis=1).round(5).tolist(),
-            error_3d_xyz_mm=error_xyz.round(5).tolist(),
-            ok=detection.ok.tolist(),
-            confidence=detection.confidence.round(4).tolist(),
-            reprojection_error_px=np.asarray(detection.reprojection_error).round(4).tolist(),
-        )
-    return record
 
 
 def look_at_port(scene, hinge: np.ndarray, config: PullTabBenchConfig, appearance) -> list:
@@ -294,14 +125,14 @@ def _scene_tabs(index: int, seed: int, config: PullTabBenchConfig, models) -> li
     for scene, tab, hinge, appearance in ports:
 
         def set_true_masks(views, tab=tab, hinge=hinge):
-            crop_masks = _truth_crop_masks(views, tab, hinge, config.detection.crop_size)
+            crop_masks = truth_crop_masks(views, tab, hinge, config.detection.crop_size)
             segmenter.set_crops(crop_masks if crop_masks is not None else np.zeros((0, 1, 1)))
 
         hook = set_true_masks if config.masks == "truth" else None
         capture = SimulatedRobot(scene, config.rig, appearance).capture
         look = look_and_detect(capture, hinge, config.look, models, hook)
         views, detection = look.views, look.detection
-        record = _tab_record(scene, tab, views, detection, look.seconds)
+        record = tab_record(scene, tab, views, detection, look.seconds)
         record["poses"] = look.poses
         # Wall time depends on whoever else uses the CPU; process time (all threads) less so.
         record["cpu_seconds"] = look.cpu_seconds
@@ -364,6 +195,7 @@ def run_pulltabs(
     keypoint_weights=None,
     workers: int = 1,
     backend: Backend | str | None = None,
+    scene_timeout_s: float | None = None,
 ) -> dict:
     """Run the benchmark on ``n_scenes`` scenes (every tab of each).
 
@@ -387,10 +219,15 @@ def run_pulltabs(
     keypoint_weights : path or sequence of paths, optional
         Trained key point models (several: their ensemble; default: the shipped pair).
     workers : int
-        Scenes at once: local processes (1: this one) or Ray tasks; a scene whose worker
-        dies or hangs stops the run.
+        Scenes at once: local processes (1: this one, with no guard against a crash) or Ray
+        tasks. A scene whose worker dies (a segfault, an OOM kill) gets one row
+        ``{"scene_index", "scene_seed", "reason": "crashed"}`` in place of its tabs' rows,
+        and the run goes on; the summary lists such scenes under ``failed_scenes``.
     backend : tabgrasp.execution.Backend or str, optional
         Local worker processes (the default) or Ray tasks.
+    scene_timeout_s : float, optional
+        With workers: a scene running longer than this (s) gets such a row with
+        ``"reason": "timeout"``.
 
     Returns
     -------
@@ -435,13 +272,18 @@ def run_pulltabs(
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
     bar = tqdm(total=n_scenes, desc="scenes", disable=not progress)
+
+    def on_failure(index: int, reason: str) -> list[dict]:
+        return [{"scene_index": index, "scene_seed": seeds[index], "reason": reason}]
+
     rows = run_jobs(
         [(i, seed, config, weights, models if in_memory else None) for i in range(n_scenes)],
         scene_tab_rows,
-        None,
+        on_failure,
         workers=workers,
         rows_path=None if out is None else out / "tabs.jsonl",
         resume=resume,
+        timeout_s=scene_timeout_s,
         progress=bar.update,
         backend=backend,
     )

@@ -31,8 +31,11 @@ def data_pulltabs(args: argparse.Namespace) -> int:
         resume=args.resume,
         workers=args.workers,
         backend=backend_from(args),
+        scene_timeout_s=args.scene_timeout,
     )
     counts = summary["counts"]
+    for failed in summary["failed_scenes"]:
+        print(f"scene {failed['scene_index']} (seed {failed['seed']}) {failed['reason']}: skipped")
     print(
         f"{counts['samples']} samples ({counts['loop']} loop, {counts['solid']} solid) from "
         f"{counts['scenes']} scenes, {counts['views']} views in {summary['wall_time_s']:.0f} s "
@@ -190,7 +193,7 @@ def add_commands(commands) -> None:
         "--resume", action="store_true", help="go on with an interrupted generation in --out"
     )
     pulltabs.add_argument("--quiet", action="store_true", help="no progress bar")
-    add_execution_options(pulltabs, workers=1)
+    add_execution_options(pulltabs, workers=1, scene_timeout=True)
     pulltabs.set_defaults(run=data_pulltabs)
 
     train = commands.add_parser("train", help="train the learned models").add_subparsers(

@@ -43,9 +43,10 @@ centred             (N,) bool         the pose was taken in front of this tab
 ``crop_size``, ``image_size`` [width, height], ``rig``, ``generator`` (the
 :class:`PullTabDataConfig`), ``keypoint_names``, ``param_columns``, ``fields``, ``shards``
 (file and sample count each), ``scene_seeds``, ``counts`` (scenes, poses, views, samples,
-loop / solid, centred, rejected candidates). The same ``n``, ``seed`` and config give the
-same files (renders are deterministic on one machine); timings are returned by
-:func:`generate_pulltab_dataset` and never written.
+loop / solid, centred, rejected candidates), ``failed_scenes`` (scenes whose worker crashed
+or timed out: ``scene_index``, ``seed``, ``reason``; none in a run without faults). The same
+``n``, ``seed`` and config give the same files (renders are deterministic on one machine);
+timings are returned by :func:`generate_pulltab_dataset` and never written.
 """
 
 from __future__ import annotations
