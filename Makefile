@@ -1,6 +1,6 @@
 # One entry point for newcomers and CI. Every target installs what it needs by itself.
 #   make test    - Debian headers, venv, editable install, C++ tests, C++ consumer, the build
-#                  without the Debian headers (test-packaging), pytest
+#                  without the Debian headers (test-packaging), pytest, the fuzz corpus replay
 #   make demo    - the main job: `tabgrasp run`, the robot's whole job on a few scenes (README)
 #   make demo-planning - the planning benchmark on a short run, the paper's planner against ours
 #   make bench   - the kernel benchmarks (Google Benchmark + the Python comparison)
@@ -26,7 +26,7 @@ SCENES ?= 50
 WORKERS ?= 2
 
 .PHONY: deps venv test test-cpp test-packaging test-python demo demo-planning bench stubs lint clean \
-  test-sanitize fuzz fuzz-smoke fuzz-build
+  test-sanitize fuzz fuzz-smoke fuzz-build fuzz-replay
 
 deps:
 	@missing=""; for p in $(DEBIAN_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
@@ -45,7 +45,7 @@ $(VENV)/.installed: pyproject.toml CMakeLists.txt $(wildcard bindings/* include/
 
 venv: $(VENV)/.installed
 
-test: test-cpp test-packaging test-python
+test: test-cpp test-packaging test-python fuzz-replay
 
 test-cpp: deps
 	cmake -S . -B $(BUILD)/cpp -G Ninja -DTABGRASP_BUILD_TESTS=ON -DTABGRASP_BUILD_BENCHMARKS=ON
@@ -107,6 +107,11 @@ SANITIZE_PY_TESTS := $(addprefix tests/python/test_,camera.py triangulation.py k
 SAN_SITE := $(BUILD)/sanitize-py/site
 SAN_ENV := ASAN_OPTIONS=detect_leaks=0:abort_on_error=1:strict_string_checks=1 \
   UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
+# The ASan runtime must come before the uninstrumented interpreter, and libstdc++ with it: ASan
+# looks up the real __cxa_throw when it starts, and python does not link libstdc++ (it arrives
+# later with _core), so without it the first C++ exception aborts in ASan's interceptor
+# ("CHECK failed: ... real___cxa_throw ... != (0)").
+SAN_PRELOAD = $$($(SAN_CXX) -print-file-name=libasan.so) $$($(SAN_CXX) -print-file-name=libstdc++.so)
 
 test-sanitize: venv
 	cmake -S . -B $(BUILD)/sanitize -G Ninja -DTABGRASP_BUILD_TESTS=ON -DCMAKE_BUILD_TYPE=Debug \
@@ -126,11 +131,11 @@ test-sanitize: venv
 	cp $(BUILD)/sanitize-py/bindings/_core*.so $(SAN_SITE)/tabgrasp/
 	# detect_leaks=0: CPython (and numpy) keep interned objects and arenas alive until exit by
 	# design, which LeakSanitizer reports by the thousand; the C++ suite above runs with leaks on.
-	$(SAN_ENV) LD_PRELOAD=$$($(SAN_CXX) -print-file-name=libasan.so) \
+	$(SAN_ENV) LD_PRELOAD="$(SAN_PRELOAD)" \
 	  PYTHONPATH=$(CURDIR)/$(SAN_SITE):$$($(PY) -c "import sysconfig; print(sysconfig.get_paths()['purelib'])") \
 	  $(PY) -S -c "import tabgrasp._core as c, sys; print('ASan core:', c.__file__); \
 	    sys.exit('$(SAN_SITE)' not in c.__file__)"
-	$(SAN_ENV) LD_PRELOAD=$$($(SAN_CXX) -print-file-name=libasan.so) \
+	$(SAN_ENV) LD_PRELOAD="$(SAN_PRELOAD)" \
 	  PYTHONPATH=$(CURDIR)/$(SAN_SITE):$$($(PY) -c "import sysconfig; print(sysconfig.get_paths()['purelib'])") \
 	  $(PY) -S -m pytest -q -p no:cacheprovider $(SANITIZE_PY_TESTS)
 
@@ -153,6 +158,15 @@ fuzz: fuzz-build
 	  $(FUZZ_BUILD)/fuzz_$$f -max_total_time=$(FUZZ_SECONDS) -print_final_stats=1 \
 	    -artifact_prefix=$(FUZZ_BUILD)/crash-$$f- $(FUZZ_BUILD)/corpus/$$f tests/fuzz/corpus/$$f \
 	    2>&1 | tail -n 12 || exit 1; done
+
+# Every committed corpus input through its harness once (files, not the folder: libFuzzer
+# then mutates nothing and writes nothing): the regression gate of the fuzz findings, part of
+# `make test`. About 3 s once built; the build is ~2 min on 2 cores (docs/reliability.md).
+fuzz-replay: fuzz-build
+	@for f in $(FUZZERS); do \
+	  $(FUZZ_BUILD)/fuzz_$$f tests/fuzz/corpus/$$f/* > $(FUZZ_BUILD)/replay-$$f.log 2>&1 \
+	    || { tail -n 60 $(FUZZ_BUILD)/replay-$$f.log; echo "fuzz_$$f: a corpus input fails"; exit 1; }; \
+	  echo "fuzz_$$f: $$(grep -c '^Executed' $(FUZZ_BUILD)/replay-$$f.log) corpus inputs replayed"; done
 
 # 30 s each over the committed corpus (read-only: new inputs go to a scratch directory).
 fuzz-smoke: fuzz-build
