@@ -64,8 +64,10 @@ test-packaging: deps
 test-python: venv
 	$(PY) -m pytest -q tests/python
 
-# The Python tests without those marked slow (each over ~20 s here: training, the pull tab
-# models' held-out renders, multi-scene benchmark runs); `make test` still runs everything.
+# The Python tests without those marked slow (one test over about 3.5 s here: training, the
+# pull tab models' held-out renders, multi-scene and fault runs, the GL-backend subprocesses, the
+# Ray cluster, the notebook); `make test` still runs everything. About 2.5 minutes here under
+# load: the rest is ~450 tests of well under a second each (docs/reliability.md).
 .PHONY: test-fast
 test-fast: venv
 	$(PY) -m pytest -q -m "not slow" tests/python

@@ -165,6 +165,7 @@ def _run_in_fork(target, *args):
             child.kill()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("runtime", ["onnxruntime", "torchscript"])
 def test_a_forked_child_runs_the_networks_its_parent_ran_on_two_threads(two_threads, runtime):
     """A bug fixed: with two torch threads in the parent, a forked child hung at its first

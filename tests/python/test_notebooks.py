@@ -19,6 +19,7 @@ def test_there_are_notebooks():
     assert any(path.name == "quickstart.ipynb" for path in NOTEBOOKS), NOTEBOOKS
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[path.stem for path in NOTEBOOKS])
 def test_notebook_runs(path, tmp_path, monkeypatch):
     notebook = nbformat.read(path, as_version=4)

@@ -77,6 +77,7 @@ def test_planning_on_ray_gives_the_local_outcomes_scene_by_scene(ray_cluster, tm
     assert local_run["backend"] == {"name": "local"}
 
 
+@pytest.mark.slow
 def test_ray_tasks_stream_rows_and_record_crashed_and_hung_ones(ray_cluster, tmp_path):
     backend = Backend("ray", ray_cluster)
     path = tmp_path / "rows.jsonl"

@@ -189,6 +189,7 @@ def test_goal_error_moves_every_goal_by_the_same_offset():
     assert _goals_with_error(scene, np.zeros(3)) == (scene, None)
 
 
+@pytest.mark.slow
 def test_bench_reseat_writes_rows_funnel_and_resumes(tmp_path):
     import json
 

@@ -55,6 +55,7 @@ def test_a_crashed_worker_is_recorded_and_the_run_goes_on(tmp_path):
     assert rows[3]["reason"] == "crashed"
 
 
+@pytest.mark.slow
 def test_a_hung_job_times_out_and_the_run_goes_on():
     started = time.monotonic()
     rows = run_jobs([(i,) for i in range(4)], hang_on_two, failure_rows, workers=2, timeout_s=3)

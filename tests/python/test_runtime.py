@@ -91,6 +91,7 @@ def _child_env(backend: str) -> dict:
     return env
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("backend", ["egl", "osmesa"])
 def test_models_load_after_a_render_under_either_backend(backend):
     # Mesa's LLVM is mapped by the render (EGL) or by importing MuJoCo (OSMesa); Triton
