@@ -43,3 +43,10 @@ def test_routing_keeps_the_built_shape_as_its_reference():
 def test_an_unknown_rest_shape_is_refused():
     with pytest.raises(ValueError, match="cable_rest_shape"):
         SceneConfig(cable_rest_shape="coiled")
+
+
+def test_each_physics_model_has_its_own_rest_shape_unless_told():
+    assert SceneConfig().rest_shape == "routing"  # the published records' model, bit for bit
+    assert SceneConfig(physics="faithful").rest_shape == "straight"
+    assert SceneConfig(physics="faithful", cable_rest_shape="routing").rest_shape == "routing"
+    assert SceneConfig(physics="faithful").changes() == {"physics": "faithful"}

@@ -295,6 +295,7 @@ def run_integrated(
     scene_timeout_s: float | None = None,
     backend=None,
     truth_inputs=(),
+    config: SceneConfig | None = None,
 ) -> dict:
     """Run the integrated job over ``n_scenes`` and return its summary.
 
@@ -320,6 +321,10 @@ def run_integrated(
         Perceived inputs replaced by the simulator's truth, from
         :data:`tabgrasp.bench.truth_inputs.TRUTH_INPUTS` (default none: everything
         perceived); the summary records them.
+    config : SceneConfig, optional
+        The scenes' physics and geometry (default ``SceneConfig()``); parametric tabs and the
+        reseat task are switched on in it, and the summary records what differs from the
+        default (``scene_config``).
     """
     if isinstance(n_scenes, bool) or int(n_scenes) != n_scenes or n_scenes < 1:
         raise ValueError(f"n_scenes must be a positive integer, got {n_scenes!r}")
@@ -336,7 +341,9 @@ def run_integrated(
     started = time.perf_counter()
     rig_path = str(calibrated_rig(rig, seed))
     calibrate_s = time.perf_counter() - started
-    config = SceneConfig(tab_model="parametric", reseat=ReseatConfig())
+    config = (config or SceneConfig()).replace(
+        tab_model="parametric", reseat=(config and config.reseat) or ReseatConfig()
+    )
     jobs = [
         (scene_seed(seed, i), rig_path, config, scan, planner, truth_inputs)
         for i in range(int(n_scenes))
@@ -363,6 +370,7 @@ def run_integrated(
         backend=backend.describe(),
         scan=scan,
         truth_inputs=list(truth_inputs),
+        rest_shape=config.rest_shape,
         scene_config=config.changes(),
         rig=rig_path,
         calibrate_s=calibrate_s,

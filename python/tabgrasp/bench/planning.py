@@ -375,6 +375,7 @@ def run_planning(
         cable_segmenter=cable_model,
         tab_model=(config or SceneConfig()).tab_model,
         physics=(config or SceneConfig()).physics,
+        rest_shape=(config or SceneConfig()).rest_shape,
         scene_config=(config or SceneConfig()).changes(),
         environment=describe_environment(threads),
     )

@@ -223,6 +223,7 @@ def run_reseat_bench(
         tab_model=config.tab_model,
         goal_error_mm=float(goal_error_mm),
         reseat=dataclasses.asdict(config.reseat),
+        rest_shape=config.rest_shape,
         scene_config=config.changes(),
         wall_time_s=time.perf_counter() - started,
         environment=describe_environment(),

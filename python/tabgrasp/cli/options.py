@@ -28,9 +28,10 @@ def add_rest_shape_option(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--rest-shape",
         choices=REST_SHAPES,
-        default="routing",
-        help="the cables' stress-free shape: the routing they are built along (default) or "
-        "a straight cord's",
+        default=None,
+        help="the cables' stress-free shape: the routing they are built along or a straight "
+        "cord's (default: the physics model's own, routing under paper-replication, straight "
+        "under faithful)",
     )
 
 

@@ -6,11 +6,13 @@ import argparse
 from pathlib import Path
 
 from ..bench.truth_inputs import TRUTH_INPUTS
-from .options import add_execution_options, backend_from
+from ..sim.config import PHYSICS_MODELS
+from .options import add_execution_options, add_rest_shape_option, backend_from
 
 
 def run(args: argparse.Namespace) -> int:
     from ..bench.integrated import run_integrated
+    from ..sim import SceneConfig
 
     summary = run_integrated(
         args.scenes,
@@ -25,6 +27,7 @@ def run(args: argparse.Namespace) -> int:
         scene_timeout_s=args.scene_timeout,
         backend=backend_from(args),
         truth_inputs=args.truth or (),
+        config=SceneConfig(physics=args.physics, cable_rest_shape=args.rest_shape),
     )
     row = summary["planners"][args.planner]
     funnel = ", ".join(f"{stage} {s['reached']}" for stage, s in row["funnel"].items())
@@ -60,6 +63,13 @@ def add_commands(commands) -> None:
         help="replace this perceived input by the simulator's truth (repeat for several): "
         "what each perceived input costs",
     )
+    parser.add_argument(
+        "--physics",
+        choices=PHYSICS_MODELS,
+        default="paper-replication",
+        help="scene physics (as bench planning's)",
+    )
+    add_rest_shape_option(parser)
     add_execution_options(parser, workers=1, scene_timeout=True)
     parser.add_argument("--resume", action="store_true", help="continue OUT/scenes.jsonl")
     parser.add_argument("--no-progress", action="store_true")

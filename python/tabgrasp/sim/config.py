@@ -19,10 +19,12 @@ from dataclasses import dataclass
 
 from .reseat_config import ReseatConfig
 
-__all__ = ["PHYSICS_MODELS", "REST_SHAPES", "SceneConfig"]
+__all__ = ["PHYSICS_MODELS", "PHYSICS_REST_SHAPE", "REST_SHAPES", "SceneConfig"]
 
 PHYSICS_MODELS = ("paper-replication", "faithful")
 REST_SHAPES = ("routing", "straight")
+#: Each physics model's own rest shape (``cable_rest_shape=None``; docs/decisions/0027).
+PHYSICS_REST_SHAPE = {"paper-replication": "routing", "faithful": "straight"}
 
 
 @dataclass(frozen=True)
@@ -91,12 +93,14 @@ class SceneConfig:
         step; armature slows the oscillation without changing any equilibrium shape, and
         the cable stays quasi-static anyway because its joints are overdamped). At the
         defaults this is 2e-7 kg m^2; below about 7 steps per period the chains explode.
-    cable_rest_shape : str
-        The cables' stress-free shape: 'routing' (default; the spline each cable is built
-        along, so a pushed cable springs back to its routing) or 'straight' (a real cord's:
-        every ball joint's spring reference is the straight chain, and the routing spline is
-        only the initial pose, from which the cable settles between its boot and its tie;
-        :mod:`tabgrasp.sim.rest_shape`).
+    cable_rest_shape : str or None
+        The cables' stress-free shape: 'routing' (the spline each cable is built along, so a
+        pushed cable springs back to its routing) or 'straight' (a real cord's: every ball
+        joint's spring reference is the straight chain, and the routing spline is only the
+        initial pose, from which the cable settles between its boot and its tie;
+        :mod:`tabgrasp.sim.rest_shape`). None (default): the physics model's own
+        (:attr:`rest_shape`): 'routing' under 'paper-replication' (its records bit for bit),
+        'straight' under 'faithful' (measured: docs/decisions/0027).
     cable_slack : float
         Extra cable length relative to the spline's arc length, 2 % (choice: real cables
         are never taut); the capsule count is then rounded up to a whole number and the
@@ -260,7 +264,7 @@ class SceneConfig:
     cable_bending_stiffness: float = 1e-4
     cable_damping_time: float = 0.02
     cable_joint_period_steps: float = 14.0
-    cable_rest_shape: str = "routing"
+    cable_rest_shape: str | None = None
     cable_slack: float = 0.02
     cable_friction: float = 0.5
     # bundles (paper, choice)
@@ -336,7 +340,7 @@ class SceneConfig:
             raise ValueError(
                 f"SceneConfig.physics must be one of {PHYSICS_MODELS}, got {self.physics!r}"
             )
-        if self.cable_rest_shape not in REST_SHAPES:
+        if self.cable_rest_shape is not None and self.cable_rest_shape not in REST_SHAPES:
             raise ValueError(
                 f"SceneConfig.cable_rest_shape must be one of {REST_SHAPES}, "
                 f"got {self.cable_rest_shape!r}"
@@ -509,6 +513,12 @@ class SceneConfig:
     def bundle_x(self) -> float:
         """|x| of the bundle cylinder centres (the switch edges)."""
         return 0.5 * self.n_columns * self.port_pitch_x
+
+    @property
+    def rest_shape(self) -> str:
+        """The cables' stress-free shape in effect: ``cable_rest_shape`` or the physics
+        model's own (:data:`PHYSICS_REST_SHAPE`)."""
+        return self.cable_rest_shape or PHYSICS_REST_SHAPE[self.physics]
 
     @property
     def cable_joint_stiffness(self) -> float:

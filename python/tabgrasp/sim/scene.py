@@ -439,6 +439,6 @@ def make_scene(seed: int, config: SceneConfig | None = None) -> Scene:
     layout = sample_layout(seed, config)
     spec, builds = build_spec(layout, config)
     model = spec.compile()
-    if config.cable_rest_shape == "straight":
+    if config.rest_shape == "straight":
         straighten_rest_shape(model, [build.body_names for build in builds])
     return Scene(seed, config, layout, model, builds)
