@@ -51,13 +51,16 @@ class CubicSpline3 {
     detail::requireFinite(control_, "control points");
   }
 
-  /// Fits the ordered `points` (N, 3); N >= 4 distinct consecutive points.
+  /// Fits the ordered `points` (N, 3); N >= 4 distinct consecutive points, each coordinate
+  /// within detail::maxSquarableCoordinate() (3.35e153 m in double): beyond it a chord length
+  /// can overflow to inf, which made the normalised parameters NaN and the knot span index
+  /// of a point fall outside the normal equations (a heap write out of bounds).
   template <typename Derived>
   static CubicSpline3 fit(const Eigen::MatrixBase<Derived>& points,
                           const SplineFitOptions<Scalar>& options = {},
                           std::vector<Scalar>* parameters_out = nullptr) {
     detail::require(points.cols() == 3, "points must have 3 columns");
-    detail::requireFinite(points, "points");
+    detail::requireSquarable(points, "points");
     const Eigen::Index n = points.rows();
     detail::require(n >= kDegree + 1, "a cubic spline fit needs at least 4 points");
     detail::require(options.smoothing >= Scalar(0) && std::isfinite(options.smoothing),
@@ -128,8 +131,10 @@ class CubicSpline3 {
     return points;
   }
 
-  /// Closest point of the curve to `query`: a dense sample brackets the minimum, then a
-  /// golden-section search refines it, so far-apart local minima cannot trap it.
+  /// Closest point of the curve to `query`: a dense sample (samplesForProjection(): 20 per
+  /// control point, at most 4000, evenly spaced in t, both ends included) brackets the
+  /// minimum, then a golden-section search refines it, so far-apart local minima cannot trap
+  /// it. The answer is never farther than the nearest of those samples.
   ///
   /// The query and the control points must lie within detail::maxSquarableCoordinate()
   /// (3.35e153 m in double) on every axis, else std::invalid_argument: the search compares
@@ -155,10 +160,20 @@ class CubicSpline3 {
         low = a;
       }
     }
-    const Scalar t = Scalar(0.5) * (low + high);
-    const Vector3<Scalar> closest = evaluate(t);
+    // The bracket's midpoint never reaches its edge, so a minimum at an end of the curve
+    // (t = 0 or 1) would come back up to 1e-12 in t inside it, which a steep end turns
+    // into micrometres: keep the best sample when the refined point is no nearer.
+    Scalar t = Scalar(0.5) * (low + high);
+    Vector3<Scalar> closest = evaluate(t);
+    if (!((closest - query).squaredNorm() < best_squared)) {
+      t = parameterOfSample(best, count);
+      closest = evaluate(t);
+    }
     return {(closest - query).norm(), t, closest};
   }
+
+  /// How many evenly spaced samples project() starts from.
+  int samplesForProjection() const { return std::min(20 * nControl(), 4000); }
 
   /// Arc length by Gauss-Legendre quadrature per knot span.
   Scalar length() const {
@@ -198,7 +213,6 @@ class CubicSpline3 {
   }
 
  private:
-  int samplesForProjection() const { return std::min(20 * nControl(), 4000); }
   static Scalar parameterOfSample(int i, int count) {
     return static_cast<Scalar>(i) / static_cast<Scalar>(count - 1);
   }

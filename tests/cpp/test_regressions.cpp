@@ -156,5 +156,38 @@ TEST(Regressions, SplineProjectionRefusesCoordinatesWhoseSquaresOverflow) {
   EXPECT_THROW(huge.project(Vector3<double>::Zero()), std::invalid_argument);
 }
 
+// fuzz_spline (regression-project-steep-end): the nearest point was the curve's start, but
+// the golden-section bracket's midpoint stays up to 1e-12 in t inside the bracket, and with a
+// control point 1e5 m out that is a few tenths of a micrometre: project was farther than its
+// own first sample. It now keeps the sample when the refined point is no nearer.
+TEST(Regressions, SplineProjectionOntoASteepEndIsTheEndItself) {
+  Points3<double> control(4, 3);
+  control << 0, 0, 0, 1e5, 0, 0, 2e5, 1, 0, 1, 2, 0;  // leaves the origin at 3e5 m per unit t
+  const CubicSpline3<double> steep({0, 0, 0, 0, 1, 1, 1, 1}, control);
+  const auto projection = steep.project(Vector3<double>(-1, 0, 0));
+  EXPECT_EQ(projection.parameter, 0.0);
+  EXPECT_EQ(projection.distance, 1.0);  // the origin, exactly 1 m away
+  EXPECT_EQ(projection.closest, Vector3<double>::Zero());
+}
+
+// fuzz_spline (regression-fit-point-at-dbl-max): a point at -DBL_MAX made its chord length
+// inf, the normalised parameters 0 ... 0, NaN, and findSpan of NaN an index past the normal
+// equations: Eigen's assertion in the harness, a heap write out of bounds in a release build
+// (the Python binding aborted with "corrupted size vs. prev_size"). fit refuses such points.
+TEST(Regressions, SplineFitRefusesPointsWhoseChordsOverflow) {
+  Points3<double> points(6, 3);
+  points << 0, 0, 0, 1, 0, 0, 2, 0, 0, 3, 1, 0, 4, 0, 0, 0, -std::numeric_limits<double>::max(), 0;
+  SplineFitOptions<double> options;
+  options.n_control = 4;
+  EXPECT_THROW(CubicSpline3<double>::fit(points, options), std::invalid_argument);
+  // A large curve inside the bound fits, with chord-length parameters 0, 0.25, ..., 1.
+  Points3<double> large(5, 3);
+  for (int i = 0; i < 5; ++i) large.row(i) << 1e150 * i, 0, 0;
+  std::vector<double> parameters;
+  const auto line = CubicSpline3<double>::fit(large, options, &parameters);
+  for (int i = 0; i < 5; ++i) EXPECT_NEAR(parameters[i], 0.25 * i, 1e-15);
+  EXPECT_NEAR(line.evaluate(0.5).x(), 2e150, 1e-9 * 2e150);
+}
+
 }  // namespace
 }  // namespace tabgrasp

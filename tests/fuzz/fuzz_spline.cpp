@@ -3,8 +3,9 @@
 // made has clamped, non-decreasing knots over [0, 1] (fit) and finite control points;
 // evaluation clamps its parameter to the knot domain, is finite, and rejects NaN with
 // std::invalid_argument; project refuses exactly the coordinates beyond
-// maxSquarableCoordinate and otherwise finds a finite distance no farther than the sampled
-// curve's nearest; the fit's parameters run from 0 to 1, increasing.
+// maxSquarableCoordinate and otherwise finds a finite distance no farther than the nearest of
+// its starting samples (samplesForProjection, ends included); the fit's parameters run from 0 to 1,
+// increasing.
 #include <algorithm>
 
 #include "fuzz_common.hpp"
@@ -64,8 +65,9 @@ void checkSpline(const CubicSpline3<double>& spline, double magnitude, FuzzedDat
     FUZZ_CHECK(std::isfinite(projection.distance) && projection.distance >= 0, "distance");
     FUZZ_CHECK(projection.parameter >= 0 && projection.parameter <= 1, "parameter %g",
                projection.parameter);
-    const double nearest_sample =
-        (samples.rowwise() - query.transpose()).rowwise().norm().minCoeff();
+    // project's documented bound: no farther than the nearest of its own starting samples.
+    const Points3<double> grid = spline.sample(spline.samplesForProjection());
+    const double nearest_sample = (grid.rowwise() - query.transpose()).rowwise().norm().minCoeff();
     FUZZ_CHECK(projection.distance <= nearest_sample * (1 + 1e-9) + 1e-12,
                "project: %g, a sample is %g away", projection.distance, nearest_sample);
   }

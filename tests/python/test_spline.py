@@ -86,3 +86,11 @@ def test_projection_of_far_queries():
         line.project([1e300, 0.0, 0.0])
     distances, _, _ = line.project([[0.5, 0.0, 1e150], [0.5, 0.25, 0.0]])
     np.testing.assert_allclose(distances, [1e150, 0.25], rtol=1e-12)
+
+
+def test_a_fit_through_a_point_whose_chord_overflows_raises():
+    # The chord length to -DBL_MAX was inf, the parameters NaN, and the fit wrote past its
+    # normal equations (the process aborted: "corrupted size vs. prev_size").
+    points = [[0, 0, 0], [1, 0, 0], [2, 0, 0], [3, 1, 0], [4, 0, 0], [0, -np.finfo(float).max, 0]]
+    with pytest.raises(ValueError, match="beyond"):
+        tabgrasp.CubicSpline3.fit(points, n_control=4)
