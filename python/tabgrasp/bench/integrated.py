@@ -2,9 +2,11 @@
 
 Per scene, in order: the rig file (calibrated once per rig, cached), the switch from its
 pose, the first look at the target tab (learned), the cable scan (local by default), the
-learned cable masks, reconstruction and tracing, the target cable, the plan, the push, the
-final look, the grasp and the reseat. Perception and planning run through
-:class:`tabgrasp.sim.truth_guard.TruthGuardedScene`; the truth is read only to score a
+learned cable masks, reconstruction and tracing, the target cable, the start in front of the
+cables seen, the plan, the push, the final look, the grasp and the reseat
+(``truth_inputs`` swaps one input for the simulator's: :mod:`tabgrasp.bench.truth_inputs`).
+Perception and planning run through :class:`tabgrasp.sim.truth_guard.TruthGuardedScene`;
+the truth is read only to score a
 finished scene (errors of each perceived quantity, the target cable's choice, the reseat's
 stages). The summary is the reseat benchmark's funnel with ``tab_found`` in front, the
 target choice with its Wilson interval, the errors and the time per stage.
