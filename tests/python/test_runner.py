@@ -26,7 +26,7 @@ def crash_on_three(x: int) -> list[dict]:
 
 def hang_on_two(x: int) -> list[dict]:
     if x == 2:
-        time.sleep(60)
+        time.sleep(300)
     return [{"value": x}]
 
 
@@ -57,9 +57,11 @@ def test_a_crashed_worker_is_recorded_and_the_run_goes_on(tmp_path):
 
 @pytest.mark.slow
 def test_a_hung_job_times_out_and_the_run_goes_on():
+    # The deadline counts from the job's hand-out, so it must cover a worker's start-up on a
+    # loaded machine (3 s once did not); the hang is far beyond it and the run well within.
     started = time.monotonic()
-    rows = run_jobs([(i,) for i in range(4)], hang_on_two, failure_rows, workers=2, timeout_s=3)
-    assert time.monotonic() - started < 30
+    rows = run_jobs([(i,) for i in range(4)], hang_on_two, failure_rows, workers=2, timeout_s=15)
+    assert time.monotonic() - started < 120
     assert [r.get("reason") for r in rows] == [None, None, "timeout", None]
 
 
