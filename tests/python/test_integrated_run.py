@@ -122,3 +122,16 @@ def test_with_every_input_true_the_run_is_the_reseat_benchmark():
     assert stages and {k: ours[k] for k in stages} == {k: reference[k] for k in stages}
     assert ours["reseat_first_failure"] == reference["reseat_first_failure"]
     assert ours["success"] == reference["success"]
+
+
+def test_a_resume_with_other_settings_is_refused(tmp_path):
+    from tabgrasp.bench.integrated import _check_resumed_rows
+
+    rows = tmp_path / "scenes.jsonl"
+    row = {"index": 0, "truth_inputs": ["cables"], "rest_shape": "routing", "reason": "success"}
+    rows.write_text(json.dumps(row) + "\n")
+    _check_resumed_rows(rows, ("cables",), "routing")  # the same settings: fine
+    with pytest.raises(ValueError, match="truth inputs"):
+        _check_resumed_rows(rows, (), "routing")
+    with pytest.raises(ValueError, match="rest shape"):
+        _check_resumed_rows(rows, ("cables",), "straight")

@@ -55,19 +55,26 @@ def test_loose_points_count_like_a_traced_cable():
     np.testing.assert_array_equal(as_line, as_points)
 
 
-def test_a_cable_where_the_box_would_start_pushes_the_start_up():
-    # A cable through the box's volume at the first height, in front of p_p: no y there works.
-    line = _cable_across_lane(PP[1] - 0.010, PP[2] + RULE.start_height)
+def test_a_cable_along_the_lane_just_above_the_box_raises_the_start():
+    # Along y over the whole crop depth, at x = pp.x, half a radius above the box's top at
+    # the first height: every start there overlaps it (inflated by r), at the second height
+    # too; at the third the box clears it, but it then lies in the lane and reaches p_p, so
+    # only the pass without the lane rule finds a start: straight above p_p, 8 mm higher.
+    z0 = PP[2] + RULE.start_height
+    z = z0 + 0.5 * RULE.gripper_size[2] + 0.5 * RULE.cable_radius
+    y = np.arange(CROP_CENTER[1] - 0.5 * CROP_SIZE[1], PP[1] + 1e-9, 0.0005)
+    line = np.column_stack([np.full_like(y, PP[0]), y, np.full_like(y, z)])
     p0, free = choose_start(PP, CROP_CENTER, CROP_SIZE, [line], RULE)
     assert free
-    low = p0 + np.array([-0.005, -0.030, -0.003])
-    high = p0 + np.array([0.005, 0.0, 0.003])
-    inside = np.all((line >= low - RULE.cable_radius) & (line <= high + RULE.cable_radius), axis=1)
-    assert not inside.any()
+    np.testing.assert_allclose(p0, [PP[0], PP[1], z0 + 2 * 0.004], atol=1e-12)
 
 
 def test_the_scene_start_is_the_rule_on_its_true_cables():
     scene = make_scene(5)
+    # The start the scene's own search chose before the rule moved here (kept bit for bit).
+    np.testing.assert_array_equal(
+        scene.p0, [0.07350000000000001, -0.049975358801949706, 0.012936882840383402]
+    )
     p0, free = choose_start(
         scene.pp,
         scene.crop_center,

@@ -158,16 +158,18 @@ def test_the_detected_goal_loop_runs_on_estimates_only(scene, rig):
     )
     planned = SceneWithGoals(guarded, estimate)
     true_start = scene.p0.copy()
-    p0, _ = perceived_start(planned, cables)  # the robot's own start, from its scan
-    guarded.set_start(p0)
-    record = run_strategy(
-        planned,
-        strategy("tabgrasp"),
-        observer=cables,
-        final_goal=goals.final_goal_hook(guarded.capture, hinge, drop),
-        plan_correction_above=PLANNED_CORRECTION_ABOVE,
-    )
-    scene.set_start(true_start)  # the module's scene, as the other tests expect it
+    try:
+        p0, _ = perceived_start(planned, cables)  # the robot's own start, from its scan
+        guarded.set_start(p0)
+        record = run_strategy(
+            planned,
+            strategy("tabgrasp"),
+            observer=cables,
+            final_goal=goals.final_goal_hook(guarded.capture, hinge, drop),
+            plan_correction_above=PLANNED_CORRECTION_ABOVE,
+        )
+    finally:
+        scene.set_start(true_start)  # the module's scene, as the other tests expect it
     # Scored against the truth only now, outside the guard.
     truth = scene.keypoints[scene.target_cable]
     error_mm = 1e3 * np.linalg.norm(planned.estimate.keypoints - truth, axis=1)

@@ -36,7 +36,7 @@ from ..sim.truth_guard import TruthGuardedScene
 from ..switch import port_hinge
 from .planning import _progress_bar, scene_seed
 from .reseat import _not_started, summarize_reseat, write_reseat_summary
-from .runner import jsonable, run_jobs
+from .runner import jsonable, read_rows, run_jobs
 from .stats import wilson_interval
 from .truth_inputs import TrueCables, check_truth_inputs, true_goal_estimate
 
@@ -162,6 +162,7 @@ def run_integrated_scene(
     started = time.perf_counter()
     scene = make_scene(seed, config)
     record = {"planner": planner, "seed": seed, "target_port": scene.target_port}
+    record.update(truth_inputs=list(truth_inputs), rest_shape=config.rest_shape)
     record["build_time_s"] = time.perf_counter() - started
     started = time.perf_counter()
     guarded = TruthGuardedScene(scene, rig)
@@ -228,6 +229,21 @@ def run_integrated_scene(
         timings["reseat"] = time.perf_counter() - reseat_started
     record.update(timings_s=timings, wall_time_s=time.perf_counter() - started)
     return [record]
+
+
+def _check_resumed_rows(path: Path, truth_inputs: tuple, rest_shape: str) -> None:
+    """Refuse to resume rows written with other truth inputs or another rest shape (or by a
+    version that recorded neither): the summary would label them with this run's settings."""
+    for row in read_rows(path):
+        if row.get("reason") in ("crashed", "timeout"):
+            continue
+        written = (row.get("truth_inputs"), row.get("rest_shape"))
+        if written != (list(truth_inputs), rest_shape):
+            raise ValueError(
+                f"{path}: its rows were written with truth inputs {written[0]} and rest shape "
+                f"{written[1]}, this run has {list(truth_inputs)} and {rest_shape}; resume "
+                "with the same settings or use another --out"
+            )
 
 
 def _failed_record(planner: str, reason: str, seed: int) -> dict:
@@ -350,6 +366,8 @@ def run_integrated(
         (scene_seed(seed, i), rig_path, config, scan, planner, truth_inputs)
         for i in range(int(n_scenes))
     ]
+    if resume and out is not None:
+        _check_resumed_rows(Path(out) / "scenes.jsonl", truth_inputs, config.rest_shape)
     bar = _progress_bar(len(jobs), progress)
     records = run_jobs(
         jobs,

@@ -4,8 +4,9 @@
 most; the run's summary records which (``truth_inputs``). The names:
 
 * ``cameras``: the rig file a perfect calibration would write (the simulated cameras' own K,
-  distortion and mounting, and the true switch pose), :func:`tabgrasp.sim.calibration_run.
-  true_rig`; the images are still rendered through the lens and undistorted.
+  distortion and mounting, and the true switch pose,
+  :func:`tabgrasp.sim.calibration_run.true_rig`); the images are still rendered through the
+  lens and undistorted.
 * ``cables``: the planner gets the simulated cables' joint points instead of the scan's
   traced clouds (the robot's start is chosen from them too).
 * ``keypoints``: the target tab's true key points instead of the first look's, and no final

@@ -100,7 +100,7 @@ class SceneConfig:
         initial pose, from which the cable settles between its boot and its tie;
         :mod:`tabgrasp.sim.rest_shape`). None (default): the physics model's own
         (:attr:`rest_shape`): 'routing' under 'paper-replication' (its records bit for bit),
-        'straight' under 'faithful' (measured: docs/decisions/0027).
+        'straight' under 'faithful' (why: docs/decisions/0027).
     cable_slack : float
         Extra cable length relative to the spline's arc length, 2 % (choice: real cables
         are never taut); the capsule count is then rounded up to a whole number and the
@@ -464,6 +464,9 @@ class SceneConfig:
         out = {}
         for field in dataclasses.fields(self):
             value, base = getattr(self, field.name), getattr(default, field.name)
+            if isinstance(base, tuple):  # a list or an array given for a tuple field
+                value = tuple(float(v) for v in value)
+                base = tuple(float(v) for v in base)
             if value != base:
                 if dataclasses.is_dataclass(value):
                     value = dataclasses.asdict(value)

@@ -2,8 +2,8 @@
 
 A ball joint's spring pulls its body towards the joint's reference orientation, which
 MuJoCo takes from the model's pose (``qpos_spring``, the body orientations it was built
-with). The chain is built along the routing spline, so by default the routing is stress
-free and a pushed cable springs back to it. A real cord's stress-free shape is straight:
+with). The chain is built along the routing spline, so without this function the routing
+is stress free and a pushed cable springs back to it. A real cord's stress-free shape is straight:
 :func:`straighten_rest_shape` sets each cable joint's reference to the rotation that undoes
 its body's built orientation relative to its parent, so that the springs pull towards a
 straight chain, while the built routing stays the initial pose the cable settles from.

@@ -61,7 +61,8 @@ class Scene(SceneRendering, SceneEvaluation, ReseatMechanics):
         :func:`tabgrasp.start_pose.choose_start` (:meth:`set_start` replaces it with the
         robot's own choice).
     p0_is_free : bool
-        Whether p0 was found free of cables.
+        Whether the scene's own p0 was found free of cables (not updated by
+        :meth:`set_start`).
     crop_center, crop_size : (3,) arrays
         The planner's crop box (centre pp + crop_center_offset).
     gripper_size : (3,) array
