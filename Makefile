@@ -45,7 +45,7 @@ $(VENV)/.installed: pyproject.toml CMakeLists.txt $(wildcard bindings/* include/
 
 venv: $(VENV)/.installed
 
-test: test-cpp test-packaging test-python fuzz-replay
+test: test-cpp test-packaging test-python fuzz-smoke
 
 test-cpp: deps
 	cmake -S . -B $(BUILD)/cpp -G Ninja -DTABGRASP_BUILD_TESTS=ON -DTABGRASP_BUILD_BENCHMARKS=ON
@@ -170,11 +170,13 @@ fuzz-replay: fuzz-build
 	    || { tail -n 60 $(FUZZ_BUILD)/replay-$$f.log; echo "fuzz_$$f: a corpus input fails"; exit 1; }; \
 	  echo "fuzz_$$f: $$(grep -c '^Executed' $(FUZZ_BUILD)/replay-$$f.log) corpus inputs replayed"; done
 
-# 30 s each over the committed corpus (read-only: new inputs go to a scratch directory).
+# 30 s each over the committed corpus (read-only: new inputs go to a scratch directory). It
+# replays the corpus first, so it fails on a regression of any finding; the fixed seed makes a
+# slower machine explore a prefix of the same inputs (docs/decisions/0026).
 fuzz-smoke: fuzz-build
 	@for f in $(FUZZERS); do rm -rf $(FUZZ_BUILD)/smoke/$$f; mkdir -p $(FUZZ_BUILD)/smoke/$$f; \
 	  echo "fuzz_$$f: 30 s"; \
-	  $(FUZZ_BUILD)/fuzz_$$f -max_total_time=30 -print_final_stats=1 \
+	  $(FUZZ_BUILD)/fuzz_$$f -seed=1 -max_total_time=30 -print_final_stats=1 \
 	    -artifact_prefix=$(FUZZ_BUILD)/crash-$$f- $(FUZZ_BUILD)/smoke/$$f tests/fuzz/corpus/$$f \
 	    > $(FUZZ_BUILD)/smoke-$$f.log 2>&1 || { tail -n 60 $(FUZZ_BUILD)/smoke-$$f.log; exit 1; }; \
 	  grep -E "stat::number_of_executed_units|Done" $(FUZZ_BUILD)/smoke-$$f.log | tr '\n' ' '; echo; done
