@@ -21,6 +21,7 @@ import json
 from pathlib import Path
 
 from tabgrasp.bench.planning import run_planning
+from tabgrasp.bench.runner import read_rows
 from tabgrasp.bench.stats import wilson_interval
 from tabgrasp.sim import SceneConfig
 
@@ -36,7 +37,7 @@ TARGET_AGREEMENT = 0.97
 
 def outcomes(folder: Path) -> dict[tuple[int, str], tuple[bool, str]]:
     """(seed, planner) -> (success, reason) of a finished run's rows."""
-    rows = [json.loads(line) for line in (folder / "scenes.jsonl").read_text().splitlines()]
+    rows = read_rows(folder / "scenes.jsonl")
     return {(r["seed"], r["planner"]): (bool(r["success"]), str(r["reason"])) for r in rows}
 
 

@@ -31,11 +31,10 @@ from ..planning.strategies import strategy
 from ..sim import SceneConfig, make_scene
 from ..sim.geometry import segments_inside_box
 from ..sim.reseat import STAGES, run_reseat
-from ..sim.reseat_config import ReseatConfig
 from ..sim.truth_guard import TruthGuardedScene
 from ..switch import port_hinge
 from .planning import _progress_bar, scene_seed
-from .reseat import _not_started, summarize_reseat, write_reseat_summary
+from .reseat import _not_started, reseat_config, summarize_reseat, write_reseat_summary
 from .runner import jsonable, read_rows, run_jobs
 from .stats import wilson_interval
 from .truth_inputs import TrueCables, check_truth_inputs, true_goal_estimate
@@ -359,9 +358,7 @@ def run_integrated(
     started = time.perf_counter()
     rig_path = str(calibrated_rig(rig, seed))
     calibrate_s = time.perf_counter() - started
-    config = (config or SceneConfig()).replace(
-        tab_model="parametric", reseat=(config and config.reseat) or ReseatConfig()
-    )
+    config = reseat_config(config).replace(tab_model="parametric")
     jobs = [
         (scene_seed(seed, i), rig_path, config, scan, planner, truth_inputs)
         for i in range(int(n_scenes))

@@ -41,10 +41,8 @@ def straighten_rest_shape(model: mujoco.MjModel, cable_body_names) -> int:
     for names in cable_body_names:
         for name in names:
             body = model.body(name)
-            if int(body.jntnum[0]) != 1:
-                raise ValueError(f"{name}: a cable body must carry one ball joint")
             joint = int(body.jntadr[0])
-            if model.jnt_type[joint] != mujoco.mjtJoint.mjJNT_BALL:
+            if int(body.jntnum[0]) != 1 or model.jnt_type[joint] != mujoco.mjtJoint.mjJNT_BALL:
                 raise ValueError(f"{name}: a cable body must carry one ball joint")
             adr = int(model.jnt_qposadr[joint])
             # The body's orientation relative to its parent is body_quat * q; q = conj(body_quat)
