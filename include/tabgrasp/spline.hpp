@@ -202,13 +202,18 @@ class CubicSpline3 {
     }
     const Scalar total = parameters.back();
     detail::require(total > Scalar(0), "points are all identical");
+    for (Scalar& parameter : parameters) parameter /= total;
+    // Checked after the normalisation: a step that is distinct in metres can still vanish in
+    // the quotient (a subnormal step against a long curve), and the fit needs every
+    // parameter above its predecessor.
     for (Eigen::Index i = 1; i < points.rows(); ++i) {
       if (!(parameters[i] > parameters[i - 1])) {  // message built only on failure
         throw std::invalid_argument("consecutive points must be distinct (point " +
-                                    std::to_string(i) + " repeats its predecessor)");
+                                    std::to_string(i) +
+                                    " repeats its predecessor, or its step is too small to "
+                                    "resolve against the curve's length)");
       }
     }
-    for (Scalar& parameter : parameters) parameter /= total;
     return parameters;
   }
 

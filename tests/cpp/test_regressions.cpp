@@ -189,5 +189,23 @@ TEST(Regressions, SplineFitRefusesPointsWhoseChordsOverflow) {
   EXPECT_NEAR(line.evaluate(0.5).x(), 2e150, 1e-9 * 2e150);
 }
 
+// fuzz_spline (regression-fit-parameters-underflow, found by CI's smoke run on a faster
+// machine): every step was distinct in metres, but a step of a few denormals against a
+// curve 1e12 long normalised to zero, so two chord-length parameters were equal and fit
+// returned them as increasing. The distinctness check now runs on the normalised parameters.
+TEST(Regressions, SplineFitRefusesStepsThatVanishInTheNormalisedParameters) {
+  const double tiny = std::numeric_limits<double>::denorm_min();
+  Points3<double> points(5, 3);
+  points << 0, 0, 0, tiny, 0, 0, 2 * tiny, 0, 0, 1e12, 0, 0, 2e12, 1, 0;
+  SplineFitOptions<double> options;
+  options.n_control = 4;
+  EXPECT_THROW(CubicSpline3<double>::fit(points, options), std::invalid_argument);
+  // The same shape with resolvable steps fits, its parameters strictly increasing.
+  points.block(1, 0, 2, 1) << 3e11, 6e11;
+  std::vector<double> parameters;
+  CubicSpline3<double>::fit(points, options, &parameters);
+  for (int i = 1; i < 5; ++i) EXPECT_GT(parameters[i], parameters[i - 1]);
+}
+
 }  // namespace
 }  // namespace tabgrasp

@@ -94,3 +94,15 @@ def test_a_fit_through_a_point_whose_chord_overflows_raises():
     points = [[0, 0, 0], [1, 0, 0], [2, 0, 0], [3, 1, 0], [4, 0, 0], [0, -np.finfo(float).max, 0]]
     with pytest.raises(ValueError, match="beyond"):
         tabgrasp.CubicSpline3.fit(points, n_control=4)
+
+
+def test_a_fit_whose_steps_vanish_against_its_length_raises():
+    # Steps of a few denormals are distinct in metres but normalise to zero against a curve
+    # 1e12 m long: the parameters were equal and the fit took them.
+    tiny = np.nextafter(0.0, 1.0)
+    points = [[0, 0, 0], [tiny, 0, 0], [2 * tiny, 0, 0], [1e12, 0, 0], [2e12, 1, 0]]
+    with pytest.raises(ValueError, match="too small to resolve"):
+        tabgrasp.CubicSpline3.fit(points, n_control=4)
+    points[1][0], points[2][0] = 3e11, 6e11
+    spline = tabgrasp.CubicSpline3.fit(points, n_control=4)
+    assert np.isfinite(spline.evaluate(0.5)).all()
