@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 
+from tabgrasp.grasp_goals import GoalRule
 from tabgrasp.perception.cables import PerceptionConfig, PerceptionObserver
 from tabgrasp.planning.goals import PLANNED_CORRECTION_ABOVE, DetectedGoals, SceneWithGoals
 from tabgrasp.planning.loop import perceived_start, run_strategy
@@ -38,7 +39,8 @@ def main() -> int:
     robot = SimulatedRobot(scene, appearance=loop_appearance(scene))
     hinge = port_hinge(scene, scene.target_port)  # the switch model: where the port is
 
-    estimate = goals.first_look(robot.capture, hinge, scene.config.pregrasp_drop)
+    rule = GoalRule.from_config(scene.config)  # p_p, p_f from the key points and the hinge
+    estimate = goals.first_look(robot.capture, hinge, rule)
     if not estimate.found:
         print("the target tab was not found")
         return 1
@@ -58,7 +60,7 @@ def main() -> int:
         strategy(args.planner),
         keep_path=True,
         observer=cables,
-        final_goal=goals.final_goal_hook(robot.capture, hinge, scene.config.pregrasp_drop),
+        final_goal=goals.final_goal_hook(robot.capture, hinge, rule),
         plan_correction_above=PLANNED_CORRECTION_ABOVE,  # a longer correction is planned
     )
     print(

@@ -12,13 +12,9 @@ import numpy as np
 import pytest
 
 from tabgrasp.bench.planning import _keypoint_error_m, run_planning, run_scene, scene_seed
+from tabgrasp.grasp_goals import GoalRule, grasp_goals
 from tabgrasp.perception.pulltab.look import LookConfig
-from tabgrasp.planning.goals import (
-    FINAL_LOOK_POSES,
-    GoalEstimate,
-    SceneWithGoals,
-    goals_from_keypoints,
-)
+from tabgrasp.planning.goals import FINAL_LOOK_POSES, GoalEstimate, SceneWithGoals
 from tabgrasp.planning.loop import run_strategy
 from tabgrasp.planning.strategies import strategy
 from tabgrasp.sim import SceneConfig, SimulatedRobot, loop_appearance, make_scene
@@ -38,18 +34,36 @@ def scene():
     return make_scene(scene_seed(BENCH_SEED, 1), PARAMETRIC)
 
 
+def goals_of(scene, keypoints):
+    """The robot's rule on ``keypoints`` at the scene's true hinge: (pp, pf)."""
+    hinge = port_hinge(scene, scene.target_port)
+    return grasp_goals(keypoints, GoalRule.from_config(scene.config), hinge)
+
+
 def test_goals_from_true_keypoints_are_the_scenes_goals(scene):
-    pp, pf = goals_from_keypoints(scene.keypoints[scene.target_cable], scene.config.pregrasp_drop)
+    pp, pf = goals_of(scene, scene.keypoints[scene.target_cable])
     np.testing.assert_allclose(pp, scene.pp, atol=1e-12)
     np.testing.assert_allclose(pf, scene.pf, atol=1e-12)
+    # this scene's tab rises to its tip: p_p is at the ceiling under the boot, not 12 mm
+    # under k5 (the scene's geometry in closed form: the boot's axis at top_row_z)
+    config = scene.config
+    ceiling = (
+        config.top_row_z
+        - config.cable_radius
+        - 0.5 * config.gripper_height
+        - config.pregrasp_boot_clearance
+    )
+    k5 = scene.keypoints[scene.target_cable][4]
+    assert k5[2] - config.pregrasp_drop > ceiling
+    np.testing.assert_allclose(pp, [k5[0], k5[1], ceiling], atol=1e-12)
     with pytest.raises(ValueError, match=r"\(5, 3\)"):
-        goals_from_keypoints(np.zeros((4, 3)), 0.012)
+        goals_of(scene, np.zeros((4, 3)))
 
 
 def test_scene_with_goals_plans_on_the_estimate_and_is_judged_on_the_truth(scene):
-    shift = np.array([0.0, 0.0, 0.002])  # a detection 2 mm too high
+    shift = np.array([0.002, 0.0, 0.0])  # a detection 2 mm to the side
     keypoints = scene.keypoints[scene.target_cable] + shift
-    pp, pf = goals_from_keypoints(keypoints, scene.config.pregrasp_drop)
+    pp, pf = goals_of(scene, keypoints)
     estimate = GoalEstimate(True, keypoints, pp, pf, 0.0)
     seen = SceneWithGoals(scene, estimate)
     np.testing.assert_allclose(seen.pp, scene.pp + shift)
@@ -163,8 +177,9 @@ def detected_records():
 @pytest.mark.skipif(torchvision is None, reason="needs torch + torchvision")
 def test_a_scene_planned_on_detected_goals_records_the_detection(detected_records):
     # Pinned on this seed (measured: the tab found after the higher second pair of views,
-    # k1..k5 errors 0.24, 0.80, 0.87, 1.62, 1.54 mm; the paper's rules find no path, ours
-    # succeed). Both planners share the one detection.
+    # k1..k5 errors 0.24, 0.80, 0.87, 1.62, 1.54 mm; its tab rises, so p_p is at the ceiling
+    # under the boot; the paper's rules end 1.17 mm off the true p_p, ours succeed). Both
+    # planners share the one detection.
     paper, ours = detected_records["paper"], detected_records["tabgrasp"]
     for record in (paper, ours):
         assert record["goals_found"] is True
@@ -174,9 +189,9 @@ def test_a_scene_planned_on_detected_goals_records_the_detection(detected_record
     # measured max here 1.62 mm, bound with a 0.4 mm margin.
     errors = np.array(paper["keypoint_error_mm"])
     assert np.all(errors < 2.0)
-    assert (paper["plan_status"], paper["reason"]) == ("no_path", "no_path")
+    assert (paper["plan_status"], paper["reason"]) == ("found", "tip_error")
     assert (ours["plan_status"], ours["reason"], ours["success"]) == ("found", "success", True)
-    # Judged against the true p_p after the final look re-detected the tab: measured 0.60 mm,
+    # Judged against the true p_p after the final look re-detected the tab: measured 0.56 mm,
     # below the first look's k5 error (1.54 mm), so the correction did its work.
     assert ours["tip_error"] * 1e3 < errors[4]
 
@@ -211,11 +226,10 @@ def test_a_final_goal_moves_the_gripper_there_and_none_leaves_the_run_alone(scen
 def test_a_long_final_correction_is_planned_and_ends_on_the_corrected_goal(scene):
     # Truth: the simulated tip at the end, against the true p_p the hook corrects to. The
     # run plans on a detection 3 mm to the side; the hook then hands over the truth.
-    drop = scene.config.pregrasp_drop
     truth = scene.keypoints[scene.target_cable]
     off = truth + np.array([0.003, 0.0, 0.0])
-    first = GoalEstimate(True, off, *goals_from_keypoints(off, drop), 0.0)
-    corrected = GoalEstimate(True, truth, *goals_from_keypoints(truth, drop), 0.0)
+    first = GoalEstimate(True, off, *goals_of(scene, off), 0.0)
+    corrected = GoalEstimate(True, truth, *goals_of(scene, truth), 0.0)
 
     def correct(now):
         now.use(corrected)
@@ -245,12 +259,11 @@ def test_a_long_final_correction_is_planned_and_ends_on_the_corrected_goal(scene
 
 
 def test_scene_with_goals_takes_a_later_estimate(scene):
-    drop = scene.config.pregrasp_drop
     truth = scene.keypoints[scene.target_cable]
-    first = GoalEstimate(True, truth, *goals_from_keypoints(truth, drop), 0.0)
+    first = GoalEstimate(True, truth, *goals_of(scene, truth), 0.0)
     seen = SceneWithGoals(scene, first)
     later_points = truth + np.array([0.0, 0.001, 0.0])
-    later = GoalEstimate(True, later_points, *goals_from_keypoints(later_points, drop), 0.0, 2)
+    later = GoalEstimate(True, later_points, *goals_of(scene, later_points), 0.0, 2)
     seen.use(later)
     assert seen.estimate is later and seen.truth is scene
     np.testing.assert_allclose(seen.pp, scene.pp + [0.0, 0.001, 0.0], atol=1e-12)
@@ -281,10 +294,9 @@ def test_looking_again_at_an_unchanged_scene_changes_nothing(scene):
     goals = DetectedGoals(first=one_pose, final_poses=[(0.0, one_pose.height)])
     scene.reset()  # the gripper back at p0 (other tests of the module move it)
     capture, hinge = _robot_at_the_target(scene)
-    drop = scene.config.pregrasp_drop
-    first = goals.first_look(capture, hinge, drop)
+    first = goals.first_look(capture, hinge, GoalRule.from_config(scene.config))
     assert first.found, "the test scene's target should be found from one pose"
-    again, merged = goals.final_look(capture, hinge, first, drop)
+    again, merged = goals.final_look(capture, hinge, first, GoalRule.from_config(scene.config))
     assert merged and again.found and again.poses == first.poses + 1
     assert len(again.look.views) == len(first.look.views) + 2
     np.testing.assert_allclose(again.keypoints, first.keypoints, atol=1e-6)
@@ -293,7 +305,9 @@ def test_looking_again_at_an_unchanged_scene_changes_nothing(scene):
     )
     assert again.seconds > first.seconds
     with pytest.raises(ValueError, match="found"):
-        goals.final_look(capture, hinge, GoalEstimate(False, *([np.nan] * 4)), drop)
+        goals.final_look(
+            capture, hinge, GoalEstimate(False, *([np.nan] * 4)), GoalRule.from_config(scene.config)
+        )
 
 
 @pytest.mark.slow
@@ -306,9 +320,8 @@ def test_the_final_look_takes_every_pose_it_is_given(scene):
     goals = DetectedGoals(first=config)  # the final look from FINAL_LOOK_POSES
     scene.reset()
     capture, hinge = _robot_at_the_target(scene)
-    drop = scene.config.pregrasp_drop
-    first = goals.first_look(capture, hinge, drop)
-    again, merged = goals.final_look(capture, hinge, first, drop)
+    first = goals.first_look(capture, hinge, GoalRule.from_config(scene.config))
+    again, merged = goals.final_look(capture, hinge, first, GoalRule.from_config(scene.config))
     assert merged and again.poses == first.poses + 2
     views = again.look.views
     assert len(views) == len(first.look.views) + 4

@@ -290,7 +290,17 @@ def test_scene_key_points_are_the_model_placed_at_the_hinge(scene):
         droop = np.degrees(np.arctan2(-pose[2, 1], -pose[1, 1]))
         assert 1.0 <= droop <= 4.0  # the config's droop range, hinged as the box tabs
     target = scene.keypoints[scene.target_cable]
-    np.testing.assert_allclose(scene.pp, target[4] - [0, 0, config.pregrasp_drop])
+    # p_p below k5, but no higher than the gripper's top face 1 mm under the target's boot
+    # (its axis at the module centre, top_row_z; closed form of the config's geometry)
+    ceiling = (
+        config.top_row_z
+        - config.cable_radius
+        - 0.5 * config.gripper_height
+        - config.pregrasp_boot_clearance
+    )
+    expected = target[4] - [0, 0, config.pregrasp_drop]
+    expected[2] = min(expected[2], ceiling)
+    np.testing.assert_allclose(scene.pp, expected, atol=1e-15)
 
 
 def test_tab_geoms_are_named_visual_meshes_and_hidden_boxes(scene):

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from tabgrasp.camera import Camera
+from tabgrasp.grasp_goals import GoalRule
 from tabgrasp.perception.cables import PerceptionConfig, PerceptionObserver
 from tabgrasp.planning.goals import PLANNED_CORRECTION_ABOVE, DetectedGoals, SceneWithGoals
 from tabgrasp.planning.loop import observe, perceived_start, run_strategy
@@ -147,9 +148,9 @@ def test_the_detected_goal_loop_runs_on_estimates_only(scene, rig):
 
     guarded = TruthGuardedScene(scene, rig)
     goals = DetectedGoals()
-    drop = guarded.config.pregrasp_drop
+    rule = GoalRule.from_config(guarded.config)
     hinge = guarded.port_hinge(guarded.target_port)
-    estimate = goals.first_look(guarded.capture, hinge, drop)
+    estimate = goals.first_look(guarded.capture, hinge, rule)
     assert estimate.found
     cables = PerceptionObserver(
         PerceptionConfig(scan="local", masks="learned"),
@@ -165,7 +166,7 @@ def test_the_detected_goal_loop_runs_on_estimates_only(scene, rig):
             planned,
             strategy("tabgrasp"),
             observer=cables,
-            final_goal=goals.final_goal_hook(guarded.capture, hinge, drop),
+            final_goal=goals.final_goal_hook(guarded.capture, hinge, rule),
             plan_correction_above=PLANNED_CORRECTION_ABOVE,
         )
     finally:

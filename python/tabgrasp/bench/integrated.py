@@ -23,6 +23,7 @@ from scipy.spatial import cKDTree
 
 from .._environment import describe_environment
 from ..execution import Backend
+from ..grasp_goals import GoalRule
 from ..perception.cables import PerceptionConfig, PerceptionObserver
 from ..planning.goals import PLANNED_CORRECTION_ABOVE, DetectedGoals, SceneWithGoals
 from ..planning.loop import perceived_start, run_strategy
@@ -165,14 +166,14 @@ def run_integrated_scene(
     record["build_time_s"] = time.perf_counter() - started
     started = time.perf_counter()
     guarded = TruthGuardedScene(scene, rig)
-    drop = guarded.config.pregrasp_drop
+    rule = GoalRule.from_config(guarded.config)
     hinge = guarded.port_hinge(guarded.target_port)
     true_hinge = port_hinge(scene, scene.target_port)
     record["hinge_error_mm"] = 1e3 * float(np.linalg.norm(hinge - true_hinge))
     if "keypoints" in truth_inputs:
         estimate = true_goal_estimate(scene)
     else:
-        estimate = goals.first_look(guarded.capture, hinge, drop)
+        estimate = goals.first_look(guarded.capture, hinge, rule)
     timings = {"first_look": estimate.seconds}
     record["stage_tab_found"] = bool(estimate.found)
     truth = scene.keypoints[scene.target_cable]
@@ -194,7 +195,7 @@ def run_integrated_scene(
         )
     final_goal = None
     if "keypoints" not in truth_inputs:
-        final_goal = goals.final_goal_hook(guarded.capture, hinge, drop)
+        final_goal = goals.final_goal_hook(guarded.capture, hinge, rule)
     planned = SceneWithGoals(guarded, estimate)
     true_start = scene.p0.copy()
     p0, record["start_free"] = perceived_start(planned, observer)  # the first scan, cached

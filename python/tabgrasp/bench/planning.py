@@ -20,6 +20,7 @@ import numpy as np
 
 from .._environment import describe_environment, torch_threads
 from ..execution import Backend
+from ..grasp_goals import GoalRule
 from ..perception.cables import perception_config
 from ..planning.goals import (
     GOAL_SOURCES,
@@ -72,7 +73,7 @@ def run_scene(
     if source is not None:
         robot = SimulatedRobot(scene, appearance=loop_appearance(scene))
         hinge = port_hinge(scene, scene.target_port)
-        estimate = source.first_look(robot.capture, hinge, scene.config.pregrasp_drop)
+        estimate = source.first_look(robot.capture, hinge, GoalRule.from_config(scene.config))
         goal_record = _estimate_record(estimate, scene)
     records = []
     for name in planners:
@@ -128,7 +129,8 @@ def _estimate_record(estimate: GoalEstimate, scene) -> dict:
 def _final_look_hook(source: DetectedGoals, robot: SimulatedRobot, hinge: np.ndarray):
     """:meth:`DetectedGoals.final_goal_hook`, its record with the final k5 error (mm,
     against the simulator's k5)."""
-    hook = source.final_goal_hook(robot.capture, hinge, robot.scene.config.pregrasp_drop)
+    rule = GoalRule.from_config(robot.scene.config)
+    hook = source.final_goal_hook(robot.capture, hinge, rule)
 
     def final_goal(planned: SceneWithGoals) -> tuple[np.ndarray, dict]:
         goal, fields = hook(planned)

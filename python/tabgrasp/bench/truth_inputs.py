@@ -19,7 +19,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..planning.goals import GoalEstimate, goals_from_keypoints
+from ..grasp_goals import GoalRule, grasp_goals
+from ..planning.goals import GoalEstimate
+from ..switch import port_hinge
 
 __all__ = ["TRUTH_INPUTS", "TrueCables", "check_truth_inputs", "true_goal_estimate"]
 
@@ -42,9 +44,11 @@ def check_truth_inputs(names) -> tuple[str, ...]:
 
 
 def true_goal_estimate(scene) -> GoalEstimate:
-    """The goals from the target tab's true key points (an unguarded scene)."""
+    """The goals from the target tab's true key points (an unguarded scene) at the true
+    hinge: the scene's own ``pp``, ``pf``."""
     keypoints = np.array(scene.keypoints[scene.target_cable], dtype=float)
-    pp, pf = goals_from_keypoints(keypoints, scene.config.pregrasp_drop)
+    hinge = port_hinge(scene, scene.target_port)
+    pp, pf = grasp_goals(keypoints, GoalRule.from_config(scene.config), hinge)
     return GoalEstimate(True, keypoints, pp, pf, 0.0, poses=0)
 
 

@@ -4,8 +4,9 @@ The robot looks at the target port before it plans (:meth:`DetectedGoals.first_l
 rig in front of the port's hinge, a stereo pair, a second pair 2 cm higher when the first is
 unsure) and plans to
 
-* ``p_p = k5 - (0, 0, pregrasp_drop)`` and ``p_f`` from the detected k1, k2
-  (:func:`goals_from_keypoints`), the crop centred on that ``p_p``;
+* ``p_p`` below the detected k5 and ``p_f`` below the detected k1, k2, under the ceiling of
+  the target cable's boot at the estimated hinge (:func:`tabgrasp.grasp_goals.grasp_goals`),
+  the crop centred on that ``p_p``;
 * the target cable chosen by the detected k5.
 
 Once the gripper has pushed the other cables down and arrived under the tab, the cables no
@@ -26,6 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._runtime import one_torch_thread
+from ..grasp_goals import GoalRule, grasp_goals
 from ..perception.pulltab import GOAL_KEYPOINTS, describe_model, load_pulltab_models
 from ..perception.pulltab.look import Look, LookConfig, check_offsets, look_and_detect, merge_looks
 
@@ -37,7 +39,6 @@ __all__ = [
     "DetectedGoals",
     "GoalEstimate",
     "SceneWithGoals",
-    "goals_from_keypoints",
 ]
 
 #: Where the goals come from: the simulator's key points, or the detected pull tab.
@@ -81,41 +82,16 @@ class GoalEstimate:
     look: Look | None = field(default=None, repr=False, compare=False)
 
     @classmethod
-    def from_look(cls, look: Look, pregrasp_drop: float) -> GoalEstimate:
-        """The goals of a look's detection (not found unless k1, k2 and k5 were triangulated)."""
+    def from_look(cls, look: Look, rule: GoalRule, hinge) -> GoalEstimate:
+        """The goals of a look's detection (not found unless k1, k2 and k5 were triangulated),
+        by ``rule`` at the port's ``hinge`` (3,), m."""
         detection = look.detection
         if not (detection.found and bool(detection.ok[GOAL_KEYPOINTS].all())):
             nan = np.full(3, np.nan)
             return cls(False, np.full((5, 3), np.nan), nan, nan, look.seconds, look.poses, look)
         keypoints = np.asarray(detection.keypoints, dtype=float)
-        pp, pf = goals_from_keypoints(keypoints, pregrasp_drop)
+        pp, pf = grasp_goals(keypoints, rule, hinge)
         return cls(True, keypoints, pp, pf, look.seconds, look.poses, look)
-
-
-def goals_from_keypoints(
-    keypoints: np.ndarray, pregrasp_drop: float
-) -> tuple[np.ndarray, np.ndarray]:
-    """``p_p`` and ``p_f`` from k1..k5 by the scene's rule (see :class:`tabgrasp.sim.Scene`).
-
-    Parameters
-    ----------
-    keypoints : (5, 3) array
-        k1..k5, m.
-    pregrasp_drop : float
-        ``p_p`` lies this far below k5, m.
-
-    Returns
-    -------
-    pp, pf : (3,) arrays
-        ``p_f`` is below the middle of k1, k2 at the height of ``p_p``.
-    """
-    keypoints = np.asarray(keypoints, dtype=float)
-    if keypoints.shape != (5, 3):
-        raise ValueError(f"keypoints must be (5, 3), got {keypoints.shape}")
-    pp = keypoints[4] - np.array([0.0, 0.0, pregrasp_drop])
-    k1, k2 = keypoints[0], keypoints[1]
-    pf = np.array([0.5 * (k1[0] + k2[0]), 0.5 * (k1[1] + k2[1]), pp[2]])
-    return pp, pf
 
 
 class DetectedGoals:
@@ -150,7 +126,7 @@ class DetectedGoals:
         one_torch_thread()
 
     def first_look(
-        self, capture: Callable[[np.ndarray], list], hinge, pregrasp_drop: float
+        self, capture: Callable[[np.ndarray], list], hinge, rule: GoalRule
     ) -> GoalEstimate:
         """Look at the port of ``hinge`` (3,) and turn the detected tab into goals.
 
@@ -160,18 +136,18 @@ class DetectedGoals:
             ``capture(T_world_rig) -> views`` (:mod:`tabgrasp.perception.pulltab.look`).
         hinge : (3,) array
             The target port's hinge, m (:func:`tabgrasp.switch.port_hinge`).
-        pregrasp_drop : float
-            ``p_p`` below k5, m.
+        rule : GoalRule
+            How the goals follow from the key points (``GoalRule.from_config``).
         """
         look = look_and_detect(capture, hinge, self.first, self.models)
-        return GoalEstimate.from_look(look, pregrasp_drop)
+        return GoalEstimate.from_look(look, rule, hinge)
 
     def final_look(
         self,
         capture: Callable[[np.ndarray], list],
         hinge,
         first: GoalEstimate,
-        pregrasp_drop: float,
+        rule: GoalRule,
     ) -> tuple[GoalEstimate, bool]:
         """Look again from :attr:`final_poses` and merge with the first look's views.
 
@@ -200,14 +176,14 @@ class DetectedGoals:
         cpu_seconds = earlier.cpu_seconds + again.cpu_seconds + float(spent[1])
         poses = first.poses + again.poses
         merged = GoalEstimate.from_look(
-            Look(views, detection, poses, seconds, cpu_seconds), pregrasp_drop
+            Look(views, detection, poses, seconds, cpu_seconds), rule, hinge
         )
         if not merged.found:
             return dataclasses.replace(first, seconds=seconds, poses=poses), False
         return merged, True
 
     def final_goal_hook(
-        self, capture: Callable[[np.ndarray], list], hinge, pregrasp_drop: float
+        self, capture: Callable[[np.ndarray], list], hinge, rule: GoalRule
     ) -> Callable:
         """The ``final_goal`` hook of :func:`tabgrasp.planning.loop.run_strategy`: once the
         gripper has arrived, :meth:`final_look`; the :class:`SceneWithGoals` the run plans on
@@ -223,7 +199,7 @@ class DetectedGoals:
 
         def final_goal(planned: SceneWithGoals) -> tuple[np.ndarray, dict]:
             first = planned.estimate
-            again, merged = self.final_look(capture, hinge, first, pregrasp_drop)
+            again, merged = self.final_look(capture, hinge, first, rule)
             planned.use(again)
             fields = {
                 "final_look_correction_mm": float(np.linalg.norm(again.pp - first.pp) * 1e3),

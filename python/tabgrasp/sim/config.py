@@ -136,7 +136,13 @@ class SceneConfig:
         mm in the first 50 ms, and about 0.2 mm per 50 ms after 0.25 s).
     pregrasp_drop : float
         p_p = k5 - (0, 0, pregrasp_drop), 12 mm (choice: the gripper top face then ends
-        9 mm below k5, below the bottom of the target cable's exit at the module centre).
+        9 mm below k5, below the bottom of the target cable's exit at the module centre
+        for every box tab), unless the ceiling below is lower (:mod:`tabgrasp.grasp_goals`).
+    pregrasp_boot_clearance : float
+        p_p is at most so high that the gripper's top face passes this far under the target
+        cable's boot on the straight move to p_f, 1 mm (the reach tolerance: every tip the
+        pre-grasp check accepts then passes). Only tabs that rise towards their tip meet
+        the ceiling (parametric tabs, about a third of them).
     crop_size : tuple of float
         Planner crop box, 8 x 4 x 4 cm (paper), centred at p_p + crop_center_offset.
     crop_center_offset : tuple of float
@@ -282,6 +288,7 @@ class SceneConfig:
     hold_time: float = 0.25
     # planning geometry (paper, choice)
     pregrasp_drop: float = 0.012
+    pregrasp_boot_clearance: float = 0.001
     crop_size: tuple[float, float, float] = (0.08, 0.04, 0.04)
     crop_center_offset: tuple[float, float, float] = (0.0, -0.015, 0.01)
     start_height: float = 0.015
@@ -407,6 +414,7 @@ class SceneConfig:
             "bundle_height_offset",
             "hold_time",
             "start_clearance_x",
+            "pregrasp_boot_clearance",
         )
         for name in positive + non_negative:
             value = getattr(self, name)

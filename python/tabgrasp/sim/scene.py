@@ -13,7 +13,9 @@ import numbers
 import mujoco
 import numpy as np
 
+from ..grasp_goals import GoalRule, grasp_goals
 from ..start_pose import StartRule, choose_start, gripper_box
+from ..switch import hinge_point
 from .build import PARK_POSITION, CableBuild, build_spec
 from .config import SceneConfig
 from .geometry import check_path, check_point, resample_polyline
@@ -56,10 +58,11 @@ class Scene(SceneRendering, SceneEvaluation, ReseatMechanics):
     tab_poses : (n_cables, 4, 4) array or None
         T_world_tab of each parametric tab (its hinge frame); None for the box tabs.
     pp, pf, p0 : (3,) arrays
-        Pre-grasp goal k5 - (0, 0, pregrasp_drop); final grasp (midpoint of k1, k2 in x, y,
-        with z = pp.z); start, chosen from the settled true cables by
-        :func:`tabgrasp.start_pose.choose_start` (:meth:`set_start` replaces it with the
-        robot's own choice).
+        Pre-grasp goal k5 - (0, 0, pregrasp_drop) under the boot's ceiling; final grasp
+        (midpoint of k1, k2 in x, y, with z = pp.z), both by
+        :func:`tabgrasp.grasp_goals.grasp_goals` on the true key points; start, chosen
+        from the settled true cables by :func:`tabgrasp.start_pose.choose_start`
+        (:meth:`set_start` replaces it with the robot's own choice).
     p0_is_free : bool
         Whether the scene's own p0 was found free of cables (not updated by
         :meth:`set_start`).
@@ -206,8 +209,8 @@ class Scene(SceneRendering, SceneEvaluation, ReseatMechanics):
     def _compute_goals(self) -> None:
         config = self.config
         k = self.keypoints[self.target_cable]
-        self.pp = k[4] - np.array([0.0, 0.0, config.pregrasp_drop])
-        self.pf = np.array([0.5 * (k[0, 0] + k[1, 0]), 0.5 * (k[0, 1] + k[1, 1]), self.pp[2]])
+        hinge = hinge_point(config, config.column_x(self.target_port))
+        self.pp, self.pf = grasp_goals(k, GoalRule.from_config(config), hinge)
         self.crop_size = np.array(config.crop_size, dtype=float)
         self.crop_center = self.pp + np.array(config.crop_center_offset, dtype=float)
 
