@@ -28,16 +28,31 @@ SIMULATOR = SimulatorObserver()
 
 
 class NothingObserved(RuntimeError):
-    """Perception found no cable at all: there is nothing to plan with."""
+    """Perception found no cable point at all: there is nothing to plan with."""
 
 
-def observe(scene, strategy_: Strategy, observer=SIMULATOR) -> tuple[np.ndarray, np.ndarray, int]:
+def observe(
+    scene, strategy_: Strategy, observer=SIMULATOR
+) -> tuple[np.ndarray, np.ndarray, int | None]:
     """Target and obstacle points from the cable clouds, the target chosen as in the paper:
     the cloud nearest the target tab's tip ``scene.target_tip`` (the detected one on a
-    :class:`~tabgrasp.planning.goals.SceneWithGoals`)."""
+    :class:`~tabgrasp.planning.goals.SceneWithGoals`).
+
+    When no cable was traced but points were reconstructed, there is no target cable: every
+    point is an obstacle (target index None) and the planner keeps all of them out of the
+    gripper's way.
+
+    Raises
+    ------
+    NothingObserved
+        When there is neither a traced cable nor an untraced point.
+    """
     clouds, extra = observer(scene)
     if not clouds:
-        raise NothingObserved("no cable was observed")
+        extra = np.asarray(extra, dtype=float).reshape(-1, 3)
+        if not len(extra):
+            raise NothingObserved("no cable was observed")
+        return np.zeros((0, 3)), extra, None
     target = select_target_cable(clouds, scene.target_tip)
     if strategy_.densify:
         clouds = [densify_polyline(cloud, strategy_.densify) for cloud in clouds]
@@ -62,7 +77,7 @@ def perceived_start(scene, observer=SIMULATOR) -> tuple[np.ndarray, bool]:
 
 def plan_once(
     scene, strategy_: Strategy, start: np.ndarray, observer=SIMULATOR
-) -> tuple[Plan, int]:
+) -> tuple[Plan, int | None]:
     target_points, obstacle_points, target = observe(scene, strategy_, observer)
     return strategy_.plan(scene, target_points, obstacle_points, start), target
 
