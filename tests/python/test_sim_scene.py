@@ -324,6 +324,29 @@ def test_reset_forgets_warnings_of_an_earlier_run(scene):
     assert scene.evaluate().physically_sane
 
 
+def test_an_insane_state_names_the_check_it_fails(scene):
+    # Truth: each state is made to fail one check, directly in MuJoCo's data.
+    scene.reset()
+    assert scene.unstable_cause() is None and scene.evaluate().unstable_cause is None
+    scene.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number = 1
+    assert scene.unstable_cause() == "bad_qacc"
+    outcome = scene.evaluate()
+    assert (outcome.reason, outcome.unstable_cause) == ("unstable", "bad_qacc")
+    assert outcome.to_dict()["unstable_cause"] == "bad_qacc"
+    scene.reset()
+    scene.data.qvel[scene._cable_dofs[0]] = 60.0  # over 50 rad/s
+    assert scene.unstable_cause() == "cable_speed"
+    scene.data.qvel[scene._cable_dofs[0]] = np.nan
+    assert scene.unstable_cause() == "non_finite"
+    scene.reset()
+    line = scene.cable_points()[0]
+    middle = 0.5 * (line[len(line) // 2] + line[len(line) // 2 + 1])
+    # the tip a little in front of a cable's centre: its centre line runs through the box
+    scene.place_gripper(middle + [0.0, 0.002, 0.0])
+    assert scene.unstable_cause() == "cable_in_gripper"
+    scene.reset()
+
+
 def test_end_drift_measures_the_held_ends_against_their_bundle_points(scene):
     scene.reset()
     settled = scene.evaluate()

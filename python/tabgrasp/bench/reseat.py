@@ -275,6 +275,14 @@ def summarize_reseat(records: list[dict], planners: Sequence[str], **run: object
                 Counter(r["reseat_first_failure"] for r in rows if not r["reseat_success"])
             ),
             "pregrasp_failures": dict(Counter(r["reason"] for r in rows if not r["success"])),
+            # which sanity check an unstable trial failed (rows of older runs: unrecorded)
+            "unstable_causes": dict(
+                Counter(
+                    str(r.get("reseat_unstable_cause"))
+                    for r in rows
+                    if r["reseat_first_failure"] == "unstable"
+                )
+            ),
             "harm_events": dict(harm),
             # the same obstacle events already at p_p: the push did it, not the grasp
             "harm_events_by_pregrasp": dict(

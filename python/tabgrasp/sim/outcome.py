@@ -58,6 +58,11 @@ class Outcome:
         No NaN, no MuJoCo instability warning, no cable dof speed above 50 (m|rad)/s, and no
         capsule ever penetrating the gripper by more than its radius (contacts during the
         motion, and the centre lines in the final state).
+    unstable_cause : str or None
+        The first of those checks that failed (None when sane): ``non_finite``,
+        ``bad_qacc`` (MuJoCo's instability warning), ``cable_speed``,
+        ``gripper_penetration`` (a contact deeper than a cable's radius) or
+        ``cable_in_gripper`` (a centre line inside the box at the end).
     sim_steps : int
         Physics steps since the last reset.
     sim_time_s : float
@@ -127,6 +132,7 @@ class Outcome:
     cable_slack_m: list[float] = field(default_factory=list)
     harm: bool = False
     harm_events: list[str] = field(default_factory=list)
+    unstable_cause: str | None = None
 
     def to_dict(self) -> dict:
         """Plain-python dict (JSON serialisable)."""
@@ -139,6 +145,7 @@ class Outcome:
             "max_obstacle_displacement": float(self.max_obstacle_displacement),
             "max_end_drift": float(self.max_end_drift),
             "physically_sane": bool(self.physically_sane),
+            "unstable_cause": self.unstable_cause,
             "sim_steps": int(self.sim_steps),
             "sim_time_s": float(self.sim_time_s),
             "physics": str(self.physics),
@@ -177,7 +184,11 @@ class SceneEvaluation:
         return above
 
     def is_physically_sane(self, exempt_cable: int | None = None) -> bool:
-        """See :class:`Outcome` ``physically_sane``.
+        """See :class:`Outcome` ``physically_sane`` (:meth:`unstable_cause` is None)."""
+        return self.unstable_cause(exempt_cable) is None
+
+    def unstable_cause(self, exempt_cable: int | None = None) -> str | None:
+        """The first sanity check that fails now (:class:`Outcome` ``unstable_cause``).
 
         Parameters
         ----------
@@ -188,11 +199,11 @@ class SceneEvaluation:
         """
         data = self.data
         if not (np.isfinite(data.qpos).all() and np.isfinite(data.qvel).all()):
-            return False
+            return "non_finite"
         if data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0:
-            return False
+            return "bad_qacc"
         if np.abs(data.qvel[self._cable_dofs]).max(initial=0.0) > _UNSTABLE_SPEED:
-            return False
+            return "cable_speed"
         if exempt_cable is None:
             deepest = self._min_gripper_contact_dist
             polylines = self.cable_points()
@@ -200,13 +211,14 @@ class SceneEvaluation:
             deepest = np.delete(self.cable_gripper_distance(), exempt_cable).min(initial=np.inf)
             polylines = [p for i, p in enumerate(self.cable_points()) if i != exempt_cable]
         if deepest < -self.config.cable_radius:
-            return False
+            return "gripper_penetration"
         if not polylines:  # the exempt cable was the only one
-            return True
+            return None
         starts = np.vstack([p[:-1] for p in polylines])
         ends = np.vstack([p[1:] for p in polylines])
         low, high = self.gripper_box()
-        return not segments_inside_box(starts, ends, low, high, tolerance=1e-6).any()
+        inside = segments_inside_box(starts, ends, low, high, tolerance=1e-6).any()
+        return "cable_in_gripper" if inside else None
 
     def evaluate(self, goal: np.ndarray | None = None) -> Outcome:
         """Success check of the paper on the current simulated state.
@@ -217,7 +229,8 @@ class SceneEvaluation:
             Goal for the tip-error test; p_p by default.
         """
         goal = self.pp if goal is None else check_point(goal, "goal")
-        sane = self.is_physically_sane()
+        cause = self.unstable_cause()
+        sane = cause is None
         finite = bool(np.isfinite(self.data.qpos).all())
         tip = self.gripper_tip
         tip_error = float(np.linalg.norm(tip - goal)) if finite else float("nan")
@@ -267,6 +280,7 @@ class SceneEvaluation:
             cable_slack_m=self.cable_slack_m.tolist(),
             harm=bool(harm_events),
             harm_events=harm_events,
+            unstable_cause=cause,
         )
 
     # ------------------------------------------------------------------ harm, every step

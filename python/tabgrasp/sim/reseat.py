@@ -79,6 +79,9 @@ class ReseatOutcome:
         No NaN, no MuJoCo instability warning, no cable dof over 50 (m|rad)/s, no obstacle
         cable pressed into the gripper or a pad deeper than its radius, none inside the box
         at the end.
+    unstable_cause : str or None
+        Which of those failed first (:meth:`tabgrasp.sim.Scene.unstable_cause`; at p_p the
+        pre-grasp outcome's own).
     target_penetration_m : float
         Deepest the gripper or a pad pressed into the target's own cable (not checked: see
         :func:`_trial_sanity`).
@@ -105,6 +108,7 @@ class ReseatOutcome:
     harm_events: list[str] = field(default_factory=list)
     target_harm_events: list[str] = field(default_factory=list)
     physically_sane: bool = True
+    unstable_cause: str | None = None
     target_penetration_m: float = 0.0
     min_bend_radius_m: list[float] = field(default_factory=list)
     max_cable_force_n: list[float] = field(default_factory=list)
@@ -254,7 +258,8 @@ def run_reseat(
         and not pregrasp.obstacles_above
     )
     if not pregrasp.physically_sane:
-        return ReseatOutcome(stages, "unstable", False, physically_sane=False)
+        cause = pregrasp.unstable_cause
+        return ReseatOutcome(stages, "unstable", False, physically_sane=False, unstable_cause=cause)
     trial, reseat, target = _Trial(scene), scene.config.reseat, scene.target_cable
     hold = reseat.stage_hold
 
@@ -322,7 +327,8 @@ def run_reseat(
     scene.move_gripper(np.vstack([scene.gripper_tip, path[::-1]]), hold_time=hold)
     trial.mark("retreat")
 
-    sane, target_penetration = _trial_sanity(scene)
+    cause, target_penetration = _trial_sanity(scene)
+    sane = cause is None
     events = scene._harm_events() if sane else []
     mine = (f"force:cable{target}", f"bend:cable{target}")
     harm = [e for e in events if e not in mine] + [f"pinched:cable{i}" for i in sorted(pinched)]
@@ -346,6 +352,7 @@ def run_reseat(
         harm_events=harm,
         target_harm_events=[e for e in events if e in mine],
         physically_sane=sane,
+        unstable_cause=cause,
         target_penetration_m=target_penetration,
         min_bend_radius_m=scene._min_bend_radius.tolist(),
         max_cable_force_n=scene._max_cable_force.tolist(),
@@ -353,14 +360,14 @@ def run_reseat(
     )
 
 
-def _trial_sanity(scene) -> tuple[bool, float]:
-    """Whether the trial stayed physical, and how deep the gripper pressed into the target's
-    own cable (m).
+def _trial_sanity(scene) -> tuple[str | None, float]:
+    """Why the trial did not stay physical (None: it did), and how deep the gripper pressed
+    into the target's own cable (m).
 
-    :meth:`tabgrasp.sim.Scene.is_physically_sane` with the target's cable exempt: sliding to
+    :meth:`tabgrasp.sim.Scene.unstable_cause` with the target's cable exempt: sliding to
     p_f under it, the box top presses its first capsules against the rigid boot, and on so
     light a capsule the stiffest usable contact gives a millimetre or two at a few newtons
     (its force is recorded in the harm fields)."""
     target = scene.target_cable
     target_penetration = float(max(-scene.cable_gripper_distance()[target], 0.0))
-    return scene.is_physically_sane(exempt_cable=target), target_penetration
+    return scene.unstable_cause(exempt_cable=target), target_penetration
