@@ -172,11 +172,14 @@ fuzz-replay: fuzz-build
 
 # 30 s each over the committed corpus (read-only: new inputs go to a scratch directory). It
 # replays the corpus first, so it fails on a regression of any finding; the fixed seed makes a
-# slower machine explore a prefix of the same inputs (docs/decisions/0026).
+# slower machine explore a prefix of the same inputs, and the run cap keeps a faster one
+# within the executions checked clean here at that seed (120 s each; docs/decisions/0026).
 fuzz-smoke: fuzz-build
 	@for f in $(FUZZERS); do rm -rf $(FUZZ_BUILD)/smoke/$$f; mkdir -p $(FUZZ_BUILD)/smoke/$$f; \
-	  echo "fuzz_$$f: 30 s"; \
-	  $(FUZZ_BUILD)/fuzz_$$f -seed=1 -max_total_time=30 -print_final_stats=1 \
+	  case $$f in triangulation) runs=48000;; kdtree) runs=490000;; spline) runs=170000;; \
+	    raycast) runs=24000;; tracing) runs=9000;; planner) runs=290;; *) runs=-1;; esac; \
+	  echo "fuzz_$$f: 30 s, at most $$runs runs"; \
+	  $(FUZZ_BUILD)/fuzz_$$f -seed=1 -max_total_time=30 -runs=$$runs -print_final_stats=1 \
 	    -artifact_prefix=$(FUZZ_BUILD)/crash-$$f- $(FUZZ_BUILD)/smoke/$$f tests/fuzz/corpus/$$f \
 	    > $(FUZZ_BUILD)/smoke-$$f.log 2>&1 || { tail -n 60 $(FUZZ_BUILD)/smoke-$$f.log; exit 1; }; \
 	  grep -E "stat::number_of_executed_units|Done" $(FUZZ_BUILD)/smoke-$$f.log | tr '\n' ' '; echo; done
