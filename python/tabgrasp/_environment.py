@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import importlib.metadata
 import platform
+import subprocess
 import sys
 from pathlib import Path
 
@@ -47,6 +48,38 @@ def cpu_description(cpuinfo: str | Path = "/proc/cpuinfo") -> dict:
     return {"model": model, "simd": [flag for flag in SIMD_FLAGS if flag in flags]}
 
 
+def code_description(source: str | Path | None = None) -> dict:
+    """Which code ran: the git commit of the source tree and whether it had local changes.
+
+    Parameters
+    ----------
+    source : str or Path, optional
+        A directory inside the checkout (default: this package's own directory).
+
+    Returns
+    -------
+    dict
+        ``{"commit": str | None, "dirty": bool | None}``; None where the package is not in a
+        git checkout (an installed wheel) or git is missing.
+    """
+    source = Path(__file__).parent if source is None else Path(source)
+
+    def git(*args: str) -> str | None:
+        try:
+            done = subprocess.run(
+                ["git", "-C", str(source), *args], capture_output=True, text=True, timeout=10
+            )
+        except (OSError, subprocess.TimeoutExpired):
+            return None
+        return done.stdout if done.returncode == 0 else None
+
+    commit = git("rev-parse", "HEAD")
+    if commit is None:
+        return {"commit": None, "dirty": None}
+    status = git("status", "--porcelain", "--untracked-files=no")
+    return {"commit": commit.strip(), "dirty": None if status is None else bool(status.strip())}
+
+
 def describe_environment(threads: int | None = None) -> dict:
     """Versions and CPU of this run, for a result or weights record.
 
@@ -58,12 +91,14 @@ def describe_environment(threads: int | None = None) -> dict:
     Returns
     -------
     dict
-        ``python``, ``machine``, ``cpu`` (see :func:`cpu_description`), ``numpy``, and
-        ``torch`` and ``onnxruntime`` where installed, ``threads`` where given.
+        ``python``, ``machine``, ``cpu`` (see :func:`cpu_description`), ``code`` (see
+        :func:`code_description`), ``numpy``, and ``torch`` and ``onnxruntime`` where
+        installed, ``threads`` where given.
     """
     import numpy
 
     environment = {
+        "code": code_description(),
         "python": platform.python_version(),
         "machine": platform.machine(),
         "cpu": cpu_description(),

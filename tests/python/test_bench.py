@@ -264,6 +264,24 @@ def test_the_cpu_is_read_from_cpuinfo_and_missing_cpuinfo_is_no_error(tmp_path):
     assert describe_environment(3)["threads"] == 3 and "threads" not in describe_environment()
 
 
+def test_the_environment_names_the_commit_and_a_tree_outside_git_none(tmp_path):
+    import subprocess
+
+    from tabgrasp._environment import code_description, describe_environment
+
+    assert code_description(tmp_path) == {"commit": None, "dirty": None}
+    subprocess.run(["git", "init", "-q", str(tmp_path)], check=True)
+    (tmp_path / "f").write_text("1")
+    git = ["git", "-C", str(tmp_path), "-c", "user.name=t", "-c", "user.email=t@t"]
+    subprocess.run([*git, "add", "f"], check=True)
+    subprocess.run([*git, "commit", "-q", "-m", "one"], check=True)
+    head = subprocess.run([*git, "rev-parse", "HEAD"], capture_output=True, text=True).stdout
+    assert code_description(tmp_path) == {"commit": head.strip(), "dirty": False}
+    (tmp_path / "f").write_text("2")
+    assert code_description(tmp_path)["dirty"] is True
+    assert set(describe_environment()["code"]) == {"commit", "dirty"}
+
+
 def test_the_environment_names_the_onnxruntime_the_networks_ran_on():
     from tabgrasp._environment import describe_environment
 
