@@ -203,9 +203,9 @@ class CubicSpline3 {
     const Scalar total = parameters.back();
     detail::require(total > Scalar(0), "points are all identical");
     for (Scalar& parameter : parameters) parameter /= total;
-    // Checked after the normalisation: a step that is distinct in metres can still vanish in
-    // the quotient (a subnormal step against a long curve), and the fit needs every
-    // parameter above its predecessor.
+    // Checked after the normalisation: two neighbouring cumulative lengths that differ can
+    // still round to one quotient (one ulp apart, divided by a total that is no power of
+    // two), and the fit needs every parameter above its predecessor.
     for (Eigen::Index i = 1; i < points.rows(); ++i) {
       if (!(parameters[i] > parameters[i - 1])) {  // message built only on failure
         throw std::invalid_argument("consecutive points must be distinct (point " +

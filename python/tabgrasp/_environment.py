@@ -76,7 +76,7 @@ def code_description(source: str | Path | None = None) -> dict:
     commit = git("rev-parse", "HEAD")
     if commit is None:
         return {"commit": None, "dirty": None}
-    status = git("status", "--porcelain", "--untracked-files=no")
+    status = git("status", "--porcelain")  # new, unignored files are changes too
     return {"commit": commit.strip(), "dirty": None if status is None else bool(status.strip())}
 
 

@@ -190,21 +190,25 @@ TEST(Regressions, SplineFitRefusesPointsWhoseChordsOverflow) {
 }
 
 // fuzz_spline (regression-fit-parameters-underflow, found by CI's smoke run on a faster
-// machine): every step was distinct in metres, but a step of a few denormals against a
-// curve 1e12 long normalised to zero, so two chord-length parameters were equal and fit
-// returned them as increasing. The distinctness check now runs on the normalised parameters.
-TEST(Regressions, SplineFitRefusesStepsThatVanishInTheNormalisedParameters) {
-  const double tiny = std::numeric_limits<double>::denorm_min();
-  Points3<double> points(5, 3);
-  points << 0, 0, 0, tiny, 0, 0, 2 * tiny, 0, 0, 1e12, 0, 0, 2e12, 1, 0;
+// machine): the cumulative chord lengths were strictly increasing, but dividing two
+// neighbours by the total rounded them to the same double, so two normalised parameters
+// were equal and fit (least squares over more points than controls: not singular) returned
+// them as increasing. The distinctness check now runs on the normalised parameters. Here:
+// p and the next double after it, over a total T with p / T == nextafter(p) / T.
+TEST(Regressions, SplineFitRefusesParametersThatTheNormalisationMerges) {
+  const double p = 0x1.eafa59d63ca82p+0, next = 0x1.eafa59d63ca83p+0, total = 0x1.a55a6ca25bf00p+1;
+  ASSERT_EQ(std::nextafter(p, 2.0), next);
+  ASSERT_EQ(p / total, next / total);  // the two parameters merge
+  Points3<double> points(6, 3);
+  points << 0, 0, 0, 0.5, 0, 0, 1, 0, 0, p, 0, 0, next, 0, 0, total, 0, 0;
   SplineFitOptions<double> options;
   options.n_control = 4;
   EXPECT_THROW(CubicSpline3<double>::fit(points, options), std::invalid_argument);
-  // The same shape with resolvable steps fits, its parameters strictly increasing.
-  points.block(1, 0, 2, 1) << 3e11, 6e11;
+  // The same points with the fourth moved back by 1 mm fit, the parameters increasing.
+  points(3, 0) = p - 1e-3;
   std::vector<double> parameters;
   CubicSpline3<double>::fit(points, options, &parameters);
-  for (int i = 1; i < 5; ++i) EXPECT_GT(parameters[i], parameters[i - 1]);
+  for (int i = 1; i < 6; ++i) EXPECT_GT(parameters[i], parameters[i - 1]);
 }
 
 }  // namespace

@@ -264,11 +264,16 @@ def test_the_cpu_is_read_from_cpuinfo_and_missing_cpuinfo_is_no_error(tmp_path):
     assert describe_environment(3)["threads"] == 3 and "threads" not in describe_environment()
 
 
-def test_the_environment_names_the_commit_and_a_tree_outside_git_none(tmp_path):
+def test_the_environment_names_the_commit_and_a_tree_outside_git_none(tmp_path, monkeypatch):
+    import shutil
     import subprocess
 
     from tabgrasp._environment import code_description, describe_environment
 
+    if shutil.which("git") is None:
+        pytest.skip("needs git")
+    monkeypatch.delenv("GIT_DIR", raising=False)
+    monkeypatch.setenv("GIT_CEILING_DIRECTORIES", str(tmp_path.parent))  # no repo above
     assert code_description(tmp_path) == {"commit": None, "dirty": None}
     subprocess.run(["git", "init", "-q", str(tmp_path)], check=True)
     (tmp_path / "f").write_text("1")

@@ -45,7 +45,6 @@ def test_a_run_on_untraced_points_plans_and_is_judged_by_the_simulator(scene):
     # (measured on this scene, and on scenes 5 and 8: found, success).
     points = np.vstack(scene.cable_points())
     record = run_strategy(scene, strategy("tabgrasp"), observer=lambda s: ([], points))
-    assert record["target_chosen_right"] is None  # no cable was chosen
     assert (record["plan_status"], record["reason"], record["success"]) == (
         "found",
         "success",

@@ -339,6 +339,10 @@ def test_an_insane_state_names_the_check_it_fails(scene):
     scene.data.qvel[scene._cable_dofs[0]] = np.nan
     assert scene.unstable_cause() == "non_finite"
     scene.reset()
+    # a gripper contact deeper than a cable's radius (the run's deepest, as recorded per step)
+    scene._min_gripper_contact_dist = -1.5 * scene.config.cable_radius
+    assert scene.unstable_cause() == "gripper_penetration"
+    scene.reset()
     line = scene.cable_points()[0]
     middle = 0.5 * (line[len(line) // 2] + line[len(line) // 2 + 1])
     # the tip a little in front of a cable's centre: its centre line runs through the box

@@ -96,13 +96,15 @@ def test_a_fit_through_a_point_whose_chord_overflows_raises():
         tabgrasp.CubicSpline3.fit(points, n_control=4)
 
 
-def test_a_fit_whose_steps_vanish_against_its_length_raises():
-    # Steps of a few denormals are distinct in metres but normalise to zero against a curve
-    # 1e12 m long: the parameters were equal and the fit took them.
-    tiny = np.nextafter(0.0, 1.0)
-    points = [[0, 0, 0], [tiny, 0, 0], [2 * tiny, 0, 0], [1e12, 0, 0], [2e12, 1, 0]]
+def test_a_fit_whose_normalisation_merges_two_parameters_raises():
+    # The chord lengths strictly increase, but p and the next double after it divided by the
+    # total round to one value: two equal parameters, which the fit took as increasing.
+    p, total = float.fromhex("0x1.eafa59d63ca82p+0"), float.fromhex("0x1.a55a6ca25bf00p+1")
+    following = np.nextafter(p, 2.0)
+    assert p / total == following / total
+    points = [[0, 0, 0], [0.5, 0, 0], [1, 0, 0], [p, 0, 0], [following, 0, 0], [total, 0, 0]]
     with pytest.raises(ValueError, match="too small to resolve"):
         tabgrasp.CubicSpline3.fit(points, n_control=4)
-    points[1][0], points[2][0] = 3e11, 6e11
+    points[3][0] = p - 1e-3
     spline = tabgrasp.CubicSpline3.fit(points, n_control=4)
-    assert np.isfinite(spline.evaluate(0.5)).all()
+    assert np.all(np.diff(spline.parameters) > 0)

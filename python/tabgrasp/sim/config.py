@@ -140,9 +140,10 @@ class SceneConfig:
         for every box tab), unless the ceiling below is lower (:mod:`tabgrasp.grasp_goals`).
     pregrasp_boot_clearance : float
         p_p is at most so high that the gripper's top face passes this far under the target
-        cable's boot on the straight move to p_f, 1 mm (the reach tolerance: every tip the
-        pre-grasp check accepts then passes). Only tabs that rise towards their tip meet
-        the ceiling (parametric tabs, about a third of them).
+        cable's boot on the straight move to p_f, 1 mm (the reach tolerance: a tip up to
+        1 mm above p_p still clears the boot, the servo's drift on the move aside). Only
+        tabs that rise towards their tip meet the ceiling (parametric tabs, about a third
+        of them).
     crop_size : tuple of float
         Planner crop box, 8 x 4 x 4 cm (paper), centred at p_p + crop_center_offset.
     crop_center_offset : tuple of float
