@@ -189,7 +189,7 @@ TEST(Regressions, SplineFitRefusesPointsWhoseChordsOverflow) {
   EXPECT_NEAR(line.evaluate(0.5).x(), 2e150, 1e-9 * 2e150);
 }
 
-// fuzz_spline (regression-fit-parameters-underflow, found by CI's smoke run on a faster
+// fuzz_spline (regression-fit-parameters-merged, found by CI's smoke run on a faster
 // machine): the cumulative chord lengths were strictly increasing, but dividing two
 // neighbours by the total rounded them to the same double, so two normalised parameters
 // were equal and fit (least squares over more points than controls: not singular) returned
