@@ -19,9 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..grasp_goals import GoalRule, grasp_goals
 from ..planning.goals import GoalEstimate
-from ..switch import port_hinge
 
 __all__ = ["TRUTH_INPUTS", "TrueCables", "check_truth_inputs", "true_goal_estimate"]
 
@@ -47,9 +45,7 @@ def true_goal_estimate(scene) -> GoalEstimate:
     """The goals from the target tab's true key points (an unguarded scene) at the true
     hinge: the scene's own ``pp``, ``pf``."""
     keypoints = np.array(scene.keypoints[scene.target_cable], dtype=float)
-    hinge = port_hinge(scene, scene.target_port)
-    pp, pf = grasp_goals(keypoints, GoalRule.from_config(scene.config), hinge)
-    return GoalEstimate(True, keypoints, pp, pf, 0.0, poses=0)
+    return GoalEstimate(True, keypoints, scene.pp.copy(), scene.pf.copy(), 0.0, poses=0)
 
 
 class TrueCables:

@@ -15,7 +15,7 @@ import numpy as np
 
 from ..grasp_goals import GoalRule, grasp_goals
 from ..start_pose import StartRule, choose_start, gripper_box
-from ..switch import hinge_point
+from ..switch import port_hinge
 from .build import PARK_POSITION, CableBuild, build_spec
 from .config import SceneConfig
 from .geometry import check_path, check_point, resample_polyline
@@ -209,7 +209,7 @@ class Scene(SceneRendering, SceneEvaluation, ReseatMechanics):
     def _compute_goals(self) -> None:
         config = self.config
         k = self.keypoints[self.target_cable]
-        hinge = hinge_point(config, config.column_x(self.target_port))
+        hinge = port_hinge(self, self.target_port)  # the switch model at its true pose
         self.pp, self.pf = grasp_goals(k, GoalRule.from_config(config), hinge)
         self.crop_size = np.array(config.crop_size, dtype=float)
         self.crop_center = self.pp + np.array(config.crop_center_offset, dtype=float)
